@@ -1,0 +1,151 @@
+"""Validated swimmer parameters and the paper's mapping to physical units.
+
+All quantities are in simulation units: lengths in R_f, forces in units where
+f_max = 10, viscosity eta = 1 (paper Sec. 2). Every derived length is computed
+from the primaries, never typed twice.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Params:
+    """Primary parameters of the three-bead biflagellate swimmer.
+
+    Attributes:
+        R_b: body bead radius (the paper uses 3..8; any R_b > R_f is accepted).
+        R_f: flagellum bead radius.
+        eta: fluid viscosity.
+        f_max: bound on every active arm force, |f^a| <= f_max.
+        k: spring constant of the restoring forces.
+        dt_over_tau: Euler time step in units of tau.
+    """
+
+    R_b: float = 5.0
+    R_f: float = 1.0
+    eta: float = 1.0
+    f_max: float = 10.0
+    k: float = 10.0
+    dt_over_tau: float = 0.026
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+                raise ValueError(f"parameter {f.name} must be a finite number, got {value!r}")
+            if value <= 0:
+                raise ValueError(f"parameter {f.name} must be positive, got {value!r}")
+        if self.R_b <= self.R_f:
+            raise ValueError(f"body radius R_b={self.R_b} must exceed flagellum radius R_f={self.R_f}")
+
+    # -- time --------------------------------------------------------------
+    @property
+    def tau(self) -> float:
+        """Time for a flagellum bead dragged with f_max to move one diameter."""
+        return 12 * math.pi * self.eta * self.R_f**2 / self.f_max
+
+    @property
+    def dt(self) -> float:
+        return self.dt_over_tau * self.tau
+
+    @property
+    def v0(self) -> float:
+        """Speed of a lone flagellum bead dragged with f_max."""
+        return self.f_max / (6 * math.pi * self.eta * self.R_f)
+
+    # -- geometry ----------------------------------------------------------
+    @property
+    def L_f(self) -> float:
+        """Effective flagellum length."""
+        return 3 * self.R_b
+
+    @property
+    def l_bf_min(self) -> float:
+        return self.R_b + 3 * self.R_f
+
+    @property
+    def l_bf_max(self) -> float:
+        return self.R_b - self.R_f + self.L_f / 2
+
+    @property
+    def l_ff_min(self) -> float:
+        return 4 * self.R_f
+
+    @property
+    def l_ff_max(self) -> float:
+        return self.L_f
+
+    @property
+    def radii(self) -> np.ndarray:
+        """Bead radii (body, flagellum 2, flagellum 3)."""
+        return np.array([self.R_b, self.R_f, self.R_f])
+
+    @property
+    def arm_limits(self) -> np.ndarray:
+        """(l_min, l_max) of arms 12, 13, 23, shape (3, 2)."""
+        return np.array(
+            [[self.l_bf_min, self.l_bf_max], [self.l_bf_min, self.l_bf_max], [self.l_ff_min, self.l_ff_max]]
+        )
+
+    @property
+    def P0(self) -> float:
+        """Power of three non-interacting beads each dragged with f_max."""
+        return self.f_max**2 / (6 * math.pi * self.eta) * float(np.sum(1 / self.radii))
+
+    def initial_positions(self, noise: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The paper's initial shape, plus Gaussian noise of std `noise` on every x, y coordinate.
+
+        Body at the origin, flagella at x = sqrt(l12_0^2 - (l_ff_min/2)^2), y = +-l_ff_min/2
+        with l12_0 = (l_bf_min + l_bf_max)/2. Returns shape (3, 2).
+        """
+        l12_0 = (self.l_bf_min + self.l_bf_max) / 2
+        x = math.sqrt(l12_0**2 - (self.l_ff_min / 2) ** 2)
+        pos = np.array([[0.0, 0.0], [x, self.l_ff_min / 2], [x, -self.l_ff_min / 2]])
+        if noise > 0:
+            if rng is None:
+                raise ValueError("noise > 0 needs a seeded numpy Generator (rng)")
+            pos = pos + rng.normal(0.0, noise, size=pos.shape)
+        return pos
+
+
+#: Default std of the initial-position noise, in units of R_f. The paper says only
+#: "small"; 0.1 R_f is 1 % of a typical arm length: it breaks the mirror symmetry of the
+#: initial shape (so the N swimmer must learn to synchronise) without moving the
+#: initial shape out of the arms' free range.
+DEFAULT_NOISE = 0.1
+
+
+@dataclass(frozen=True)
+class Units:
+    """The paper's mapping of simulation units to SI (Sec. 4.1).
+
+    R_b = 5 R_f is mapped to a 5 um Chlamydomonas body (so R_f = 1 um), f_max to
+    10 pN and eta to 1e-3 Pa s; this gives tau = 0.0037 s and v0 = 530 um/s.
+    """
+
+    length_m: float = 1e-6  # one R_f
+    force_N: float = 1e-12  # f_max = 10 simulation units = 10 pN
+    viscosity_Pa_s: float = 1e-3
+
+    @property
+    def time_s(self) -> float:
+        """One simulation time unit in seconds (eta L^2 / F)."""
+        return self.viscosity_Pa_s * self.length_m**2 / self.force_N
+
+    def seconds(self, t: float) -> float:
+        return t * self.time_s
+
+    def hertz(self, f: float) -> float:
+        return f / self.time_s
+
+    def micrometres(self, x: float) -> float:
+        return x * self.length_m * 1e6
+
+    def um_per_s(self, v: float) -> float:
+        return v * self.length_m / self.time_s * 1e6

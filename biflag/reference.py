@@ -1,0 +1,69 @@
+"""Slow, obvious reference implementations the compiled kernels are checked against.
+
+`reference_simulate` is the time loop written the plain way: neat-python's own
+`FeedForwardNetwork.activate` (or the analytic sign policy) for the active forces,
+the full 3D numpy mobility matrix, and an Euler step. The tests compare the jitted
+kernel with it, and `biflag bench` times both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from biflag.hydro import mobility_matrix
+from biflag.model import ARMS
+from biflag.params import Params
+
+
+def sign_forces(l_a: float, l_b: float, c_a: float, f_max: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The analytic policy as a function of (l12, l13, l23)."""
+
+    def forces(l: np.ndarray) -> np.ndarray:
+        f_bf = -f_max * np.sign(l[2] - c_a * l[0] - l_a)
+        return np.array([f_bf, f_bf, f_max * np.sign(l[0] - l_b)])
+
+    return forces
+
+
+def network_forces(net, mode: str, f_max: float) -> Callable[[np.ndarray], np.ndarray]:
+    """Active forces from a neat-python FeedForwardNetwork (mode S: outputs f_bf, f23)."""
+
+    def forces(l: np.ndarray) -> np.ndarray:
+        out = net.activate(list(l))
+        return f_max * np.array(out if mode == "N" else [out[0], out[0], out[1]])
+
+    return forces
+
+
+def reference_forces(pos: np.ndarray, fa: np.ndarray, params: Params) -> np.ndarray:
+    """Bead forces (3, 2): clipped active plus restoring arm forces along the arms."""
+    F = np.zeros((3, 2))
+    for a, (i, j) in enumerate(ARMS):
+        r = pos[i] - pos[j]
+        l = np.linalg.norm(r)
+        l_min, l_max = params.arm_limits[a]
+        f = np.clip(fa[a], -params.f_max, params.f_max)
+        if l < l_min:
+            f += -params.k * (l - l_min)
+        elif l > l_max:
+            f += -params.k * (l - l_max)
+        F[i] += f * r / l
+        F[j] -= f * r / l
+    return F
+
+
+def reference_simulate(
+    forces: Callable[[np.ndarray], np.ndarray], params: Params, pos0: np.ndarray, steps: int
+) -> np.ndarray:
+    """Positions (steps + 1, 3, 2) of the Euler loop under the active-force function."""
+    pos = np.array(pos0, dtype=float)
+    out = [pos.copy()]
+    for _ in range(steps):
+        l = np.linalg.norm(pos[ARMS[:, 0]] - pos[ARMS[:, 1]], axis=1)
+        F = reference_forces(pos, forces(l), params)
+        v = mobility_matrix(pos, params.radii, params.eta) @ np.column_stack([F, np.zeros(3)]).ravel()
+        pos = pos + params.dt * v.reshape(3, 3)[:, :2]
+        out.append(pos.copy())
+    return np.array(out)

@@ -1,0 +1,112 @@
+"""Files: atomic writes, genomes as JSON, CSV tables.
+
+Everything meant to be shared (data/) is plain JSON or CSV. Every write goes to a
+temporary file in the same folder and is renamed over the target, so a kill at any
+moment leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import neat
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write data to path via a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    write_atomic(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def read_json(path: Path) -> Any:
+    """Load a JSON file, naming the file in any error."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(path, buf.getvalue())
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# -- genomes -----------------------------------------------------------------
+
+_NODE_FIELDS = ("bias", "response", "activation", "aggregation")
+
+
+def genome_to_dict(genome: neat.DefaultGenome) -> dict[str, Any]:
+    """A neat-python genome as plain data (floats round-trip exactly through JSON)."""
+    return {
+        "key": genome.key,
+        "fitness": genome.fitness,
+        "nodes": [{"key": k, **{f: getattr(n, f) for f in _NODE_FIELDS}} for k, n in sorted(genome.nodes.items())],
+        "connections": [
+            {"in": i, "out": o, "weight": c.weight, "enabled": c.enabled, "innovation": c.innovation}
+            for (i, o), c in genome.connections.items()
+        ],
+    }
+
+
+def genome_from_dict(data: dict[str, Any]) -> neat.DefaultGenome:
+    """Rebuild the neat-python genome written by genome_to_dict."""
+    try:
+        genome = neat.DefaultGenome(int(data["key"]))
+        genome.fitness = data.get("fitness")
+        for n in data["nodes"]:
+            node = neat.genes.DefaultNodeGene(int(n["key"]))
+            node.bias, node.response = float(n["bias"]), float(n["response"])
+            node.activation, node.aggregation = str(n["activation"]), str(n["aggregation"])
+            node.time_constant = 1.0  # unused by feed-forward networks; neat-python's default
+            genome.nodes[node.key] = node
+        for c in data["connections"]:
+            key = (int(c["in"]), int(c["out"]))
+            conn = neat.genes.DefaultConnectionGene(key, innovation=int(c["innovation"]))
+            conn.weight, conn.enabled = float(c["weight"]), bool(c["enabled"])
+            genome.connections[key] = conn
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"not a genome record: {exc!r}") from exc
+    return genome
+
+
+def load_genome(path: Path) -> neat.DefaultGenome:
+    data = read_json(path)
+    try:
+        return genome_from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc

@@ -1,0 +1,270 @@
+"""One NEAT training run: neat-python's algorithm, our compiled evaluation, resumable files.
+
+neat-python does the evolution (Population, reproduction, speciation, stagnation);
+this module only evaluates a generation through the compiled population call and
+keeps the run's files. Protocol (paper Sec. 3): each generation draws fresh initial
+conditions (Gaussian noise on the paper's initial shape, one draw shared by the
+whole population so that genomes compete on equal terms) from numpy's generator
+seeded with (seed, generation); fitness is (x1(T_T) - x1(0))/T_T over `steps` Euler
+steps. Python's `random` (which neat-python uses) is seeded with `seed`.
+
+A run folder holds: spec.json (what was asked), config.ini (NEAT config used),
+history.csv (one row per generation), best_genome.json (best of the run),
+genomes/gen_NNNNN.json (best of selected generations), metadata.json, and
+checkpoint.pkl (private, never shared: the pickled neat-python state).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import itertools
+import pickle
+import platform
+import random
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+import neat
+import numpy as np
+from tqdm.auto import tqdm
+
+from biflag.model import population_displacements
+from biflag.params import DEFAULT_NOISE, Params
+from biflag.policies import check_mode, compile_genome
+from biflag.storage import genome_to_dict, read_json, write_atomic, write_csv, write_json
+
+HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
+
+
+class RunError(Exception):
+    """A run cannot start or continue (bad spec, foreign folder, corrupt checkpoint)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines a training run's result."""
+
+    rb: float
+    mode: str
+    seed: int
+    generations: int = 2000
+    population: int = 100
+    steps: int = 10_000
+    noise: float = DEFAULT_NOISE
+    snapshot_every: int = 100
+
+    def __post_init__(self) -> None:
+        check_mode(self.mode)
+        Params(R_b=self.rb)
+        for name in ("generations", "population", "steps", "snapshot_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.population < 2:
+            raise ValueError(f"population must be at least 2, got {self.population}")
+        if not np.isfinite(self.noise) or self.noise < 0:
+            raise ValueError(f"noise must be a finite non-negative number, got {self.noise}")
+
+    @property
+    def name(self) -> str:
+        return f"rb{self.rb:g}_{self.mode}_seed{self.seed}"
+
+    @property
+    def params(self) -> Params:
+        return Params(R_b=self.rb)
+
+
+def load_config(mode: str, population: int = 100) -> neat.Config:
+    """The shipped NEAT config of mode S or N, with the population size set."""
+    path = files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
+    config = neat.Config(
+        neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
+    )
+    config.pop_size = population
+    return config
+
+
+def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
+    """Initial bead positions of a generation: a pure function of (seed, generation)."""
+    rng = np.random.default_rng([spec.seed, generation])
+    return spec.params.initial_positions(spec.noise, rng)
+
+
+def evaluate(
+    genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None
+) -> np.ndarray:
+    """Fitness of each genome in this generation's conditions, in one population call."""
+    params = spec.params
+    policies = [compile_genome(g, config, spec.mode) for g in genomes]
+    disp = population_displacements(policies, params, generation_start(spec, generation), spec.steps, threads)
+    return disp / (spec.steps * params.dt)
+
+
+# -- checkpoints ---------------------------------------------------------------
+# neat-python keeps three itertools.count objects, two of whose __getstate__ advance the
+# live counter while pickling. We swap every counter for its next value before
+# pickling and put a fresh counter back, so checkpointing changes nothing in the run.
+
+def _counters(pop: neat.Population) -> list[tuple[Any, str]]:
+    return [(pop.config.genome_config, "node_indexer"), (pop.species, "indexer"), (pop.reproduction, "genome_indexer")]
+
+
+def _freeze_counters(pop: neat.Population) -> list[int | None]:
+    values = []
+    for obj, attr in _counters(pop):
+        counter = getattr(obj, attr)
+        values.append(None if counter is None else next(counter))
+        setattr(obj, attr, None)
+    return values
+
+
+def _thaw_counters(pop: neat.Population, values: list[int | None]) -> None:
+    for (obj, attr), v in zip(_counters(pop), values):
+        setattr(obj, attr, None if v is None else itertools.count(v))
+
+
+@dataclass
+class _State:
+    """What a checkpoint holds: the NEAT population and everything recorded so far."""
+
+    population: neat.Population
+    history: list[dict[str, Any]] = field(default_factory=list)
+    snapshots: dict[int, dict[str, Any]] = field(default_factory=dict)
+    best: dict[str, Any] | None = None  # genome record with the highest fitness so far
+    wall_time: float = 0.0
+
+    @property
+    def generation(self) -> int:
+        return self.population.generation
+
+
+def _save_checkpoint(path: Path, state: _State) -> None:
+    pop = state.population
+    reporters, pop.reporters.reporters = pop.reporters.reporters, []
+    counters = _freeze_counters(pop)
+    try:
+        blob = pickle.dumps((state, counters, random.getstate()), protocol=pickle.HIGHEST_PROTOCOL)
+    finally:
+        _thaw_counters(pop, counters)
+        pop.reporters.reporters = reporters
+    write_atomic(path, blob)
+
+
+def _load_checkpoint(path: Path) -> _State:
+    try:
+        state, counters, rnd = pickle.loads(path.read_bytes())
+        _thaw_counters(state.population, counters)
+    except Exception as exc:  # any unpickling failure means the file cannot be trusted
+        raise RunError(f"checkpoint {path} is corrupt ({type(exc).__name__}); it was left in place") from exc
+    random.setstate(rnd)
+    return state
+
+
+# -- the run -------------------------------------------------------------------
+
+def _metadata(spec: RunSpec, state: _State, finished: bool) -> dict[str, Any]:
+    versions = {pkg: importlib.metadata.version(pkg) for pkg in ("numpy", "numba", "neat-python")}
+    return {
+        "spec": asdict(spec),
+        "seeds": {"python_random": spec.seed, "numpy_initial_conditions": f"default_rng([{spec.seed}, generation])"},
+        "params": asdict(spec.params),
+        "dt": spec.params.dt,
+        "generations_done": state.generation,
+        "finished": finished,
+        "wall_time_s": state.wall_time,
+        "versions": {"python": platform.python_version(), **versions},
+        "machine": platform.machine(),
+    }
+
+
+def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -> None:
+    write_csv(folder / "history.csv", state.history, HISTORY_COLUMNS)
+    for gen, record in state.snapshots.items():
+        write_json(folder / "genomes" / f"gen_{gen:05d}.json", record)
+    if state.best is not None:
+        write_json(folder / "best_genome.json", state.best)
+    write_json(folder / "metadata.json", _metadata(spec, state, finished))
+
+
+def _open_folder(folder: Path, spec: RunSpec, resume: bool) -> _State | None:
+    """Check the run folder against the spec; return the checkpointed state when resuming."""
+    spec_file = folder / "spec.json"
+    if not spec_file.exists():
+        if folder.exists() and any(folder.iterdir()):
+            raise RunError(f"{folder} is not empty and holds no run spec; refusing to write into it")
+        return None
+    on_disk = read_json(spec_file)
+    if on_disk != asdict(spec):
+        diff = {k: (on_disk.get(k), v) for k, v in asdict(spec).items() if on_disk.get(k) != v}
+        raise RunError(f"{folder} holds a run with different parameters {diff} (on disk, asked); refusing to overwrite")
+    checkpoint = folder / "checkpoint.pkl"
+    if not resume:
+        raise RunError(f"{folder} already holds this run; pass --resume to continue or finish it")
+    return _load_checkpoint(checkpoint) if checkpoint.exists() else None
+
+
+def train(
+    spec: RunSpec,
+    out: Path,
+    resume: bool = False,
+    threads: int | None = None,
+    progress: bool | None = None,
+    checkpoint_every: int = 20,
+) -> Path:
+    """Train one run into out/<spec.name>/ and return that folder.
+
+    Args:
+        spec: the run.
+        out: parent folder of run folders.
+        resume: continue from the folder's checkpoint (or start it if there is none).
+        threads: numba threads for the evaluation (None: leave as is).
+        progress: tqdm bar; None shows it only on a terminal.
+        checkpoint_every: generations between checkpoints (a kill loses at most these).
+    """
+    folder = Path(out) / spec.name
+    state = _open_folder(folder, spec, resume)
+    config = load_config(spec.mode, spec.population)
+    if state is None:
+        state = _State(neat.Population(config, seed=spec.seed))
+        write_json(folder / "spec.json", asdict(spec))
+        config.save(str(folder / "config.ini"))
+    pop = state.population
+
+    def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
+        gen = pop.generation
+        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads)
+        for (_, g), f in zip(genomes, fit):
+            g.fitness = float(f)
+        best = max((g for _, g in genomes), key=lambda g: g.fitness)
+        state.history.append(
+            {
+                "generation": gen, "best": best.fitness, "mean": float(fit.mean()), "std": float(fit.std()),
+                "species": len(pop.species.species), "best_nodes": len(best.nodes),
+                "best_connections": sum(c.enabled for c in best.connections.values()),
+            }
+        )
+        record = {**genome_to_dict(best), "generation": gen}
+        if gen % spec.snapshot_every == 0 or gen == spec.generations - 1:
+            state.snapshots[gen] = record
+        if state.best is None or best.fitness > state.best["fitness"]:
+            state.best = record
+
+    bar = tqdm(total=spec.generations, initial=state.generation, desc=spec.name, unit="gen",
+               disable=(not sys.stderr.isatty()) if progress is None else not progress)
+    try:
+        while state.generation < spec.generations:
+            t0 = time.perf_counter()
+            pop.run(fitness_function, 1)
+            state.wall_time += time.perf_counter() - t0
+            bar.update(1)
+            bar.set_postfix(best=f"{state.history[-1]['best']:.5f}")
+            if state.generation % checkpoint_every == 0 or state.generation == spec.generations:
+                _save_checkpoint(folder / "checkpoint.pkl", state)
+                _write_outputs(folder, spec, state, finished=False)
+    finally:
+        bar.close()
+    _write_outputs(folder, spec, state, finished=True)
+    return folder

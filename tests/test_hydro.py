@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from biflag.hydro import apply_mobility, check_no_overlap, mobility_matrix
+
+
+def _random_config(rng, radii):
+    """Three beads in the plane, well separated."""
+    while True:
+        pos = rng.uniform(-12, 12, size=(3, 2))
+        try:
+            check_no_overlap(pos, radii * 1.05)
+            return pos
+        except ValueError:
+            pass
+
+
+def _plain_rotne_prager(pos3, radii, eta):
+    """Eq. M written out term by term for one pair at a time, 3D."""
+    n = len(pos3)
+    M = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                block = np.eye(3) / (6 * np.pi * eta * radii[i])
+            else:
+                r = pos3[i] - pos3[j]
+                d = np.sqrt(r @ r)
+                block = (
+                    np.eye(3)
+                    + np.outer(r, r) / d**2
+                    + (radii[i] ** 2 + radii[j] ** 2) / d**2 * (np.eye(3) / 3 - np.outer(r, r) / d**2)
+                ) / (8 * np.pi * eta * d)
+            M[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] = block
+    return M
+
+
+def test_mobility_is_symmetric_positive_definite_and_equals_eq_M(rng):
+    for _ in range(50):
+        radii = np.array([rng.uniform(1.5, 8), 1.0, 1.0])
+        pos = _random_config(rng, radii)
+        eta = rng.uniform(0.5, 2)
+        M = mobility_matrix(pos, radii, eta)
+        assert np.allclose(M, M.T, rtol=0, atol=1e-15)
+        assert np.linalg.eigvalsh(M).min() > 0
+        pos3 = np.column_stack([pos, np.zeros(3)])
+        np.testing.assert_allclose(M, _plain_rotne_prager(pos3, radii, eta), rtol=1e-13, atol=1e-16)
+
+
+def test_jitted_in_plane_product_equals_numpy_matrix(rng):
+    for _ in range(50):
+        radii = np.array([rng.uniform(1.5, 8), 1.0, 1.0])
+        pos = _random_config(rng, radii)
+        F = rng.normal(size=(3, 2))
+        v = np.empty((3, 2))
+        apply_mobility(pos, F, radii, 1.3, v)
+        full = mobility_matrix(pos, radii, 1.3) @ np.column_stack([F, np.zeros(3)]).ravel()
+        np.testing.assert_allclose(v, full.reshape(3, 3)[:, :2], rtol=1e-13, atol=1e-15)
+        assert np.allclose(full.reshape(3, 3)[:, 2], 0)  # in-plane forces move beads in-plane
+
+
+def test_overlap_and_nan_are_named():
+    radii = np.array([5.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="beads 1 and 2 overlap"):
+        check_no_overlap(np.array([[0, 0], [5.5, 0], [0, 20]]), radii)
+    with pytest.raises(ValueError, match="NaN"):
+        check_no_overlap(np.array([[0, np.nan], [8, 0], [0, 20]]), radii)

@@ -34,8 +34,15 @@ def kernel_constants(params: Params) -> np.ndarray:
 
 @jit_inline
 def _arm_force(fa: float, l: float, f_max: float, k: float, l_min: float, l_max: float) -> float:
-    """Active force clipped to +-f_max plus the restoring force back into [l_min, l_max]."""
-    f = min(f_max, max(-f_max, fa))
+    """Active force clipped to +-f_max plus the restoring force back into [l_min, l_max].
+
+    Written with comparisons so that a NaN stays NaN (and is caught) instead of clipping.
+    """
+    f = fa
+    if f > f_max:
+        f = f_max
+    elif f < -f_max:
+        f = -f_max
     if l < l_min:
         f -= k * (l - l_min)
     elif l > l_max:

@@ -16,6 +16,8 @@ checkpoint.pkl (private, never shared: the pickled neat-python state).
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import importlib.metadata
 import itertools
 import pickle
@@ -25,6 +27,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from importlib.resources import files
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -225,6 +228,29 @@ def train(
         checkpoint_every: generations between checkpoints (a kill loses at most these).
     """
     folder = Path(out) / spec.name
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with _run_lock(folder):
+        return _train_locked(spec, folder, resume, threads, progress, checkpoint_every)
+
+
+@contextlib.contextmanager
+def _run_lock(folder: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the run (waiting for any other process training it).
+
+    The lock file sits beside the run folder; the OS drops the lock when its holder
+    dies, even by kill -9.
+    """
+    with open(folder.parent / f".{folder.name}.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _train_locked(
+    spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
+) -> Path:
     state = _open_folder(folder, spec, resume)
     config = load_config(spec.mode, spec.population)
     if state is None:
@@ -246,7 +272,7 @@ def train(
                 "best_connections": sum(c.enabled for c in best.connections.values()),
             }
         )
-        record = {**genome_to_dict(best), "generation": gen}
+        record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb}
         if gen % spec.snapshot_every == 0 or gen == spec.generations - 1:
             state.snapshots[gen] = record
         if state.best is None or best.fitness > state.best["fitness"]:

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import random
-
 import matplotlib
 import neat
 import numpy as np
 import pytest
+
+from biflag.bench import evolved_genomes
 
 matplotlib.use("Agg")
 
@@ -24,24 +24,7 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 
 
-def _evolve_randomly(mode: str, generations: int, seed: int) -> tuple[list[neat.DefaultGenome], neat.Config]:
-    """Genomes after NEAT generations under random fitness: hidden nodes, disabled and dangling links."""
-    from biflag.training import load_config
-
-    config = load_config(mode)
-    pop = neat.Population(config, seed=seed)
-    fit = random.Random(seed)
-
-    def assign(genomes, _config):
-        for _, g in genomes:
-            g.fitness = fit.random()
-
-    for _ in range(generations):
-        pop.run(assign, 1)
-    return list(pop.population.values()), config
-
-
 @pytest.fixture(scope="session")
 def evolved() -> dict[str, tuple[list[neat.DefaultGenome], neat.Config]]:
     """Per mode, 100 randomly evolved genomes and their config."""
-    return {mode: _evolve_randomly(mode, 40, seed=7) for mode in ("S", "N")}
+    return {mode: evolved_genomes(mode, 40, seed=7) for mode in ("S", "N")}

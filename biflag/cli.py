@@ -1,0 +1,149 @@
+"""Command line: `biflag simulate | train | sweep | bench`.
+
+Bad input ends with exit status 2 and a one-line message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from biflag.params import Params, Units
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2, like every other bad input
+        self.exit(2, f"biflag: error: {message}\n")
+
+
+def _policy_from_args(args: argparse.Namespace):
+    from biflag.policies import compile_genome, sign_policy
+    from biflag.storage import load_genome, read_json
+    from biflag.training import load_config
+
+    if args.policy == "sign":
+        return sign_policy(args.la, args.lb, args.ca)
+    if args.genome is None:
+        raise ValueError("--policy genome needs --genome PATH")
+    mode = args.mode or read_json(args.genome).get("mode")
+    if mode is None:
+        raise ValueError(f"{args.genome} does not say its mode: pass --mode S or --mode N")
+    return compile_genome(load_genome(args.genome), load_config(mode), mode)
+
+
+def _simulate(args: argparse.Namespace) -> None:
+    from biflag.metrics import stroke_metrics
+    from biflag.model import simulate
+
+    params = Params(R_b=args.rb)
+    policy = _policy_from_args(args)
+    traj = simulate(policy, params, args.steps, noise=args.noise, seed=args.seed)
+    m = stroke_metrics(traj)
+    if args.json:
+        print(json.dumps(m))
+        return
+    u = Units()
+    rows = [
+        ("R_b / R_f", f"{m['rb']:g}"),
+        ("steps x dt", f"{m['steps']} x {m['dt']:.5g}"),
+        ("stroke period T", f"{m['period']:.4g}  ({u.seconds(m['period']) * 1e3:.3g} ms)"),
+        ("stroke frequency", f"{m['frequency']:.4g}  ({u.hertz(m['frequency']):.3g} 1/s)"),
+        ("stroke-averaged speed v", f"{m['speed']:.5g}  ({u.um_per_s(m['speed']):.3g} um/s)"),
+        ("fitness (x1(T)-x1(0))/T", f"{m['fitness']:.5g}"),
+        ("power P", f"{m['power']:.5g}"),
+        ("P / P0", f"{m['power_ratio']:.4f}"),
+        ("efficiency", f"{m['efficiency'] * 100:.4f} %"),
+        ("mean force dipole p", f"{m['dipole_mean']:.4g}  ({'pusher' if m['dipole_mean'] > 0 else 'puller'})"),
+        ("d_power / d_recov", f"{m['d_power']:.4g} / {m['d_recov']:.4g}"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+
+
+def _train(args: argparse.Namespace) -> None:
+    from biflag.training import RunSpec, train
+
+    spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, generations=args.generations,
+                   population=args.population, steps=args.steps)
+    folder = train(spec, Path(args.out), resume=args.resume, threads=args.threads)
+    print(folder)
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from biflag.sweep import connect, run_sweep, summary_table, sweep_specs
+
+    specs = sweep_specs(args.rb, args.mode, args.seeds, generations=args.generations,
+                        population=args.population, steps=args.steps)
+    with connect(args.scheduler) as client:
+        rows = run_sweep(specs, Path(args.out), client)
+    print(summary_table(rows))
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from biflag.bench import format_report, run_bench
+
+    report = run_bench()
+    print(json.dumps(report) if args.json else format_report(report))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="biflag", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sim = sub.add_parser("simulate", help="simulate one swimmer and print its stroke metrics")
+    sim.add_argument("--rb", type=float, default=5.0, help="body radius in units of R_f")
+    sim.add_argument("--policy", choices=["sign", "genome"], default="sign")
+    sim.add_argument("--la", type=float, default=-5.0, help="sign policy: l_a")
+    sim.add_argument("--lb", type=float, default=8.0, help="sign policy: l_b")
+    sim.add_argument("--ca", type=float, default=1.5, help="sign policy: c_a")
+    sim.add_argument("--genome", type=Path, help="genome JSON written by biflag train")
+    sim.add_argument("--mode", choices=["S", "N"], help="genome's scheme (default: read from the file)")
+    sim.add_argument("--steps", type=int, default=13000)
+    sim.add_argument("--noise", type=float, default=0.0, help="std of initial-position noise, units of R_f")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
+    sim.set_defaults(run=_simulate)
+
+    run_args = argparse.ArgumentParser(add_help=False)
+    run_args.add_argument("--generations", type=int, default=2000)
+    run_args.add_argument("--population", type=int, default=100)
+    run_args.add_argument("--steps", type=int, default=10_000, help="Euler steps per fitness evaluation")
+    run_args.add_argument("--out", default="runs", help="parent folder of run folders")
+
+    tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")
+    tr.add_argument("--rb", type=float, required=True)
+    tr.add_argument("--mode", required=True, help="S (symmetric) or N (non-symmetric)")
+    tr.add_argument("--seed", type=int, required=True)
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out")
+    tr.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    tr.set_defaults(run=_train)
+
+    sw = sub.add_parser("sweep", parents=[run_args], help="many runs through Dask distributed")
+    sw.add_argument("--rb", type=float, nargs="+", required=True)
+    sw.add_argument("--mode", nargs="+", default=["S", "N"])
+    sw.add_argument("--seeds", type=int, default=20, help="seeds 0..SEEDS-1 for each (R_b, mode)")
+    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
+    sw.set_defaults(run=_sweep)
+
+    be = sub.add_parser("bench", help="compiled kernel against the plain reference")
+    be.add_argument("--json", action="store_true")
+    be.set_defaults(run=_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from biflag.training import RunError
+
+    try:
+        args.run(args)
+    except (ValueError, RunError, FileNotFoundError, FloatingPointError) as exc:
+        print(f"biflag: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

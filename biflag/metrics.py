@@ -1,0 +1,144 @@
+"""Metrics of a simulated stroke (paper Sec. 4.1, 4.3, 4.5), in simulation units.
+
+Every stroke average is taken over the same window: the whole periods between the
+first and the last upward crossing of the mean body-flagellum arm length
+(l12 + l13)/2 through its mean value, after an initial transient is discarded.
+Position signals (x1) are interpolated linearly between time steps; per-step signals
+(velocities, forces and what is built from them) are constant over each Euler step,
+so their window average is the exact integral of that step function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from biflag.model import Trajectory
+
+#: Steps discarded before any stroke average. A few stroke periods (T is about 560
+#: steps for the R_b = 5 sign-policy stroke), and in a 13000-step run it leaves the
+#: training length N_t = 10^4 for the analysis.
+DEFAULT_TRANSIENT = 3000
+
+
+def _crossings(traj: Trajectory, transient: int) -> np.ndarray:
+    """Times where (l12 + l13)/2 crosses its post-transient mean upwards: the window's period ends.
+
+    Crossing times are interpolated linearly between time steps. Raises ValueError
+    unless at least two whole periods (three crossings) follow the transient.
+    """
+    if not 0 <= transient < traj.steps:
+        raise ValueError(f"transient must be in [0, {traj.steps}) steps, got {transient}")
+    arms = traj.arm_lengths[transient:]
+    signal = (arms[:, 0] + arms[:, 1]) / 2
+    t = traj.time[transient:]
+    level = signal.mean()
+    i = np.flatnonzero((signal[:-1] < level) & (signal[1:] >= level))
+    if len(i) < 3:
+        raise ValueError(
+            f"found {max(len(i) - 1, 0)} whole stroke periods after a transient of {transient} steps, "
+            "need at least 2: the stroke is not periodic or the trajectory is too short"
+        )
+    return t[i] + (t[i + 1] - t[i]) * (level - signal[i]) / (signal[i + 1] - signal[i])
+
+
+def _window_mean(traj: Trajectory, series: np.ndarray, crossings: np.ndarray) -> float:
+    """Mean over the window of a per-step series (constant over each Euler step)."""
+    integral = np.concatenate([[0.0], np.cumsum(series)]) * traj.params.dt
+    start, stop = np.interp(crossings[[0, -1]], traj.time, integral)
+    return float((stop - start) / (crossings[-1] - crossings[0]))
+
+
+def forward_backward(x: np.ndarray) -> tuple[float, float]:
+    """Total forward and backward motion along a sampled coordinate x.
+
+    The sum of the positive increments of x and the sum of the magnitudes of its
+    negative ones: their difference is x[-1] - x[0], and for an x that rises once and
+    falls once they are the forward and the backward excursion.
+    """
+    dx = np.diff(x)
+    return float(dx[dx > 0].sum()), float(-dx[dx < 0].sum())
+
+
+def stroke_period(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """Stroke period T: the mean spacing of the window's crossings."""
+    c = _crossings(traj, transient)
+    return float((c[-1] - c[0]) / (len(c) - 1))
+
+
+def speed(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """Stroke-averaged speed v = (x1(t_a + nT) - x1(t_a)) / nT over the window's n periods."""
+    c = _crossings(traj, transient)
+    start, stop = np.interp(c[[0, -1]], traj.time, traj.positions[:, 0, 0])
+    return float((stop - start) / (c[-1] - c[0]))
+
+
+def fitness(traj: Trajectory) -> float:
+    """Training fitness (x1(T_T) - x1(0)) / T_T over the whole trajectory."""
+    return float((traj.positions[-1, 0, 0] - traj.positions[0, 0, 0]) / traj.time[-1])
+
+
+def power(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """Stroke-averaged power P: the window mean of sum_i v_i . F_i."""
+    return _window_mean(traj, np.einsum("nbd,nbd->n", traj.velocities, traj.forces), _crossings(traj, transient))
+
+
+def power_ratio(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """P / P0, P0 the power of three non-interacting beads each dragged with f_max."""
+    return power(traj, transient) / traj.params.P0
+
+
+def efficiency(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """Hydrodynamic efficiency 6 pi eta v^2 sum_i R_i / P."""
+    p = traj.params
+    return 6 * math.pi * p.eta * speed(traj, transient) ** 2 * float(p.radii.sum()) / power(traj, transient)
+
+
+def force_dipole(traj: Trajectory) -> np.ndarray:
+    """Force dipole p(t) = F_1 . (r_1 - (r_2 + r_3)/2) at every step, shape (steps,); positive = pusher."""
+    r = traj.positions[:-1]
+    return np.einsum("nd,nd->n", traj.forces[:, 0], r[:, 0] - (r[:, 1] + r[:, 2]) / 2)
+
+
+def dipole_mean(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+    """Stroke average of the force dipole p(t) (positive: pusher, negative: puller)."""
+    return _window_mean(traj, force_dipole(traj), _crossings(traj, transient))
+
+
+def stroke_distances(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tuple[float, float]:
+    """(d_power, d_recov): the body's forward and backward motion per period.
+
+    d_power is the sum of the positive increments of x1(t) over the window, d_recov the
+    sum of the magnitudes of its negative increments (see `forward_backward`), each
+    divided by the number of periods: d_power - d_recov = v T exactly, and for a
+    one-step-back-two-steps-forward x1(t) they are the forward and backward excursions.
+    """
+    c = _crossings(traj, transient)
+    t = traj.time
+    inside = (t > c[0]) & (t < c[-1])
+    x1 = np.interp(np.concatenate([c[:1], t[inside], c[-1:]]), t, traj.positions[:, 0, 0])
+    forward, backward = forward_backward(x1)
+    return forward / (len(c) - 1), backward / (len(c) - 1)
+
+
+def stroke_metrics(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> dict[str, float]:
+    """All metrics of a stroke as plain floats (simulation units); `periods` is the window's period count."""
+    period = stroke_period(traj, transient)
+    d_power, d_recov = stroke_distances(traj, transient)
+    return {
+        "rb": float(traj.params.R_b),
+        "steps": traj.steps,
+        "dt": float(traj.params.dt),
+        "periods": len(_crossings(traj, transient)) - 1,
+        "period": period,
+        "frequency": 1 / period,
+        "speed": speed(traj, transient),
+        "fitness": fitness(traj),
+        "power": power(traj, transient),
+        "power_ratio": power_ratio(traj, transient),
+        "efficiency": efficiency(traj, transient),
+        "dipole_mean": dipole_mean(traj, transient),
+        "d_power": d_power,
+        "d_recov": d_recov,
+    }

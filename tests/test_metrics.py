@@ -1,0 +1,176 @@
+"""Stroke metrics: each on a synthetic trajectory with a closed-form answer, then on a real stroke."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from biflag import metrics
+from biflag.model import Trajectory, simulate
+from biflag.params import Params
+from biflag.policies import sign_policy
+
+PARAMS = Params()
+PERIOD = 30.7  # about 313 steps of dt = 0.098: not commensurate with the time step
+OMEGA = 2 * math.pi / PERIOD
+STEPS = 4000
+TRANSIENT = 500
+T = np.arange(STEPS + 1) * PARAMS.dt
+X0, DX, PHI, H = 9.0, 2.0, 0.7, 2.0  # flagella at x1 + (X0 + DX cos(wt + PHI), +-H)
+V, A, PSI = 0.05, 1.5, 0.3  # x1 = V t + A sin(wt + PSI): one step back, two forward
+
+
+def synthetic(coef: np.ndarray, x1_drift: float = V, amplitude: float = A) -> Trajectory:
+    """A stroke with closed-form metrics (not a solution of the model: the metrics only read arrays).
+
+    Body at (x1(t), 0), flagella at x1 + (X(t), +-H), so l12 = l13 = sqrt(X^2 + H^2) has the
+    period PERIOD. Bead velocities (a cos wt, b sin wt) and forces (c cos wt + f, e sin wt)
+    per bead, coefficients coef[i] = (a, b, c, e, f).
+    """
+    x1 = x1_drift * T + amplitude * np.sin(OMEGA * T + PSI)
+    X = X0 + DX * np.cos(OMEGA * T + PHI)
+    pos = np.zeros((STEPS + 1, 3, 2))
+    pos[:, :, 0] = x1[:, None]
+    pos[:, 1:, 0] += X[:, None]
+    pos[:, 1, 1], pos[:, 2, 1] = H, -H
+    c, s = np.cos(OMEGA * T[:-1])[:, None], np.sin(OMEGA * T[:-1])[:, None]
+    a, b, cx, ey, f = coef.T
+    vel = np.stack([a * c, b * s], axis=-1)
+    force = np.stack([cx * c + f, ey * s], axis=-1)
+    return Trajectory(PARAMS, pos, vel, force, np.zeros((STEPS, 3)))
+
+
+@pytest.fixture
+def coef(rng: np.random.Generator) -> np.ndarray:
+    return rng.normal(size=(3, 5))
+
+
+@pytest.fixture
+def traj(coef: np.ndarray) -> Trajectory:
+    return synthetic(coef)
+
+
+def exact_power(coef: np.ndarray) -> float:
+    """Period mean of sum_i v_i . F_i = sum_i (a c + b e) / 2."""
+    a, b, c, e, _ = coef.T
+    return float(np.sum(a * c + b * e) / 2)
+
+
+def test_period_and_frequency(traj: Trajectory) -> None:
+    m = metrics.stroke_metrics(traj, TRANSIENT)
+    # crossing times are interpolated linearly near the signal's inflection points
+    assert m["period"] == pytest.approx(PERIOD, rel=1e-7)
+    assert m["frequency"] == pytest.approx(1 / PERIOD, rel=1e-7)
+    whole = math.floor((STEPS - TRANSIENT) * PARAMS.dt / PERIOD)
+    assert m["periods"] in {whole - 1, whole}
+
+
+def test_speed_ignores_the_oscillation(traj: Trajectory) -> None:
+    assert metrics.speed(traj, TRANSIENT) == pytest.approx(V, rel=1e-5)
+
+
+def test_fitness_over_the_whole_trajectory(traj: Trajectory) -> None:
+    total = STEPS * PARAMS.dt
+    expected = V + A * (math.sin(OMEGA * total + PSI) - math.sin(PSI)) / total
+    assert metrics.fitness(traj) == pytest.approx(expected, rel=1e-12)
+
+
+def test_power_ratio_and_efficiency(traj: Trajectory, coef: np.ndarray) -> None:
+    P = exact_power(coef)
+    P0 = PARAMS.f_max**2 / (6 * math.pi * PARAMS.eta) * (1 / PARAMS.R_b + 2 / PARAMS.R_f)
+    m = metrics.stroke_metrics(traj, TRANSIENT)
+    assert m["power"] == pytest.approx(P, rel=1e-5)
+    assert m["power_ratio"] == pytest.approx(P / P0, rel=1e-5)
+    eff = 6 * math.pi * PARAMS.eta * V**2 * (PARAMS.R_b + 2 * PARAMS.R_f) / P
+    assert m["efficiency"] == pytest.approx(eff, rel=1e-4)
+
+
+def test_force_dipole(traj: Trajectory, coef: np.ndarray) -> None:
+    # F_1 = (c cos wt + f, e sin wt), r_1 - (r_2 + r_3)/2 = (-X, 0)
+    c, f = coef[0, 2], coef[0, 4]
+    X = X0 + DX * np.cos(OMEGA * T[:-1] + PHI)
+    np.testing.assert_allclose(metrics.force_dipole(traj), -(c * np.cos(OMEGA * T[:-1]) + f) * X, rtol=1e-12)
+    expected = -(f * X0 + c * DX * math.cos(PHI) / 2)
+    assert metrics.dipole_mean(traj, TRANSIENT) == pytest.approx(expected, rel=1e-5)
+
+
+def test_pusher_dipole_is_positive() -> None:
+    """Flagella ahead of the body (+x) pushed forward, body pushed backward: extensile, p > 0."""
+    coef = np.zeros((3, 5))
+    coef[:, 4] = [-2.0, 1.0, 1.0]
+    assert metrics.dipole_mean(synthetic(coef), TRANSIENT) == pytest.approx(2 * X0, rel=1e-5)
+
+
+def test_stroke_distances_of_a_sinusoid_with_drift(traj: Trajectory) -> None:
+    # x1' = V + A w cos(phase) < 0 for phase in (p0, 2 pi - p0): the backward excursion
+    p0 = math.acos(-V / (A * OMEGA))
+    d_recov = 2 * A * math.sin(p0) - V * (2 * math.pi - 2 * p0) / OMEGA
+    d_power, d_recov_found = metrics.stroke_distances(traj, TRANSIENT)
+    # sampled extrema miss the true ones by O((w dt)^2)
+    assert d_recov_found == pytest.approx(d_recov, rel=2e-4)
+    assert d_power == pytest.approx(d_recov + V * PERIOD, rel=2e-4)
+
+
+def test_forward_backward_of_monotone_pieces() -> None:
+    x = np.array([0.0, -1.0, -1.5, 1.0, 3.0, 2.0])
+    assert metrics.forward_backward(x) == (4.5, 2.5)
+
+
+def test_no_backward_motion_without_recovery(coef: np.ndarray) -> None:
+    d_power, d_recov = metrics.stroke_distances(synthetic(coef, amplitude=0.5 * V / OMEGA), TRANSIENT)
+    assert d_recov == 0.0
+    assert d_power == pytest.approx(V * PERIOD, rel=1e-5)
+
+
+def test_rejects_non_periodic_and_short_strokes(traj: Trajectory) -> None:
+    still = dataclasses.replace(traj, positions=np.broadcast_to(traj.positions[:1], traj.positions.shape))
+    with pytest.raises(ValueError, match="not periodic or the trajectory is too short"):
+        metrics.stroke_period(still, TRANSIENT)
+    with pytest.raises(ValueError, match="found 1 whole stroke periods"):
+        metrics.speed(traj, STEPS - round(1.9 * PERIOD / PARAMS.dt))
+    with pytest.raises(ValueError, match="transient"):
+        metrics.power(traj, STEPS)
+
+
+@pytest.fixture(scope="module")
+def real() -> Trajectory:
+    return simulate(sign_policy(-5, 8, 1.5), Params(R_b=5), 13000)
+
+
+def test_real_stroke_is_consistent(real: Trajectory) -> None:
+    m = metrics.stroke_metrics(real)
+    assert {
+        "rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
+        "dipole_mean", "d_power", "d_recov",
+    } <= m.keys()
+    assert all(type(value) is float for value in m.values())
+    assert (m["rb"], m["steps"], m["dt"]) == (5.0, 13000.0, real.params.dt)
+    assert m["frequency"] == 1 / m["period"]
+    assert m["d_power"] - m["d_recov"] == pytest.approx(m["speed"] * m["period"], rel=1e-9)
+    assert m["d_power"] > m["d_recov"] > 0  # one step back, two steps forward
+    assert m["power"] > 0
+    p = real.params
+    assert m["efficiency"] == pytest.approx(6 * math.pi * p.eta * m["speed"] ** 2 * p.radii.sum() / m["power"])
+    assert m["power_ratio"] == pytest.approx(m["power"] / p.P0)
+    # the training fitness includes the transient and partial periods, but T_T >> T
+    assert m["fitness"] == pytest.approx(m["speed"], rel=0.1)
+
+
+def test_real_stroke_is_periodic_with_the_found_period(real: Trajectory) -> None:
+    """x1(t0 + nT) - x1(t0) = v nT for every t0 of a periodic stroke.
+
+    The discrete sign switching makes single periods jitter by about a time step (up to
+    2 % in one period's displacement); over n = 5 periods that is diluted five-fold.
+    """
+    m = metrics.stroke_metrics(real)
+    t0 = real.time[metrics.DEFAULT_TRANSIENT] + np.linspace(0, 5 * m["period"], 37)
+    x0, x1 = np.interp([t0, t0 + 5 * m["period"]], real.time, real.positions[:, 0, 0])
+    np.testing.assert_allclose((x1 - x0) / (5 * m["period"]), m["speed"], rtol=0.01)
+    # and the power is the plain sample mean over those periods, to O(1/samples)
+    vF = np.einsum("nbd,nbd->n", real.velocities, real.forces)
+    n0 = metrics.DEFAULT_TRANSIENT
+    n_period = round(m["period"] / real.params.dt)
+    assert m["power"] == pytest.approx(vF[n0 : n0 + 10 * n_period].mean(), rel=0.01)

@@ -1,0 +1,80 @@
+import json
+
+import neat
+import numpy as np
+import pytest
+
+from biflag.policies import OUTPUTS, active_forces, compile_genome, compile_network, sign_policy
+from biflag.storage import genome_from_dict, genome_to_dict
+
+F_MAX = 10.0
+
+
+def _compiled_forces(policy, lengths):
+    fa = np.empty(3)
+    buf = np.empty(policy.buffer_size)
+    active_forces(policy.kind, policy.ints, 0, policy.floats, 0, F_MAX, *lengths, buf, fa)
+    return fa
+
+
+@pytest.mark.parametrize("mode", ["S", "N"])
+def test_compiled_network_equals_neat_python_activate(evolved, rng, mode):
+    genomes, config = evolved[mode]
+    hidden = [len(g.nodes) - OUTPUTS[mode] for g in genomes]
+    disabled = sum(not c.enabled for g in genomes for c in g.connections.values())
+    assert max(hidden) >= 2 and disabled > 0  # the sample really has structure to get wrong
+    for genome in genomes:
+        net = neat.nn.FeedForwardNetwork.create(genome, config)
+        policy = compile_genome(genome, config, mode)
+        for lengths in rng.uniform(2, 25, size=(20, 3)):
+            out = net.activate(list(lengths))
+            expected = F_MAX * np.array(out if mode == "N" else [out[0], out[0], out[1]])
+            np.testing.assert_allclose(_compiled_forces(policy, lengths), expected, rtol=0, atol=1e-12)
+
+
+def test_dangling_nodes_and_unreachable_outputs(evolved):
+    """A hidden node feeding nothing is pruned; an output with no inputs is tanh(bias)."""
+    genomes, config = evolved["N"]
+    data = genome_to_dict(genomes[0])
+    data["nodes"] += [{"key": 999, "bias": 3.0, "response": 1.0, "activation": "tanh", "aggregation": "sum"}]
+    data["connections"] = [c for c in data["connections"] if c["out"] != 2]
+    data["connections"].append({"in": -1, "out": 999, "weight": 1.0, "enabled": True, "innovation": 10**6})
+    genome = genome_from_dict(data)
+    net = neat.nn.FeedForwardNetwork.create(genome, config)
+    lengths = [9.0, 9.5, 7.0]
+    np.testing.assert_allclose(_compiled_forces(compile_genome(genome, config, "N"), lengths),
+                               F_MAX * np.array(net.activate(lengths)), atol=1e-12)
+    bias = genome.nodes[2].bias
+    assert _compiled_forces(compile_genome(genome, config, "N"), lengths)[2] == pytest.approx(
+        F_MAX * np.tanh(np.clip(2.5 * bias, -60, 60)))
+
+
+def test_saturated_tanh_is_exactly_one():
+    for x in np.linspace(20.0, 60.0, 200):
+        assert np.tanh(x) == 1.0 and np.tanh(-x) == -1.0
+
+
+def test_sign_policy_follows_the_paper_in_our_convention():
+    pol = sign_policy(l_a=-5.0, l_b=8.0, c_a=1.5)
+    # l23 - c_a l12 - l_a = 4 - 15 + 5 < 0 -> body arms extend; l12 = 10 > l_b -> f23 extends
+    assert list(_compiled_forces(pol, [10.0, 10.0, 4.0])) == [F_MAX, F_MAX, F_MAX]
+    # l23 - c_a l12 - l_a = 14 - 10.5 + 5 > 0 -> contract; l12 = 7 < l_b -> f23 contracts
+    assert list(_compiled_forces(pol, [7.0, 7.0, 14.0])) == [-F_MAX, -F_MAX, -F_MAX]
+    with pytest.raises(ValueError, match="finite"):
+        sign_policy(float("nan"), 1.0, 1.0)
+
+
+def test_mode_and_output_count_must_agree(evolved):
+    genomes, config = evolved["N"]
+    with pytest.raises(ValueError, match="mode S needs 3 inputs and 2 outputs"):
+        compile_network(neat.nn.FeedForwardNetwork.create(genomes[0], config), "S")
+    with pytest.raises(ValueError, match="unknown mode"):
+        compile_genome(genomes[0], config, "X")
+
+
+def test_genome_json_round_trip_is_exact(evolved):
+    genomes, config = evolved["N"]
+    for genome in genomes:
+        back = genome_from_dict(json.loads(json.dumps(genome_to_dict(genome))))
+        assert genome_to_dict(back) == genome_to_dict(genome)
+        assert back.distance(genome, config.genome_config) == 0.0

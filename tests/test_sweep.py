@@ -1,0 +1,48 @@
+import os
+import signal
+
+import pytest
+from dask.distributed import Client, LocalCluster, as_completed
+
+from biflag.sweep import run_summary, run_sweep, submit, summary_table, sweep_specs
+from biflag.training import train
+
+RUN = dict(generations=25, population=30, steps=3000)
+
+
+@pytest.fixture
+def client():
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as c:
+            yield c
+
+
+def test_sweep_survives_a_killed_worker_and_matches_serial_runs(tmp_path, client):
+    specs = sweep_specs([4.0, 6.0], ["S", "N"], 2, **RUN)
+    futures = submit(client, specs, tmp_path / "dask")
+    done = as_completed(futures)
+    next(done)  # one run finished; the others are queued or mid-run
+    pids = client.run(os.getpid)
+    victim = next(iter(pids.values()))
+    os.kill(victim, signal.SIGKILL)
+    rows = {(r["rb"], r["mode"], r["seed"]): r for r in client.gather(futures)}
+    assert len(rows) == 8
+    for spec in specs:
+        serial = run_summary(train(spec, tmp_path / "serial", progress=False))
+        parallel = rows[(spec.rb, spec.mode, spec.seed)]
+        assert {k: v for k, v in parallel.items() if k != "wall_time_s"} == {
+            k: v for k, v in serial.items() if k != "wall_time_s"
+        }
+        history = (tmp_path / "serial" / spec.name / "history.csv").read_text()
+        assert history == (tmp_path / "dask" / spec.name / "history.csv").read_text()
+
+
+def test_finished_runs_are_skipped_and_summarised(tmp_path, client):
+    specs = sweep_specs([5.0], ["S"], 2, **{**RUN, "generations": 3, "steps": 300})
+    first = run_sweep(specs, tmp_path, client, progress=False)
+    stamp = (tmp_path / specs[0].name / "history.csv").stat().st_mtime_ns
+    second = run_sweep(specs, tmp_path, client, progress=False)
+    assert first == second
+    assert (tmp_path / specs[0].name / "history.csv").stat().st_mtime_ns == stamp
+    table = summary_table(first)
+    assert "5" in table.splitlines()[1] and f"{max(r['final_best'] for r in first):.6f}" in table

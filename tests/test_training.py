@@ -1,0 +1,122 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from importlib.resources import files
+
+import numpy as np
+import pytest
+
+from biflag.policies import compile_genome
+from biflag.model import population_displacements
+from biflag.storage import load_genome, read_csv
+from biflag.training import RunError, RunSpec, generation_start, load_config, train
+
+SMALL = dict(rb=5.0, generations=12, population=30, steps=400)
+
+
+def _files(folder):
+    return {name: (folder / name).read_text() for name in ("history.csv", "best_genome.json")}
+
+
+def test_configs_differ_only_in_output_count():
+    s = (files("biflag") / "configs" / "neat_S.ini").read_text().splitlines()
+    n = (files("biflag") / "configs" / "neat_N.ini").read_text().splitlines()
+    diff = [(a, b) for a, b in zip(s, n) if a != b]
+    assert len(s) == len(n) and len(diff) == 2
+    assert diff[1] == ("num_outputs             = 2", "num_outputs             = 3")
+
+
+@pytest.mark.parametrize("mode", ["S", "N"])
+def test_short_run_learns(tmp_path, mode):
+    folder = train(RunSpec(rb=5.0, mode=mode, seed=0, generations=40, population=60, steps=3000), tmp_path,
+                   progress=False)
+    best = [float(r["best"]) for r in read_csv(folder / "history.csv")]
+    assert len(best) == 40
+    assert best[-1] > 1.5 * max(best[:3])
+
+
+def test_same_seed_same_run_bit_for_bit(tmp_path):
+    a = train(RunSpec(mode="N", seed=4, **SMALL), tmp_path / "a", progress=False)
+    b = train(RunSpec(mode="N", seed=4, **SMALL), tmp_path / "b", progress=False)
+    c = train(RunSpec(mode="N", seed=5, **SMALL), tmp_path / "c", progress=False)
+    assert _files(a) == _files(b)
+    assert _files(a) != _files(c)
+
+
+def test_checkpointing_changes_nothing(tmp_path):
+    spec = RunSpec(mode="S", seed=2, **SMALL)
+    a = train(spec, tmp_path / "a", progress=False, checkpoint_every=1)
+    b = train(spec, tmp_path / "b", progress=False, checkpoint_every=100)
+    assert _files(a) == _files(b)
+
+
+def test_recorded_best_fitness_is_reproduced_from_its_generation(tmp_path):
+    spec = RunSpec(mode="N", seed=1, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    record = json.loads((folder / "best_genome.json").read_text())
+    policy = compile_genome(load_genome(folder / "best_genome.json"), load_config("N"), "N")
+    disp = population_displacements([policy], spec.params, generation_start(spec, record["generation"]), spec.steps)
+    assert disp[0] / (spec.steps * spec.params.dt) == record["fitness"]
+    assert record["mode"] == "N" and record["rb"] == 5.0
+
+
+_TRAIN = (
+    "import sys; from pathlib import Path; from biflag.training import RunSpec, train; "
+    "train(RunSpec(rb=5.0, mode='N', seed=3, generations=60, population=30, steps=4000), "
+    "Path(sys.argv[1]), resume=True, progress=False, checkpoint_every=3)"
+)
+
+
+def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path):
+    spec = RunSpec(rb=5.0, mode="N", seed=3, generations=60, population=30, steps=4000)
+    reference = train(spec, tmp_path / "ref", progress=False, checkpoint_every=3)
+    out = tmp_path / "killed"
+    checkpoint = out / spec.name / "checkpoint.pkl"
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        proc = subprocess.Popen([sys.executable, "-c", _TRAIN, str(out)])
+        deadline = time.time() + 60
+        while not checkpoint.exists() and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(rng.uniform(0.0, 0.3))
+        os.kill(proc.pid, signal.SIGKILL)
+        assert proc.wait() == -signal.SIGKILL  # killed mid-run, not after finishing
+    subprocess.run([sys.executable, "-c", _TRAIN, str(out)], check=True)
+    assert _files(out / spec.name) == _files(reference)
+    meta = json.loads((out / spec.name / "metadata.json").read_text())
+    assert meta["finished"] and meta["generations_done"] == 60
+
+
+def test_refuses_a_folder_with_different_parameters(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    before = _files(folder)
+    other = replace(spec, steps=500)  # same run folder name, other parameters
+    with pytest.raises(RunError, match="different parameters"):
+        train(other, tmp_path, resume=True, progress=False)
+    with pytest.raises(RunError, match="--resume"):
+        train(spec, tmp_path, progress=False)
+    assert _files(folder) == before
+
+
+def test_corrupt_checkpoint_is_reported_and_kept(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    folder = train(spec, tmp_path, progress=False, checkpoint_every=5)
+    (folder / "checkpoint.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(RunError, match="corrupt"):
+        train(spec, tmp_path, resume=True, progress=False)
+    assert (folder / "checkpoint.pkl").read_bytes() == b"not a pickle"
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"mode": "X"}, "unknown mode"), ({"population": 0}, "population"), ({"generations": -1}, "generations"),
+     ({"rb": 0.5}, "must exceed")],
+)
+def test_bad_specs(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RunSpec(**{**dict(rb=5.0, mode="S", seed=0), **kwargs})

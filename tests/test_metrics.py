@@ -146,8 +146,8 @@ def test_real_stroke_is_consistent(real: Trajectory) -> None:
         "rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
         "dipole_mean", "d_power", "d_recov",
     } <= m.keys()
-    assert all(type(value) is float for value in m.values())
-    assert (m["rb"], m["steps"], m["dt"]) == (5.0, 13000.0, real.params.dt)
+    assert all(type(value) is (int if key in ("steps", "periods") else float) for key, value in m.items())
+    assert (m["rb"], m["steps"], m["dt"]) == (5.0, 13000, real.params.dt)
     assert m["frequency"] == 1 / m["period"]
     assert m["d_power"] - m["d_recov"] == pytest.approx(m["speed"] * m["period"], rel=1e-9)
     assert m["d_power"] > m["d_recov"] > 0  # one step back, two steps forward

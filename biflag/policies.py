@@ -5,9 +5,9 @@ loop, and the population call over many swimmers each with its own network, can
 evaluate it without Python objects. Two kinds exist:
 
 * NETWORK: a neat-python feed-forward network, compiled from the `node_evals` that
-  neat-python's own `FeedForwardNetwork.create` builds (so node order, pruning of
-  dangling nodes and summation order are neat-python's, and `active_forces` matches
-  `FeedForwardNetwork.activate` to rounding).
+  neat-python's own `FeedForwardNetwork.create` builds (so node order and the pruning
+  of dangling nodes are neat-python's); `active_forces` matches
+  `FeedForwardNetwork.activate` to rounding (tested to 1e-12).
 * SIGN: the paper's approximate analytic policy (Sec. 4.4) in our sign convention
   (positive = extension): f12 = f13 = -f_max sign(l23 - c_a l12 - l_a),
   f23 = +f_max sign(l12 - l_b).
@@ -15,10 +15,12 @@ evaluate it without Python objects. Two kinds exist:
 Network outputs are multiplied by f_max. Mode S has two outputs (f_bf = f12 = f13,
 f23), mode N three (f12, f13, f23).
 
-Integer layout of a NETWORK: [n_nodes, out12, out13, out23, ptr[0..n_nodes], src[...]]
-where buffer slots 0..2 hold the inputs and slot 3 + i node i (in evaluation order);
-node i sums weight * buffer[src] over connections ptr[i]..ptr[i+1]-1.
-Float layout: [bias[n_nodes], response[n_nodes], weight[n_conn]].
+Layout of a NETWORK with n evaluated nodes. Scratch buffer: slots 0..2 hold the inputs
+(l12, l13, l23), slot 3 + i node i in evaluation order, slot 3 + n a constant 0.
+ints = [n, slot of f12, slot of f13, slot of f23]; floats = [bias(n), response(n),
+then row i of a dense lower-triangular weight matrix: 3 + i weights, one per slot
+before node i]. Dense rows cost a few multiply-adds of zeros but give every node a
+fixed-length loop, with no indirection.
 """
 
 from __future__ import annotations
@@ -37,7 +39,6 @@ NETWORK = 0
 SIGN = 1
 N_INPUTS = 3
 OUTPUTS = {"S": 2, "N": 3}
-_HEADER = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,19 +87,20 @@ def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
     outs = [slot.get(key, zero_slot) for key in net.output_nodes]
     arms = outs if mode == "N" else [outs[0], outs[0], outs[1]]
 
-    ptr, src, bias, response, weight = [0], [], [], [], []
-    for node, act, agg, b, r, links in net.node_evals:
+    n = len(net.node_evals)
+    bias, response, rows = [], [], []
+    for i, (node, act, agg, b, r, links) in enumerate(net.node_evals):
         if act is not tanh_activation or agg is not sum_aggregation:
             raise ValueError(f"node {node}: only tanh activation with sum aggregation is compiled")
+        row = np.zeros(N_INPUTS + i)  # node i reads the inputs and the nodes before it
         for key, w in links:
-            src.append(slot[key])
-            weight.append(w)
-        ptr.append(len(src))
+            row[slot[key]] += w
+        rows.append(row)
         bias.append(b)
         response.append(r)
-    ints = np.array([len(net.node_evals), *arms, *ptr, *src], dtype=np.int64)
-    floats = np.array([*bias, *response, *weight], dtype=float)
-    return Policy(NETWORK, ints, floats)
+    ints = np.array([n, *arms], dtype=np.int64)
+    floats = np.concatenate([bias, response, *rows]) if n else np.zeros(0)
+    return Policy(NETWORK, ints, floats.astype(float))
 
 
 def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Policy:
@@ -106,20 +108,26 @@ def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -
     return compile_network(neat.nn.FeedForwardNetwork.create(genome, config), mode)
 
 
-#: Beyond |x| = 20, libm's tanh(x) is exactly +-1.0 in double precision (1 - tanh x ~ 2 e^{-2x}
-#: < 2^-54 from x ~ 19.06 on), so skipping the call there changes no bit.
+#: Beyond |x| = 20, tanh(x) is exactly +-1.0 in double precision (1 - tanh x ~ 2 e^{-2x}
+#: < 2^-54 from x ~ 19.06 on), so returning it directly changes no bit.
 _TANH_SATURATED = 20.0
 
 
 @jit_inline
 def _neat_tanh(z: float) -> float:
-    """neat-python's tanh activation: tanh(2.5 z) with 2.5 z clamped to [-60, 60]."""
+    """neat-python's tanh activation, tanh(2.5 z) with 2.5 z clamped to [-60, 60].
+
+    Computed as (1 - e)/(1 + e) with e = exp(-2|x|): within 2e-16 of libm's tanh
+    and about a third cheaper, in the loop that dominates training.
+    """
     x = 2.5 * z
     if x > _TANH_SATURATED:
         return 1.0
     if x < -_TANH_SATURATED:
         return -1.0
-    return math.tanh(x)
+    e = math.exp(-2.0 * abs(x))
+    t = (1.0 - e) / (1.0 + e)
+    return t if x >= 0.0 else -t
 
 
 @jit_inline
@@ -149,13 +157,12 @@ def active_forces(
     buf[1] = l13
     buf[2] = l23
     buf[N_INPUTS + n] = 0.0
-    ptr = i0 + _HEADER
-    src = ptr + n + 1
-    weights = f0 + 2 * n
+    w = f0 + 2 * n
     for i in range(n):
         s = 0.0
-        for c in range(ints[ptr + i], ints[ptr + i + 1]):
-            s += buf[ints[src + c]] * floats[weights + c]
+        for j in range(N_INPUTS + i):
+            s += buf[j] * floats[w + j]
+        w += N_INPUTS + i
         buf[N_INPUTS + i] = _neat_tanh(floats[f0 + i] + floats[f0 + n + i] * s)
     fa[0] = f_max * buf[ints[i0 + 1]]
     fa[1] = f_max * buf[ints[i0 + 2]]

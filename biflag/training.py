@@ -192,6 +192,12 @@ def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -
     write_json(folder / "metadata.json", _metadata(spec, state, finished))
 
 
+def _finished(folder: Path) -> bool:
+    """Whether the run's files were written for its last generation."""
+    meta = folder / "metadata.json"
+    return meta.exists() and bool(read_json(meta).get("finished"))
+
+
 def _open_folder(folder: Path, spec: RunSpec, resume: bool) -> _State | None:
     """Check the run folder against the spec; return the checkpointed state when resuming."""
     spec_file = folder / "spec.json"
@@ -252,6 +258,8 @@ def _train_locked(
     spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
 ) -> Path:
     state = _open_folder(folder, spec, resume)
+    if state is not None and state.generation == spec.generations and _finished(folder):
+        return folder  # nothing to do, and nothing on disk is touched
     config = load_config(spec.mode, spec.population)
     if state is None:
         state = _State(neat.Population(config, seed=spec.seed))

@@ -1,10 +1,11 @@
 import json
+import math
 
 import neat
 import numpy as np
 import pytest
 
-from biflag.policies import OUTPUTS, active_forces, compile_genome, compile_network, sign_policy
+from biflag.policies import OUTPUTS, _neat_tanh, active_forces, compile_genome, compile_network, sign_policy
 from biflag.storage import genome_from_dict, genome_to_dict
 
 F_MAX = 10.0
@@ -49,9 +50,14 @@ def test_dangling_nodes_and_unreachable_outputs(evolved):
         F_MAX * np.tanh(np.clip(2.5 * bias, -60, 60)))
 
 
-def test_saturated_tanh_is_exactly_one():
-    for x in np.linspace(20.0, 60.0, 200):
-        assert np.tanh(x) == 1.0 and np.tanh(-x) == -1.0
+def test_neat_tanh_matches_neat_python_and_saturates_exactly():
+    from neat.activations import tanh_activation
+
+    for z in np.linspace(-30, 30, 20001):
+        assert abs(_neat_tanh(z) - tanh_activation(z)) < 5e-16
+    for x in np.linspace(20.0, 60.0, 200):  # where _neat_tanh stops computing, the formula gives exactly 1
+        e = math.exp(-2 * x)
+        assert (1 - e) / (1 + e) == 1.0
 
 
 def test_sign_policy_follows_the_paper_in_our_convention():

@@ -22,7 +22,7 @@ from biflag.model import Trajectory
 DEFAULT_TRANSIENT = 3000
 
 
-def _crossings(traj: Trajectory, transient: int) -> np.ndarray:
+def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     """Times where (l12 + l13)/2 crosses its post-transient mean upwards: the window's period ends.
 
     Crossing times are interpolated linearly between time steps. Raises ValueError
@@ -63,13 +63,13 @@ def forward_backward(x: np.ndarray) -> tuple[float, float]:
 
 def stroke_period(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
     """Stroke period T: the mean spacing of the window's crossings."""
-    c = _crossings(traj, transient)
+    c = stroke_crossings(traj, transient)
     return float((c[-1] - c[0]) / (len(c) - 1))
 
 
 def speed(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
     """Stroke-averaged speed v = (x1(t_a + nT) - x1(t_a)) / nT over the window's n periods."""
-    c = _crossings(traj, transient)
+    c = stroke_crossings(traj, transient)
     start, stop = np.interp(c[[0, -1]], traj.time, traj.positions[:, 0, 0])
     return float((stop - start) / (c[-1] - c[0]))
 
@@ -81,7 +81,7 @@ def fitness(traj: Trajectory) -> float:
 
 def power(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
     """Stroke-averaged power P: the window mean of sum_i v_i . F_i."""
-    return _window_mean(traj, np.einsum("nbd,nbd->n", traj.velocities, traj.forces), _crossings(traj, transient))
+    return _window_mean(traj, np.einsum("nbd,nbd->n", traj.velocities, traj.forces), stroke_crossings(traj, transient))
 
 
 def power_ratio(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
@@ -103,7 +103,7 @@ def force_dipole(traj: Trajectory) -> np.ndarray:
 
 def dipole_mean(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
     """Stroke average of the force dipole p(t) (positive: pusher, negative: puller)."""
-    return _window_mean(traj, force_dipole(traj), _crossings(traj, transient))
+    return _window_mean(traj, force_dipole(traj), stroke_crossings(traj, transient))
 
 
 def stroke_distances(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tuple[float, float]:
@@ -114,7 +114,7 @@ def stroke_distances(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tu
     divided by the number of periods: d_power - d_recov = v T exactly, and for a
     one-step-back-two-steps-forward x1(t) they are the forward and backward excursions.
     """
-    c = _crossings(traj, transient)
+    c = stroke_crossings(traj, transient)
     t = traj.time
     inside = (t > c[0]) & (t < c[-1])
     x1 = np.interp(np.concatenate([c[:1], t[inside], c[-1:]]), t, traj.positions[:, 0, 0])
@@ -130,7 +130,7 @@ def stroke_metrics(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> dict
         "rb": float(traj.params.R_b),
         "steps": traj.steps,
         "dt": float(traj.params.dt),
-        "periods": len(_crossings(traj, transient)) - 1,
+        "periods": len(stroke_crossings(traj, transient)) - 1,
         "period": period,
         "frequency": 1 / period,
         "speed": speed(traj, transient),

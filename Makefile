@@ -4,7 +4,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper bench train sweep clean
+NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
+EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
+SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
+
+.PHONY: test paper bench train sweep lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,9 +20,20 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-## make paper: regenerate every figure and number from data/ (never retrains)
-paper: $(STAMP)
-	$(BIN)/python -m biflag.paper
+## make paper: run every notebook (one target each, so make -j2 works) from data/; never retrains
+paper: $(EXECUTED)
+
+build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv) $(STAMP)
+	@mkdir -p $(@D)
+	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING $< $@
+
+## make lab: JupyterLab on the notebooks, from the project's environment
+lab: $(STAMP)
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/jupyter lab notebooks
+
+## make strip: remove outputs and papermill metadata from the notebook sources
+strip: $(STAMP)
+	$(BIN)/nbstripout --extra-keys "metadata.papermill cell.metadata.papermill" $(NOTEBOOKS)
 
 ## make bench: compiled kernel vs plain reference, per-generation time
 bench: $(STAMP)

@@ -1,4 +1,4 @@
-"""Command line: `biflag simulate | train | sweep | bench`.
+"""Command line: `biflag simulate | circular | train | sweep | bench`.
 
 Bad input ends with exit status 2 and a one-line message, never a traceback.
 """
@@ -62,6 +62,19 @@ def _simulate(args: argparse.Namespace) -> None:
     print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
 
 
+def _circular(args: argparse.Namespace) -> None:
+    from biflag.analysis.circular import circular_stroke
+
+    result = circular_stroke(args.rb, args.radius, tuple(args.center), args.period)
+    if args.json:
+        print(json.dumps(result))
+        return
+    u = Units()
+    print(f"circular stroke R_c = {args.radius:g}, centre ({args.center[0]:g}, {args.center[1]:g}), T = {args.period:g}")
+    print(f"speed v_c          {result['speed']:.5g}  ({u.um_per_s(result['speed']):.3g} um/s)")
+    print(f"d_power / d_recov  {result['d_power']:.4g} / {result['d_recov']:.4g}")
+
+
 def _train(args: argparse.Namespace) -> None:
     from biflag.training import RunSpec, train
 
@@ -105,6 +118,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
     sim.set_defaults(run=_simulate)
+
+    circ = sub.add_parser("circular", help="speed of a prescribed circular flagella stroke (paper Sec. 4.5)")
+    circ.add_argument("--rb", type=float, default=5.0)
+    circ.add_argument("--radius", type=float, required=True, help="circle radius R_c")
+    circ.add_argument("--center", type=float, nargs=2, required=True, metavar=("CX", "CY"),
+                      help="centre of the upper flagellum's circle relative to the body (lower one mirrored)")
+    circ.add_argument("--period", type=float, required=True, help="stroke period T")
+    circ.add_argument("--json", action="store_true")
+    circ.set_defaults(run=_circular)
 
     run_args = argparse.ArgumentParser(add_help=False)
     run_args.add_argument("--generations", type=int, default=2000)

@@ -60,3 +60,11 @@ def test_corrupt_genome_file_is_named(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "biflag.cli", "simulate", "--policy", "genome", "--genome", str(bad),
                            "--mode", "S"], capture_output=True, text=True)
     assert proc.returncode == 2 and str(bad) in proc.stderr
+
+
+def test_circular_json(capsys):
+    assert main(["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "55", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"speed", "d_power", "d_recov"} <= out.keys()
+    assert out["d_power"] - out["d_recov"] == pytest.approx(out["speed"] * 55, rel=1e-9)
+    assert main(["circular", "--rb", "5", "--radius", "-1", "--center", "9", "3.5", "--period", "55"]) == 2

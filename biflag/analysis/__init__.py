@@ -1,0 +1,1 @@
+"""What the paper's Results section computes: gaits, flows and dipoles, policy maps, the circular stroke."""

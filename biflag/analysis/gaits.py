@@ -1,0 +1,134 @@
+"""Swimming gaits (paper Sec. 4.1-4.2, figs. 2, A, 3, 4): bead paths, arm and force orbits, symmetry.
+
+A `Gait` is a simulated stroke cut to the whole periods after the transient, the
+same window as every stroke metric (`metrics.stroke_crossings`): bead positions in
+the lab frame and in the body frame, arm lengths l_ij(t), active forces f^a_ij(t),
+the closed orbits of one period in (l12, l13, l23) and (f12, f13, f23) space, the
+stroke metrics, and how far the stroke is from mirror symmetry about the swimming
+axis (paper: l12 ~ l13, x2 ~ x3, y2 ~ -y3 even for N swimmers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from biflag.metrics import DEFAULT_TRANSIENT, stroke_crossings, stroke_metrics
+from biflag.model import Trajectory, simulate
+from biflag.params import Params, Units
+from biflag.policies import Policy
+
+#: Steps of a gait simulation: the transient plus the training length N_t = 10^4.
+DEFAULT_STEPS = DEFAULT_TRANSIENT + 10_000
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2)))
+
+
+def _asymmetry(deviation: np.ndarray, signal: np.ndarray) -> float:
+    """RMS of a deviation from symmetry over the RMS oscillation of the signal it compares."""
+    return _rms(deviation) / _rms(signal - signal.mean())
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A stroke over the whole periods after the transient, in simulation units.
+
+    All arrays share the time axis `time`: every period boundary (upward crossing of
+    the mean of (l12 + l13)/2) and every time step strictly inside the window.
+    Positions are interpolated linearly at the boundaries; the active forces at any
+    time are those of the Euler step it falls in.
+    """
+
+    time: np.ndarray  # (n,)
+    positions: np.ndarray  # (n, 3, 2) lab frame
+    body_frame: np.ndarray  # (n, 3, 2) r_i - r_1, x axis along the mean swimming direction
+    arm_lengths: np.ndarray  # (n, 3) l12, l13, l23
+    active: np.ndarray  # (n, 3) f12, f13, f23
+    bounds: np.ndarray  # (periods + 1,) indices into time of the period boundaries
+    metrics: dict[str, float]
+
+    @classmethod
+    def from_trajectory(cls, traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> Gait:
+        """Cut a trajectory to its whole periods after `transient` steps."""
+        crossings = stroke_crossings(traj, transient)
+        t = traj.time
+        time = np.union1d(crossings, t[(t > crossings[0]) & (t < crossings[-1])])
+        step = np.clip(np.searchsorted(t, time, side="right") - 1, 0, traj.steps - 1)
+        w = ((time - t[step]) / traj.params.dt)[:, None, None]
+        positions = (1 - w) * traj.positions[step] + w * traj.positions[step + 1]
+        # Body frame: origin on the body, x axis along its net displacement over the window.
+        dx, dy = positions[-1, 0] - positions[0, 0]
+        angle = np.arctan2(dy, dx)
+        rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        body_frame = (positions - positions[:, :1]) @ rotation
+        d = positions[:, [0, 0, 1]] - positions[:, [1, 2, 2]]
+        return cls(
+            time=time,
+            positions=positions,
+            body_frame=body_frame,
+            arm_lengths=np.linalg.norm(d, axis=-1),
+            active=traj.active[step],
+            bounds=np.searchsorted(time, crossings),
+            metrics=stroke_metrics(traj, transient),
+        )
+
+    @property
+    def periods(self) -> int:
+        return len(self.bounds) - 1
+
+    def period(self, k: int = -1) -> slice:
+        """Index range of period k (negative: from the end), both boundaries included."""
+        k = range(self.periods)[k]
+        return slice(self.bounds[k], self.bounds[k + 1] + 1)
+
+    @property
+    def arm_orbit(self) -> np.ndarray:
+        """The closed orbit (l12, l13, l23) of the last period, shape (m, 3)."""
+        return self.arm_lengths[self.period()]
+
+    @property
+    def force_orbit(self) -> np.ndarray:
+        """The orbit (f12, f13, f23) of the last period, shape (m, 3)."""
+        return self.active[self.period()]
+
+    @property
+    def symmetry(self) -> dict[str, float]:
+        """Distances from mirror symmetry about the swimming axis over the window; 0 = symmetric.
+
+        Each is the RMS of a deviation divided by the RMS oscillation (about its mean)
+        of the quantity it compares, so 1 means an asymmetry as large as the stroke:
+        arms: l12 - l13 over l12; x: x2 - x3 over x2; y: y2 + y3 over y2 (body frame,
+        so a swimmer that swims straight but not along the lab x axis is not penalised).
+        """
+        x, y = self.body_frame[..., 0], self.body_frame[..., 1]
+        l12, l13 = self.arm_lengths[:, 0], self.arm_lengths[:, 1]
+        return {
+            "arms": _asymmetry(l12 - l13, l12),
+            "x": _asymmetry(x[:, 1] - x[:, 2], x[:, 1]),
+            "y": _asymmetry(y[:, 1] + y[:, 2], y[:, 1]),
+        }
+
+
+def gait(
+    policy: Policy, params: Params, steps: int = DEFAULT_STEPS, transient: int = DEFAULT_TRANSIENT,
+    pos0: np.ndarray | None = None, noise: float = 0.0, seed: int = 0,
+) -> Gait:
+    """Simulate a policy (arguments as `model.simulate`) and cut its stroke to whole periods."""
+    return Gait.from_trajectory(simulate(policy, params, steps, pos0, noise, seed), transient)
+
+
+def physical(metrics: dict[str, float], units: Units = Units()) -> dict[str, float]:
+    """The dimensional stroke metrics in the paper's physical units (Sec. 4.1: R_f = 1 um, f_max = 10 pN).
+
+    The dimensionless ones (power_ratio, efficiency) need no mapping.
+    """
+    return {
+        "period_s": units.seconds(metrics["period"]),
+        "frequency_hz": units.hertz(metrics["frequency"]),
+        "speed_um_s": units.um_per_s(metrics["speed"]),
+        "d_power_um": units.micrometres(metrics["d_power"]),
+        "d_recov_um": units.micrometres(metrics["d_recov"]),
+    }

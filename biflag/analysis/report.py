@@ -1,0 +1,69 @@
+"""The numbers the paper states in its text, next to ours, as a table (CSV and Markdown)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from biflag.params import Units
+from biflag.storage import write_atomic, write_csv
+
+COLUMNS = ["claim", "paper", "ours", "agrees"]
+
+
+def _at(rows: Sequence[Mapping], rb: float, mode: str) -> Mapping | None:
+    return next((r for r in rows if r["rb"] == rb and r["mode"] == mode), None)
+
+
+def paper_comparison(rows: Sequence[Mapping], circular: Mapping[float, float] | None = None) -> list[dict]:
+    """Claims of the paper's text checked against per-(R_b, mode) stroke metrics.
+
+    rows: dicts with rb, mode and the keys of metrics.stroke_metrics; circular:
+    R_b -> speed of the equivalent circular stroke. Claims whose data is absent are
+    reported as such rather than dropped.
+    """
+    u = Units()
+    table = []
+    for mode in ("S", "N"):
+        r = _at(rows, 5.0, mode)
+        f = u.hertz(r["frequency"]) if r else None
+        v = u.um_per_s(r["speed"]) if r else None
+        table.append({"claim": f"stroke frequency at R_b = 5 ({mode})", "paper": "~21 1/s",
+                      "ours": f"{f:.1f} 1/s" if r else "no data", "agrees": r is not None and 15 <= f <= 27})
+        table.append({"claim": f"swimming speed at R_b = 5 ({mode})", "paper": "~11 um/s",
+                      "ours": f"{v:.1f} um/s" if r else "no data", "agrees": r is not None and 8 <= v <= 14})
+    if rows:
+        eff = max(r["efficiency"] for r in rows)
+        table.append({"claim": "efficiency, largest over R_b and modes", "paper": "up to ~0.3 %",
+                      "ours": f"{100 * eff:.2f} %", "agrees": 0.15 <= 100 * eff <= 0.45})
+        dip = min(rows, key=lambda r: r["dipole_mean"])
+        table.append({"claim": "stroke-averaged dipole p_bar > 0 (pusher) for all R_b", "paper": "p_bar > 0",
+                      "ours": f"smallest p_bar {dip['dipole_mean']:+.3g} (R_b = {dip['rb']:g}, {dip['mode']})",
+                      "agrees": dip["dipole_mean"] > 0})
+        for mode in ("S", "N"):
+            by_rb = sorted((r["rb"], r["speed"]) for r in rows if r["mode"] == mode)
+            if len(by_rb) >= 3:
+                peak = max(by_rb, key=lambda x: x[1])[0]
+                table.append({"claim": f"speed peaks at intermediate R_b ({mode})", "paper": "local maximum",
+                              "ours": f"peak at R_b = {peak:g}",
+                              "agrees": by_rb[0][0] < peak < by_rb[-1][0]})
+    if circular:
+        s_rows = {r["rb"]: r["speed"] for r in rows if r["mode"] == "S"}
+        wins = {rb: s_rows[rb] > v for rb, v in circular.items() if rb in s_rows}
+        table.append({"claim": "RL (S) faster than the circular stroke for all R_b", "paper": "yes",
+                      "ours": ", ".join(f"R_b={rb:g}: {s_rows[rb] / circular[rb]:.2f}x" for rb in sorted(wins)),
+                      "agrees": bool(wins) and all(wins.values())})
+    return table
+
+
+def markdown(table: Sequence[Mapping]) -> str:
+    lines = ["| claim | paper | ours | agrees |", "|---|---|---|---|"]
+    lines += [f"| {r['claim']} | {r['paper']} | {r['ours']} | {'yes' if r['agrees'] else 'no'} |" for r in table]
+    return "\n".join(lines) + "\n"
+
+
+def write_table(table: Sequence[Mapping], folder: Path, name: str) -> None:
+    """folder/name.csv and folder/name.md."""
+    folder = Path(folder)
+    write_csv(folder / f"{name}.csv", list(table), COLUMNS)
+    write_atomic(folder / f"{name}.md", markdown(table))

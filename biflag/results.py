@@ -1,0 +1,130 @@
+"""Trained results in data/: shipping finished runs there, and loading them back.
+
+data/runs/<run>/ holds per run what `biflag train` wrote, minus the checkpoint (never
+shared) and the periodic genome snapshots: spec.json, config.ini, metadata.json,
+best_genome.json, final_genome.json (best of the last generation) and history.csv
+(fitness columns rounded to 7 significant digits, which keeps the whole sweep within
+the size budget of the repository). data/index.csv lists every run.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from biflag.model import Trajectory, simulate
+from biflag.policies import Policy, compile_genome
+from biflag.storage import genome_from_dict, read_csv, read_json, write_csv
+from biflag.sweep import INDEX_COLUMNS, run_summary
+from biflag.training import HISTORY_COLUMNS, RunSpec, generation_start, load_config
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+_ROUNDED = ("best", "mean", "std")
+
+
+class MissingResult(LookupError):
+    """data/ lacks a result that an analysis needs."""
+
+
+def ship(runs: Path, data: Path = DATA) -> list[dict]:
+    """Copy every finished run under `runs` into data/runs/ and rewrite data/index.csv."""
+    for folder in sorted(Path(runs).glob("rb*_seed*")):
+        meta = folder / "metadata.json"
+        if not meta.exists() or not read_json(meta)["finished"]:
+            continue
+        target = data / "runs" / folder.name
+        target.mkdir(parents=True, exist_ok=True)
+        for name in ("spec.json", "config.ini", "metadata.json", "best_genome.json"):
+            shutil.copy2(folder / name, target / name)
+        last = max((folder / "genomes").glob("gen_*.json"))
+        shutil.copy2(last, target / "final_genome.json")
+        rows = read_csv(folder / "history.csv")
+        for row in rows:
+            for key in _ROUNDED:
+                row[key] = f"{float(row[key]):.7g}"
+        write_csv(target / "history.csv", rows, HISTORY_COLUMNS)
+    index = [run_summary(f) for f in sorted((data / "runs").glob("rb*_seed*"))]
+    index.sort(key=lambda r: (r["rb"], r["mode"], r["seed"]))
+    write_csv(data / "index.csv", index, INDEX_COLUMNS)
+    return index
+
+
+@dataclass(frozen=True)
+class Run:
+    """One shipped training run."""
+
+    folder: Path
+
+    @property
+    def spec(self) -> dict:
+        return read_json(self.folder / "spec.json")
+
+    @property
+    def history(self) -> dict[str, np.ndarray]:
+        rows = read_csv(self.folder / "history.csv")
+        return {key: np.array([float(r[key]) for r in rows]) for key in HISTORY_COLUMNS}
+
+    @property
+    def best_record(self) -> dict:
+        return read_json(self.folder / "best_genome.json")
+
+    def policy(self) -> Policy:
+        """The best genome of the run, compiled."""
+        mode = self.spec["mode"]
+        return compile_genome(genome_from_dict(self.best_record), load_config(mode), mode)
+
+    def trajectory(self, steps: int = 13_000) -> Trajectory:
+        """The best genome swimming from the initial conditions its fitness was measured in.
+
+        The paper analyses the best policies "using the same conditions as in the RL
+        training runs"; the first 10^4 steps reproduce the recorded fitness exactly.
+        """
+        spec = RunSpec(**self.spec)
+        pos0 = generation_start(spec, self.best_record["generation"])
+        return simulate(self.policy(), spec.params, steps, pos0=pos0)
+
+
+def available(data: Path = DATA) -> list[tuple[float, str]]:
+    """The (R_b, mode) pairs with at least one shipped run."""
+    return sorted({(float(r["rb"]), r["mode"]) for r in read_csv(Path(data) / "index.csv")}) if (
+        Path(data) / "index.csv").exists() else []
+
+
+def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[float, str]]:
+    """The requested (R_b, mode) pairs that data/ holds; prints how to make the others."""
+    present = set(available(data))
+    wanted = [(float(rb), m) for rb in rbs for m in modes]
+    missing = [key for key in wanted if key not in present]
+    if missing:
+        print(f"{data} lacks runs for {', '.join(f'R_b={rb:g} {m}' for rb, m in missing)}: train them with "
+              "`make sweep` (or `biflag sweep --rb ... --mode ...`), then `python -m biflag.results runs`")
+    return [key for key in wanted if key in present]
+
+
+def runs(rb: float, mode: str, data: Path = DATA) -> list[Run]:
+    """All shipped runs of (R_b, mode), by seed; MissingResult if there are none."""
+    found = sorted(
+        (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_seed*")), key=lambda r: r.spec["seed"]
+    )
+    if not found:
+        raise MissingResult(
+            f"{data}/runs has no trained runs for R_b = {rb:g}, mode {mode}: train them with "
+            f"`biflag sweep --rb {rb:g} --mode {mode} --seeds 5 --out runs` (or `make sweep`), "
+            f"then ship them with `python -m biflag.results runs`"
+        )
+    return found
+
+
+def best_run(rb: float, mode: str, data: Path = DATA) -> Run:
+    """The run with the highest final best fitness (the paper analyses the best run)."""
+    return max(runs(rb, mode, data), key=lambda r: r.history["best"][-1])
+
+
+if __name__ == "__main__":
+    import sys
+
+    rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"))
+    print(f"shipped {len(rows)} runs into {DATA}")

@@ -1,0 +1,171 @@
+"""The equivalent circular stroke: force balance, zero area, reversal, centre construction, shoelace, compare()."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from biflag.analysis.circular import (
+    circle_center,
+    circle_kinematics,
+    circular_stroke,
+    compare,
+    enclosed_area,
+    mirrored,
+)
+from biflag.model import Trajectory, simulate
+from biflag.params import Params
+from biflag.policies import sign_policy
+
+PARAMS = Params(R_b=5)
+RADIUS, CENTER, PERIOD = 3.0, (7.5, 5.5), 50.0
+
+
+def ring(n: int, radius: float = 1.0, center: tuple[float, float] = (0.0, 0.0), sense: int = 1) -> np.ndarray:
+    """n points equispaced on a circle, traversed counter-clockwise (sense +1) or clockwise (-1), shape (n, 2)."""
+    phi = sense * 2 * np.pi * np.arange(n) / n
+    return np.asarray(center) + radius * np.column_stack([np.cos(phi), np.sin(phi)])
+
+
+@pytest.fixture(scope="module")
+def sign_stroke() -> Trajectory:
+    return simulate(sign_policy(-5, 8, 1.5), PARAMS, 13000)
+
+
+def test_solved_forces_sum_to_zero_and_the_stroke_swims_straight() -> None:
+    stroke = circle_kinematics(PARAMS, RADIUS, CENTER, PERIOD)
+    t = np.linspace(0, PERIOD, 37)
+    v1, F = stroke.solve(t)
+    assert np.abs(F).max() > 0.1
+    np.testing.assert_allclose(F.sum(axis=1), 0, atol=1e-13 * np.abs(F).max())
+    np.testing.assert_allclose(F[:, 2], F[:, 1] * [1, -1], rtol=1e-12, atol=1e-14)  # mirror-symmetric forces
+    np.testing.assert_allclose(v1[:, 1], 0, atol=1e-15)
+    # the prescribed velocities are the time derivatives of the prescribed positions
+    h = 1e-5
+    numeric = (stroke.position(t + h) - stroke.position(t - h)) / (2 * h)
+    np.testing.assert_allclose(stroke.velocity(t), numeric, atol=1e-8)
+
+
+def test_zero_radius_gives_no_motion_and_speed_scales_with_the_area() -> None:
+    assert circular_stroke(5, 0.0, CENTER, PERIOD)["speed"] == 0.0
+    small = [circular_stroke(5, r, CENTER, PERIOD)["speed"] / r**2 for r in (0.02, 0.04)]
+    assert small[0] > 0
+    assert small[1] == pytest.approx(small[0], rel=0.01)
+
+
+def test_back_and_forth_stroke_encloses_no_area_and_its_circle_does_not_swim() -> None:
+    """A synthetic stroke: body at rest, bead 2 sliding to and fro along a line, bead 3 its mirror image."""
+    steps, period = 4000, 300 * PARAMS.dt
+    t = np.arange(steps + 1) * PARAMS.dt
+    bead2 = np.array([8.0, 3.0]) + (2 * np.sin(2 * np.pi * t / period))[:, None] * np.array([1.0, 0.5])
+    positions = np.concatenate([np.zeros((steps + 1, 1, 2)), mirrored(bead2)], axis=1)
+    zeros = np.zeros((steps, 3, 2))
+    traj = Trajectory(PARAMS, positions, zeros, zeros, np.zeros((steps, 3)))
+    result = compare(traj, transient=500)
+    assert abs(result["rl"]["area"]) < 1e-12 and result["rl"]["radius"] < 1e-6
+    assert result["rl"]["period"] == pytest.approx(period, rel=1e-3)
+    assert result["circular"]["mean_l23"] == pytest.approx(6.0, rel=1e-12)  # 2 x 3.0, the line's mean height
+    assert result["circular"]["speed"] == pytest.approx(0, abs=1e-15)
+
+
+def test_reversing_the_rotation_reverses_the_swimming_direction() -> None:
+    ccw, cw = (circle_kinematics(PARAMS, RADIUS, CENTER, PERIOD, sense) for sense in (1, -1))
+    v_ccw, v_cw = ccw.mean_velocity(), cw.mean_velocity()
+    assert v_ccw[0] > 1e-4
+    np.testing.assert_allclose(v_cw, -v_ccw, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(cw.stroke_distances(), ccw.stroke_distances()[::-1], rtol=1e-10)
+    # circular_stroke picks the forward sense: counter-clockwise for the upper circle,
+    # clockwise for the lower one (the same stroke with beads 2 and 3 swapped)
+    upper, lower = (circular_stroke(5, RADIUS, (CENTER[0], y), PERIOD) for y in (CENTER[1], -CENTER[1]))
+    assert (upper["sense"], lower["sense"]) == (1, -1)
+    assert upper["speed"] == pytest.approx(v_ccw[0], rel=1e-12)
+    assert lower["speed"] == pytest.approx(upper["speed"], rel=1e-10)
+    # halving the period doubles the speed and leaves the distances per period unchanged
+    fast = circular_stroke(5, RADIUS, CENTER, PERIOD / 2)
+    assert fast["speed"] == pytest.approx(2 * upper["speed"], rel=1e-10)
+    assert fast["d_power"] == pytest.approx(upper["d_power"], rel=1e-10)
+
+
+@pytest.mark.parametrize(("radius", "mean_l23", "min_l12"), [(3.0, 11.6, 6.2), (0.5, 3.2, 9.0), (4.0, 20.0, 7.0)])
+def test_center_reproduces_mean_l23_and_min_l12(radius: float, mean_l23: float, min_l12: float) -> None:
+    cx, cy = circle_center(PARAMS, radius, mean_l23, min_l12)
+    assert cx > 0
+    n = 200_000
+    rel = circle_kinematics(PARAMS, radius, (cx, cy), PERIOD).position(np.arange(n) * (PERIOD / n))
+    assert np.linalg.norm(rel[:, 0] - rel[:, 1], axis=-1).mean() == pytest.approx(mean_l23, rel=1e-12)
+    assert np.linalg.norm(rel[:, 0], axis=-1).min() == pytest.approx(min_l12, abs=1e-8)
+
+
+def test_shoelace_area_of_a_sampled_circle() -> None:
+    for n in (3, 6, 50):  # a regular n-gon inscribed in the circle, exactly
+        assert enclosed_area(ring(n, 2.0, (4.0, -7.0))) == pytest.approx(n / 2 * 4.0 * math.sin(2 * math.pi / n))
+    path = ring(20_000, 2.5, (9.0, 6.0))
+    assert enclosed_area(path) == pytest.approx(math.pi * 2.5**2, rel=1e-7)
+    assert enclosed_area(np.vstack([path, path[:1]])) == pytest.approx(enclosed_area(path), rel=1e-14)
+    assert enclosed_area(ring(20_000, 2.5, sense=-1)) == pytest.approx(-math.pi * 2.5**2, rel=1e-7)
+    line = np.linspace([1.0, 2.0], [4.0, 3.0], 30)
+    assert enclosed_area(np.vstack([line, line[::-1]])) == pytest.approx(0, abs=1e-12)
+
+
+def test_compare_on_the_sign_policy_stroke(sign_stroke: Trajectory) -> None:
+    result = compare(sign_stroke)
+    rl, circ = result["rl"], result["circular"]
+    assert circ["speed"] > 0
+    for stroke in (rl, circ):
+        assert all(math.isfinite(stroke[k]) and stroke[k] > 0 for k in ("d_power", "d_recov"))
+        assert stroke["d_power"] - stroke["d_recov"] == pytest.approx(stroke["speed"] * stroke["period"], rel=1e-9)
+    # the circle has the stroke's area, mean l23, min l12 and period, and turns the same way
+    assert math.pi * rl["radius"] ** 2 == pytest.approx(abs(rl["area"]), rel=1e-12)
+    for key in ("area", "mean_l23", "min_l12", "period", "sense"):
+        assert circ[key] == pytest.approx(rl[key], rel=1e-12)
+    assert rl["sense"] == 1
+    # the paper's finding (fig. 2b, cmp): the simulated stroke outswims its circle, with larger d_power and d_recov
+    assert rl["speed"] > circ["speed"] and rl["d_power"] > circ["d_power"] and rl["d_recov"] > circ["d_recov"]
+    rl_path, circle_path = result["rl_path"], result["circle_path"]
+    assert rl_path.shape[1:] == circle_path.shape[1:] == (2, 2)
+    np.testing.assert_allclose(circle_path[-1], circle_path[0], atol=1e-12)
+    np.testing.assert_allclose(rl_path[-1], rl_path[0], atol=0.1)  # one period closes the path
+    np.testing.assert_allclose(rl_path[:, 1], rl_path[:, 0] * [1, -1], atol=1e-9)  # a mirror-symmetric stroke
+
+
+def test_circular_stroke_returns_plain_json_values() -> None:
+    result = circular_stroke(5, RADIUS, CENTER, PERIOD, samples=64)
+    assert json.loads(json.dumps(result)) == result
+    assert {"speed", "d_power", "d_recov"} <= result.keys()
+    assert result["center"] == list(CENTER) and result["frequency"] == pytest.approx(1 / PERIOD)
+
+
+@pytest.mark.parametrize(
+    ("radius", "center", "period", "message"),
+    [
+        (-1.0, CENTER, PERIOD, "radius"),
+        (math.nan, CENTER, PERIOD, "radius"),
+        (RADIUS, CENTER, 0.0, "period"),
+        (RADIUS, CENTER, -PERIOD, "period"),
+        (RADIUS, (2.0, 4.5), PERIOD, "body and flagellum beads overlap"),
+        (RADIUS, (9.0, 3.5), PERIOD, "flagella beads overlap"),
+        (RADIUS, (9.0, math.inf), PERIOD, "centre"),
+    ],
+)
+def test_bad_circular_stroke_input_is_rejected(radius: float, center: tuple, period: float, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        circular_stroke(5, radius, center, period)
+
+
+@pytest.mark.parametrize(
+    ("mean_l23", "min_l12", "message"),
+    [(7.0, 8.0, "flagella beads overlap"), (12.0, 5.5, "body and flagellum beads overlap"), (30.0, 8.0, "no circle")],
+)
+def test_infeasible_centre_is_rejected(mean_l23: float, min_l12: float, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        circle_center(PARAMS, RADIUS, mean_l23, min_l12)
+
+
+def test_bad_sense_and_samples_are_rejected() -> None:
+    with pytest.raises(ValueError, match="sense"):
+        circle_kinematics(PARAMS, RADIUS, CENTER, PERIOD, sense=0)
+    with pytest.raises(ValueError, match="samples"):
+        circular_stroke(5, RADIUS, CENTER, PERIOD, samples=2)

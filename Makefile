@@ -21,11 +21,14 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 ## make paper: run every notebook (one target each, so make -j2 works) from data/; never retrains
-paper: $(EXECUTED)
+paper: $(EXECUTED) REPRODUCTION.md
+
+REPRODUCTION.md: $(SOURCES) $(wildcard data/index.csv) $(STAMP)
+	$(BIN)/python -m biflag.reproduction
 
 build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv) $(STAMP)
 	@mkdir -p $(@D)
-	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING $< $@
+	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING -p explore False $< $@
 
 ## make lab: JupyterLab on the notebooks, from the project's environment
 lab: $(STAMP)

@@ -249,11 +249,13 @@ def _beads(ax, positions: np.ndarray, radii: np.ndarray, forces: np.ndarray | No
         ax.quiver(*positions.T, *forces.T, color="k", zorder=4, angles="xy", scale_units="xy", scale=1.0)
 
 
-def fig_flows(snapshots: Sequence, grid: np.ndarray, averaged: np.ndarray, dipole, radii: np.ndarray) -> Figure:
+def fig_flows(
+    snapshots: Sequence, grid: np.ndarray, averaged: np.ndarray, averaged_grid: np.ndarray, dipole, radii: np.ndarray
+) -> Figure:
     """(a) six flow snapshots with bead forces, (b) stroke-averaged flow, (c) p(t) (fig. 5).
 
-    snapshots: `analysis.flows.flow_snapshots`; grid: the body-frame points (n, n, 2);
-    averaged: `analysis.flows.averaged_flow` on grid; dipole: `analysis.flows.dipole_cycle`.
+    snapshots: `analysis.flows.flow_snapshots` on grid, the body-frame points (n, n, 2);
+    averaged: `analysis.flows.averaged_flow` on averaged_grid; dipole: `analysis.flows.dipole_cycle`.
     """
     fig = plt.figure(figsize=(12, 7.5))
     sub = fig.subfigures(1, 2, width_ratios=[3, 1.3])
@@ -271,7 +273,8 @@ def fig_flows(snapshots: Sequence, grid: np.ndarray, averaged: np.ndarray, dipol
     for ax in axes[:, 0]:
         ax.set_ylabel("$y / R_f$")
     right = sub[1].subplots(2, 1)
-    right[0].streamplot(x, y, averaged[..., 0], averaged[..., 1], color="k", density=0.9, linewidth=0.6,
+    gx, gy = averaged_grid[0, :, 0], averaged_grid[:, 0, 1]
+    right[0].streamplot(gx, gy, averaged[..., 0], averaged[..., 1], color="k", density=0.9, linewidth=0.6,
                         arrowsize=0.6)
     _beads(right[0], np.zeros((1, 2)), radii[:1])
     right[0].set_aspect("equal")
@@ -319,4 +322,28 @@ def fig_circular(comparisons: Mapping[float, Mapping], shown: float) -> Figure:
     c.set_ylabel("distance / $R_f$")
     c.legend(fontsize=7)
     fig.tight_layout()
+    return fig
+
+
+# -- fig. policy --------------------------------------------------------------
+
+def fig_policy(maps: Mapping[tuple[float, str], object], orbits: Mapping[tuple[float, str], np.ndarray],
+               f_max: float) -> Figure:
+    """Each active force over (l12, l23) with l13 = l12, one row per (R_b, mode), orbits dashed (fig. policy).
+
+    maps: (R_b, mode) -> `analysis.policy_maps.PolicyMap`; orbits: (R_b, mode) -> the
+    stroke's (l12, l13, l23) over a period (drawn as its (l12, l23) projection).
+    """
+    keys = list(maps)
+    fig, axes = plt.subplots(len(keys), 3, figsize=(10, 2.9 * len(keys)), squeeze=False)
+    for row, key in zip(axes, keys):
+        m = maps[key]
+        for k, ax in enumerate(row):
+            mesh = ax.pcolormesh(m.l12, m.l23, m.forces[k] / f_max, cmap="RdBu_r", vmin=-1, vmax=1, shading="auto")
+            if key in orbits:
+                ax.plot(orbits[key][:, 0], orbits[key][:, 2], "k--", lw=1.2)
+            ax.set_title(f"{FORCE_LABELS[k]}, $R_b = {key[0]:g} R_f$, {key[1]}", fontsize=9)
+            ax.set_xlabel("$l_{12} = l_{13}$")
+            ax.set_ylabel("$l_{23}$")
+    fig.colorbar(mesh, ax=axes, shrink=0.6, label="$f^a / f_{max}$ (red: extension)")
     return fig

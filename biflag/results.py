@@ -76,15 +76,17 @@ class Run:
         mode = self.spec["mode"]
         return compile_genome(genome_from_dict(self.best_record), load_config(mode), mode)
 
+    def initial_positions(self) -> np.ndarray:
+        """The initial conditions the best genome's fitness was measured in (its generation's)."""
+        return generation_start(RunSpec(**self.spec), self.best_record["generation"])
+
     def trajectory(self, steps: int = 13_000) -> Trajectory:
         """The best genome swimming from the initial conditions its fitness was measured in.
 
         The paper analyses the best policies "using the same conditions as in the RL
         training runs"; the first 10^4 steps reproduce the recorded fitness exactly.
         """
-        spec = RunSpec(**self.spec)
-        pos0 = generation_start(spec, self.best_record["generation"])
-        return simulate(self.policy(), spec.params, steps, pos0=pos0)
+        return simulate(self.policy(), RunSpec(**self.spec).params, steps, pos0=self.initial_positions())
 
 
 def available(data: Path = DATA) -> list[tuple[float, str]]:
@@ -94,13 +96,19 @@ def available(data: Path = DATA) -> list[tuple[float, str]]:
 
 
 def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[float, str]]:
-    """The requested (R_b, mode) pairs that data/ holds; prints how to make the others."""
+    """The requested (R_b, mode) pairs that data/ holds; prints how to make the others.
+
+    Raises MissingResult (saying how to make them) if data/ holds none of them.
+    """
     present = set(available(data))
     wanted = [(float(rb), m) for rb in rbs for m in modes]
     missing = [key for key in wanted if key not in present]
     if missing:
-        print(f"{data} lacks runs for {', '.join(f'R_b={rb:g} {m}' for rb, m in missing)}: train them with "
-              "`make sweep` (or `biflag sweep --rb ... --mode ...`), then `python -m biflag.results runs`")
+        message = (f"{data} lacks runs for {', '.join(f'R_b={rb:g} {m}' for rb, m in missing)}: train them with "
+                   "`make sweep` (or `biflag sweep --rb ... --mode ...`), then `python -m biflag.results runs`")
+        if len(missing) == len(wanted):
+            raise MissingResult(message)
+        print(message)
     return [key for key in wanted if key in present]
 
 

@@ -59,7 +59,8 @@ def test_flow_figure(tmp_path, stroke):
     from biflag.analysis import flows
 
     grid = flows.body_grid(20.0, 30)
-    fig = plotting.fig_flows(flows.flow_snapshots(stroke, grid), grid, flows.averaged_flow(stroke, grid),
+    coarse = flows.body_grid(20.0, 12)
+    fig = plotting.fig_flows(flows.flow_snapshots(stroke, grid), grid, flows.averaged_flow(stroke, coarse), coarse,
                              flows.dipole_cycle(stroke), stroke.params.radii)
     assert len(fig.axes) >= 8
     _check(fig, tmp_path, "fig5")
@@ -70,3 +71,15 @@ def test_circular_figure(tmp_path, stroke):
 
     cmp = circular.compare(stroke)
     _check(plotting.fig_circular({5.0: cmp, 6.0: cmp}, 5.0), tmp_path, "figcmp")
+
+
+def test_policy_figure(tmp_path, stroke):
+    from biflag.analysis import gaits, policy_maps
+
+    p = stroke.params
+    pol = sign_policy(-5.0, 8.0, 1.5)
+    maps = {(5.0, "S"): policy_maps.policy_map(pol, p, n=30), (5.0, "N"): policy_maps.policy_map(pol, p, n=30)}
+    orbit = gaits.Gait.from_trajectory(stroke).arm_orbit
+    fig = plotting.fig_policy(maps, {(5.0, "N"): orbit}, p.f_max)
+    assert len(fig.axes) == 7  # 2 x 3 maps and the colour bar
+    _check(fig, tmp_path, "fig_policy")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from biflag.metrics import DEFAULT_TRANSIENT, stroke_crossings, stroke_metrics
-from biflag.model import Trajectory, simulate
+from biflag.model import ARMS, Trajectory, simulate
 from biflag.params import Params, Units
 from biflag.policies import Policy
 
@@ -32,6 +32,20 @@ def _asymmetry(deviation: np.ndarray, signal: np.ndarray) -> float:
     return _rms(deviation) / _rms(signal - signal.mean())
 
 
+def _body_frame(positions: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Positions relative to the body bead, x axis along the body's net displacement over each period.
+
+    Each period has its own axis (a time on a boundary takes the later period's), so a
+    slowly turning swimmer still strokes about its x axis.
+    """
+    step = np.diff(positions[bounds, 0], axis=0)
+    angle = np.arctan2(step[:, 1], step[:, 0])
+    period = np.clip(np.searchsorted(bounds, np.arange(len(positions)), side="right") - 1, 0, len(step) - 1)
+    c, s = np.cos(angle[period])[:, None], np.sin(angle[period])[:, None]
+    r = positions - positions[:, :1]
+    return np.stack([c * r[..., 0] + s * r[..., 1], c * r[..., 1] - s * r[..., 0]], axis=-1)
+
+
 @dataclass(frozen=True)
 class Gait:
     """A stroke over the whole periods after the transient, in simulation units.
@@ -44,7 +58,7 @@ class Gait:
 
     time: np.ndarray  # (n,)
     positions: np.ndarray  # (n, 3, 2) lab frame
-    body_frame: np.ndarray  # (n, 3, 2) r_i - r_1, x axis along the mean swimming direction
+    body_frame: np.ndarray  # (n, 3, 2) r_i - r_1, x axis along each period's swimming direction
     arm_lengths: np.ndarray  # (n, 3) l12, l13, l23
     active: np.ndarray  # (n, 3) f12, f13, f23
     bounds: np.ndarray  # (periods + 1,) indices into time of the period boundaries
@@ -59,19 +73,15 @@ class Gait:
         step = np.clip(np.searchsorted(t, time, side="right") - 1, 0, traj.steps - 1)
         w = ((time - t[step]) / traj.params.dt)[:, None, None]
         positions = (1 - w) * traj.positions[step] + w * traj.positions[step + 1]
-        # Body frame: origin on the body, x axis along its net displacement over the window.
-        dx, dy = positions[-1, 0] - positions[0, 0]
-        angle = np.arctan2(dy, dx)
-        rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-        body_frame = (positions - positions[:, :1]) @ rotation
-        d = positions[:, [0, 0, 1]] - positions[:, [1, 2, 2]]
+        bounds = np.searchsorted(time, crossings)
+        d = positions[:, ARMS[:, 0]] - positions[:, ARMS[:, 1]]
         return cls(
             time=time,
             positions=positions,
-            body_frame=body_frame,
+            body_frame=_body_frame(positions, bounds),
             arm_lengths=np.linalg.norm(d, axis=-1),
             active=traj.active[step],
-            bounds=np.searchsorted(time, crossings),
+            bounds=bounds,
             metrics=stroke_metrics(traj, transient),
         )
 
@@ -100,8 +110,9 @@ class Gait:
 
         Each is the RMS of a deviation divided by the RMS oscillation (about its mean)
         of the quantity it compares, so 1 means an asymmetry as large as the stroke:
-        arms: l12 - l13 over l12; x: x2 - x3 over x2; y: y2 + y3 over y2 (body frame,
-        so a swimmer that swims straight but not along the lab x axis is not penalised).
+        arms: l12 - l13 over l12; x: x2 - x3 over x2; y: y2 + y3 over y2, in the body
+        frame (a swimmer heading off the lab x axis, or turning slowly, is not penalised
+        for it: only the stroke's own asymmetry counts).
         """
         x, y = self.body_frame[..., 0], self.body_frame[..., 1]
         l12, l13 = self.arm_lengths[:, 0], self.arm_lengths[:, 1]

@@ -24,9 +24,10 @@ from biflag.model import population_displacements, simulate
 from biflag.params import Params
 from biflag.policies import Policy, active_forces, sign_policy
 
-#: How far the map reaches beyond the arms' free ranges: an arm held at +-f_max settles
-#: f_max/k = 1 R_f beyond its limit, so 1.5 R_f shows everything a stroke can visit.
-MARGIN = 1.5
+#: How far the map reaches beyond the arms' free ranges. An arm held at +-f_max by its own
+#: force settles f_max/k = 1 R_f beyond its limit; the other arms push it further (strokes
+#: reach ~1.8 R_f below l_bf_min), so 2.5 R_f shows every shape a stroke visits.
+MARGIN = 2.5
 
 
 @jit
@@ -34,6 +35,7 @@ def _forces_kernel(
     kind: int, ints: np.ndarray, floats: np.ndarray, f_max: float, lengths: np.ndarray, buf: np.ndarray,
     out: np.ndarray,
 ) -> None:
+    """out[n] = the active forces at arm lengths lengths[n], for every n."""
     for n in range(lengths.shape[0]):
         active_forces(kind, ints, 0, floats, 0, f_max, lengths[n, 0], lengths[n, 1], lengths[n, 2], buf, out[n])
 
@@ -85,7 +87,7 @@ def best_thresholds(x: np.ndarray, above: np.ndarray) -> tuple[np.ndarray, np.nd
     order = np.argsort(x, axis=-1)
     xs = np.take_along_axis(x, order, axis=-1)
     a = above[order]
-    # Split k puts xs[..., :k] below: right below are the not-above, right above the above.
+    # Split j lies between xs[j] and xs[j + 1]: right are the not-above up to j and the above after it.
     correct = np.cumsum(~a, axis=-1)[..., :-1] + a.sum(axis=-1, keepdims=True) - np.cumsum(a, axis=-1)[..., :-1]
     correct = np.where(xs[..., 1:] > xs[..., :-1], correct, -1)
     k = correct.argmax(axis=-1)[..., None]
@@ -118,7 +120,7 @@ class AnalyticFit:
         return sign_policy(self.l_a, self.l_b, self.c_a)
 
 
-#: Slopes c_a tried by `fit_analytic`.
+#: Slopes c_a tried by `fit_analytic` (steps of 0.01, finer than a stroke pins the slope).
 C_A_GRID = np.linspace(-3.0, 3.0, 601)
 
 
@@ -132,7 +134,8 @@ def fit_analytic(
     every stroke metric), so each shape counts by the time the swimmer spends there:
     only visited shapes shape the stroke, and a network's output elsewhere, never
     trained, must not pull the fit. l_b is the exact best threshold of l12; for each
-    slope c_a the exact best l_a is a threshold of l23 - c_a l12, and the best c_a wins.
+    slope c_a of the grid the exact best l_a is a threshold of l23 - c_a l12, and the
+    best slope wins. The fitted policy then swims from the same initial shape.
     """
     traj = simulate(policy, params, steps, pos0, noise, seed)
     crossings = stroke_crossings(traj, transient)
@@ -141,8 +144,11 @@ def fit_analytic(
     l12, l23 = traj.arm_lengths[:-1][inside][:, [0, 2]].T
     f12, f23 = traj.active[inside][:, [0, 2]].T
     l_b, agreement_f23 = best_thresholds(l12, f23 > 0)
-    l_a, agreement = best_thresholds(l23 - np.asarray(c_a)[:, None] * l12, f12 < 0)
-    best = int(agreement.argmax())
+    c_a = np.asarray(c_a, dtype=float)
+    l_a, agreement = best_thresholds(l23 - c_a[:, None] * l12, f12 < 0)
+    # Neighbouring slopes tie when the stroke crosses the boundary in few places: take the middle one.
+    tied = np.flatnonzero(agreement == agreement.max())
+    best = tied[len(tied) // 2]
     fit = sign_policy(float(l_a[best]), float(l_b), float(c_a[best]))
     return AnalyticFit(
         l_a=float(l_a[best]), l_b=float(l_b), c_a=float(c_a[best]),
@@ -160,7 +166,7 @@ class OptimisedAnalytic:
     c_a: float
     fitness: float
     start_fitness: float
-    speed: float  # stroke-averaged speed of the optimum
+    speed: float  # stroke-averaged speed of the optimum (DEFAULT_STEPS from the same initial shape)
     start_speed: float
     evaluations: int
 
@@ -195,7 +201,7 @@ def optimise_analytic(
         "seed": np.nan, "randn": lambda *shape: rng.standard_normal(shape),
     })
     best_x, best_f = np.array(start, dtype=float), float(fitness(np.array([start]))[0])
-    start_fitness = best_f
+    start_fitness = best_f  # the start is no CMA candidate: evaluated here so that the result never falls below it
     while not es.stop():
         x = np.array(es.ask())
         f = fitness(x)
@@ -203,10 +209,11 @@ def optimise_analytic(
         if f.max() > best_f:
             best_x, best_f = x[f.argmax()], float(f.max())
 
-    def stroke_speed(p: np.ndarray) -> float:
-        return _stroke_speed(sign_policy(*p), params, DEFAULT_STEPS, pos0, DEFAULT_TRANSIENT)
+    def stroke_speed(x: tuple[float, float, float]) -> float:
+        return _stroke_speed(sign_policy(*x), params, DEFAULT_STEPS, pos0, DEFAULT_TRANSIENT)
 
+    best = tuple(map(float, best_x))
     return OptimisedAnalytic(
-        *map(float, best_x), fitness=best_f, start_fitness=start_fitness,
-        speed=stroke_speed(best_x), start_speed=stroke_speed(start), evaluations=es.countevals + 1,
+        *best, fitness=best_f, start_fitness=start_fitness,
+        speed=stroke_speed(best), start_speed=stroke_speed(start), evaluations=es.countevals + 1,
     )

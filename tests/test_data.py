@@ -1,0 +1,42 @@
+"""The shipped results in data/: every run re-simulates to its recorded fitness; no pickles; size budget."""
+
+from __future__ import annotations
+
+import pytest
+
+from biflag import results
+from biflag.model import population_displacements
+from biflag.storage import read_csv
+from biflag.training import RunSpec
+
+RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
+
+
+def test_data_is_plain_json_and_csv_within_budget():
+    files = [p for p in results.DATA.rglob("*") if p.is_file()]
+    assert {p.suffix for p in files} <= {".json", ".csv", ".ini"}
+    assert sum(p.stat().st_size for p in files) < 30 * 2**20
+
+
+def test_index_lists_every_run():
+    if not RUNS:
+        pytest.skip("no runs shipped yet")
+    index = read_csv(results.DATA / "index.csv")
+    assert sorted(f"rb{float(r['rb']):g}_{r['mode']}_seed{r['seed']}" for r in index) == sorted(p.name for p in RUNS)
+
+
+@pytest.mark.parametrize("folder", RUNS, ids=lambda p: p.name)
+def test_best_genome_reproduces_its_recorded_fitness(folder):
+    run = results.Run(folder)
+    spec = RunSpec(**run.spec)
+    disp = population_displacements([run.policy()], spec.params, run.initial_positions(), spec.steps)
+    assert disp[0] / (spec.steps * spec.params.dt) == pytest.approx(run.best_record["fitness"], rel=1e-9, abs=1e-12)
+    assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
+
+
+def test_missing_results_say_how_to_make_them(tmp_path):
+    (tmp_path / "runs").mkdir()
+    with pytest.raises(results.MissingResult, match="make sweep"):
+        results.runs(6.0, "S", tmp_path)
+    with pytest.raises(results.MissingResult, match="R_b=6 S"):
+        results.select([6.0], ["S"], tmp_path)

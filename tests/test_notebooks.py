@@ -1,0 +1,57 @@
+"""Every notebook runs headlessly through papermill in quick mode and writes its figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import papermill
+import pytest
+
+from biflag import results
+
+NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+PRESENT = results.available()
+RB = PRESENT[0][0] if PRESENT else None  # any body size that data/ holds, for quick runs
+
+CASES = {
+    "01_model": ({}, ["fig1_model"]),
+    "02_training": ({"rbs": [RB], "network_rb": RB}, ["figB_training", "figB_network"]),
+    "03_performance": ({"rbs": [RB]}, ["fig2_performance", "paper_numbers"]),
+    "04_gaits": ({"rb_gait": RB, "rb_forces": RB, "rbs": [RB]}, ["figA_trajectories", "fig3_arm_lengths",
+                                                                 "fig4_active_forces"]),
+    "05_flows_and_dipoles": ({"rb": RB, "mode": "S", "rbs": [RB]}, ["fig5_flows"]),
+    "06_policies": ({"rbs": [RB]}, ["fig_policy"]),
+    "07_circular_comparison": ({"rbs": [RB], "shown": RB}, ["figcmp_circular"]),
+}
+
+
+def test_every_notebook_is_tested():
+    assert {p.stem for p in NOTEBOOKS.glob("[0-9]*.ipynb")} == set(CASES)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_notebook_runs_in_quick_mode(name, tmp_path):
+    params, figures = CASES[name]
+    if params and RB is None:
+        pytest.skip("data/ holds no trained runs")
+    out = tmp_path / "figures"
+    papermill.execute_notebook(
+        str(NOTEBOOKS / f"{name}.ipynb"), str(tmp_path / f"{name}.ipynb"), cwd=str(NOTEBOOKS),
+        parameters={"quick": True, "explore": False, "out_dir": str(out), "data_dir": str(results.DATA), **params},
+        progress_bar=False, kernel_name="python3",
+    )
+    for fig in figures:
+        written = list(out.glob(f"{fig}.*"))
+        assert written, f"{name} did not write {fig}"
+
+
+@pytest.mark.parametrize("path", sorted(NOTEBOOKS.glob("*.ipynb")), ids=lambda p: p.stem)
+def test_sources_are_committed_without_outputs(path):
+    nb = json.loads(path.read_text())
+    assert "papermill" not in nb["metadata"]
+    for cell in nb["cells"]:
+        if cell["cell_type"] == "code":
+            assert cell["outputs"] == [] and cell["execution_count"] is None
+            assert "papermill" not in cell["metadata"]
+    assert sum("parameters" in c["metadata"].get("tags", []) for c in nb["cells"]) == 1

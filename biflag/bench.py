@@ -6,10 +6,11 @@ neat-python's FeedForwardNetwork.activate driving the numpy Euler loop
 of one generation's evaluation (population 100, 10^4 steps) on all cores, and of one
 whole training generation (evaluation plus neat-python's reproduction).
 
-The genomes are "typically evolved": neat-python evolves the shipped N config for a
-few dozen generations under random fitness, which grows hidden nodes, disables and
-dangles connections; networks with up to 4 hidden nodes are kept. Random fitness
-keeps weights unsaturated, the harder case for the kernel (saturated tanh is skipped).
+The headline networks are the trained ones shipped in data/ with up to 4 hidden
+nodes (at R_b = 5 where available). Beside them, "randomly evolved" networks:
+neat-python evolves the shipped N config for a few dozen generations under random
+fitness, which grows hidden nodes and disables and dangles connections; random
+fitness keeps weights unsaturated, the harder case (saturated tanh is skipped).
 """
 
 from __future__ import annotations
@@ -58,41 +59,76 @@ def _best_of(fn, repeats: int) -> float:
     return min(times)
 
 
+def _ns_per_step(policies: list, params: Params, pos0: np.ndarray, steps: int, repeats: int) -> float:
+    """Single-thread population-call time per swimmer-step."""
+    population_displacements(policies[:2], params, pos0, 10, threads=1)  # compile outside the timing
+    seconds = _best_of(lambda: population_displacements(policies, params, pos0, steps, threads=1), repeats)
+    return seconds / (len(policies) * steps) * 1e9
+
+
+def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.Config, str, float]]:
+    """The shipped best genomes of data/ with at most max_hidden hidden nodes: (genome, config, mode, R_b)."""
+    from biflag import results
+    from biflag.storage import genome_from_dict
+    from biflag.training import load_config
+
+    out = []
+    for rb, mode in results.available():
+        for run in results.runs(rb, mode):
+            genome = genome_from_dict(run.best_record)
+            if len(genome.nodes) - (2 if mode == "S" else 3) <= max_hidden:
+                out.append((genome, load_config(mode), mode, rb))
+    return out
+
+
 def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int = 3) -> dict[str, Any]:
-    """Measure and return the figures (seconds and ns per swimmer-step)."""
+    """Measure and return the figures (seconds and ns per swimmer-step).
+
+    The headline kernel figure is on the trained networks shipped in data/ (the
+    typical evolved network), each at its own R_b; the randomly evolved ones are
+    reported beside it.
+    """
     params = Params(R_b=5.0)
     pos0 = params.initial_positions()
     genomes, config = evolved_genomes("N")
     genomes = [g for g in genomes if len(g.nodes) - 3 <= 4][:100]
     policies = [compile_genome(g, config, "N") for g in genomes]
     n = len(policies)
+    random_ns = _ns_per_step(policies, params, pos0, kernel_steps, repeats)
+    sign_ns = _ns_per_step([sign_policy(-5.0, 8.0, 1.5)] * n, params, pos0, kernel_steps, repeats)
 
-    population_displacements(policies[:2], params, pos0, 10, threads=1)  # compile outside the timing
-    kernel = _best_of(lambda: population_displacements(policies, params, pos0, kernel_steps, threads=1), repeats)
-    sign = [sign_policy(-5.0, 8.0, 1.5)] * n
-    sign_time = _best_of(lambda: population_displacements(sign, params, pos0, kernel_steps, threads=1), repeats)
-    ref_genomes = genomes[:5]
-    nets = [neat.nn.FeedForwardNetwork.create(g, config) for g in ref_genomes]
+    trained = trained_genomes()
+    if trained:
+        sample = [(g, c, m) for g, c, m, rb in trained if rb == 5.0] or [(g, c, m) for g, c, m, _ in trained]
+        kernel_ns = _ns_per_step([compile_genome(g, c, m) for g, c, m in sample] * 4, params, pos0, kernel_steps,
+                                 repeats)
+        ref = sample[:5]
+    else:
+        kernel_ns = random_ns
+        ref = [(g, config, "N") for g in genomes[:5]]
+    nets = [(neat.nn.FeedForwardNetwork.create(g, c), m) for g, c, m in ref]
     reference = _best_of(
-        lambda: [reference_simulate(network_forces(net, "N", params.f_max), params, pos0, reference_steps) for net in nets],
+        lambda: [reference_simulate(network_forces(net, m, params.f_max), params, pos0, reference_steps)
+                 for net, m in nets],
         1,
     )
+    reference_ns = reference / (len(nets) * reference_steps) * 1e9
 
     threads = numba.config.NUMBA_NUM_THREADS
     set_threads(threads)
+    # a generation of the randomly evolved (unsaturated) networks: the pessimistic case
     generation = _best_of(lambda: population_displacements(policies, params, pos0, 10_000, threads=threads), repeats)
-    kernel_ns = kernel / (n * kernel_steps) * 1e9
-    reference_ns = reference / (len(nets) * reference_steps) * 1e9
     return {
         "kernel_ns_per_step": kernel_ns,
-        "sign_policy_ns_per_step": sign_time / (n * kernel_steps) * 1e9,
+        "kernel_networks": "trained (data/)" if trained else "randomly evolved",
+        "random_network_ns_per_step": random_ns,
+        "sign_policy_ns_per_step": sign_ns,
         "reference_ns_per_step": reference_ns,
         "ratio": reference_ns / kernel_ns,
         "generation_seconds": generation,
         "generation_threads": threads,
         "training_generation_seconds": _training_generation_seconds(),
-        "networks": n,
-        "mean_hidden_nodes": float(np.mean([len(g.nodes) - 3 for g in genomes])),
+        "mean_hidden_nodes_random": float(np.mean([len(g.nodes) - 3 for g in genomes])),
     }
 
 
@@ -115,7 +151,9 @@ def format_report(r: dict[str, Any]) -> str:
     return "\n".join(
         [
             f"compiled kernel, 1 thread : {r['kernel_ns_per_step']:8.1f} ns per swimmer-step "
-            f"({r['networks']} evolved N networks, mean {r['mean_hidden_nodes']:.2f} hidden nodes)",
+            f"({r['kernel_networks']} networks)",
+            f"  randomly evolved nets   : {r['random_network_ns_per_step']:8.1f} ns per swimmer-step "
+            f"(mean {r['mean_hidden_nodes_random']:.2f} hidden nodes, unsaturated)",
             f"  analytic sign policy    : {r['sign_policy_ns_per_step']:8.1f} ns per swimmer-step",
             f"reference (neat + numpy)  : {r['reference_ns_per_step']:8.0f} ns per swimmer-step",
             f"ratio reference / kernel  : {r['ratio']:8.0f}",

@@ -70,7 +70,8 @@ def _circular(args: argparse.Namespace) -> None:
         print(json.dumps(result))
         return
     u = Units()
-    print(f"circular stroke R_c = {args.radius:g}, centre ({args.center[0]:g}, {args.center[1]:g}), T = {args.period:g}")
+    cx, cy = args.center
+    print(f"circular stroke R_c = {args.radius:g}, centre ({cx:g}, {cy:g}), T = {args.period:g}")
     print(f"speed v_c          {result['speed']:.5g}  ({u.um_per_s(result['speed']):.3g} um/s)")
     print(f"d_power / d_recov  {result['d_power']:.4g} / {result['d_recov']:.4g}")
 

@@ -67,7 +67,8 @@ def apply_mobility(pos: np.ndarray, F: np.ndarray, radii: np.ndarray, eta: float
         for j in range(i + 1, 3):
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
-            mxx, mxy, myy = pair_mobility(dx, dy, 1.0 / math.sqrt(dx * dx + dy * dy), radii[i] ** 2 + radii[j] ** 2, eta)
+            inv_d = 1.0 / math.sqrt(dx * dx + dy * dy)
+            mxx, mxy, myy = pair_mobility(dx, dy, inv_d, radii[i] ** 2 + radii[j] ** 2, eta)
             # M_ij = M_ji: bead i feels F_j and bead j feels F_i through the same block
             v[i, 0] += mxx * F[j, 0] + mxy * F[j, 1]
             v[i, 1] += mxy * F[j, 0] + myy * F[j, 1]
@@ -86,5 +87,6 @@ def check_no_overlap(pos: np.ndarray, radii: np.ndarray) -> None:
             d = float(np.linalg.norm(pos[i] - pos[j]))
             if d < radii[i] + radii[j]:
                 raise ValueError(
-                    f"beads {i + 1} and {j + 1} overlap: distance {d:.4g} < R_{i + 1} + R_{j + 1} = {radii[i] + radii[j]:.4g}"
+                    f"beads {i + 1} and {j + 1} overlap: distance {d:.4g} "
+                    f"< R_{i + 1} + R_{j + 1} = {radii[i] + radii[j]:.4g}"
                 )

@@ -112,7 +112,8 @@ def fig_network(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> F
     """The expressed network: inputs left, outputs right, edge colour by sign, width by |weight|."""
     depth = _layers(config, genome)
     names = {-1: "$l_{12}$", -2: "$l_{13}$", -3: "$l_{23}$"}
-    names.update({0: "$f^a_{12}$", 1: "$f^a_{13}$", 2: "$f^a_{23}$"} if mode == "N" else {0: "$f^a_{bf}$", 1: "$f^a_{23}$"})
+    outputs = ("$f^a_{12}$", "$f^a_{13}$", "$f^a_{23}$") if mode == "N" else ("$f^a_{bf}$", "$f^a_{23}$")
+    names.update(enumerate(outputs))
     columns: dict[int, list[int]] = {}
     for node in sorted(depth):
         columns.setdefault(depth[node], []).append(node)

@@ -33,7 +33,7 @@ import numpy as np
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
-from biflag._jit import jit, jit_inline
+from biflag._jit import jit_inline
 
 NETWORK = 0
 SIGN = 1

@@ -25,9 +25,9 @@ import platform
 import random
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from importlib.resources import files
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 

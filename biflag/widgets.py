@@ -7,6 +7,7 @@ running kernel.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import ipywidgets as w
@@ -83,33 +84,53 @@ def policy_explorer(rb: float = 5.0, l_a: float = -5.0, l_b: float = 8.0, c_a: f
     return _panel(draw, controls)
 
 
+#: Frames of the gait animation per stroke period.
+_FRAMES = 120
+
+
+@functools.lru_cache(maxsize=16)
+def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[np.ndarray, np.ndarray, gaits.Gait] | None:
+    """A shipped run's network drawing (RGBA), best-fitness history and gait; None if absent."""
+    found = {r.spec["seed"]: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
+        data_dir) else {}
+    if seed not in found:
+        return None
+    run = found[seed]
+    net = plotting.fig_network(genome_from_dict(run.best_record), load_config(mode), mode)
+    net.canvas.draw()
+    image = np.asarray(net.canvas.buffer_rgba())
+    plt.close(net)
+    return image, run.history["best"], gaits.Gait.from_trajectory(run.trajectory())
+
+
 def run_browser(data_dir: Path = results.DATA) -> w.VBox:
-    """Pick R_b, mode and seed of a shipped run: its network, training curve and gait."""
+    """Pick R_b, mode and seed of a shipped run: its network, training curve and its gait, animated.
+
+    The `frame` control (with a play button) steps through one stroke period.
+    """
     present = results.available(data_dir)
     if not present:
         return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
 
-    def draw(R_b: float, mode: str, seed: int) -> plt.Figure:
-        found = {r.spec["seed"]: r for r in results.runs(R_b, mode, data_dir)} if (R_b, mode) in present else {}
-        if seed not in found:
+    def draw(R_b: float, mode: str, seed: int, frame: int) -> plt.Figure:
+        view = _run_view(Path(data_dir), R_b, mode, seed)
+        if view is None:
             fig = plt.figure(figsize=(4, 1))
             fig.text(0.1, 0.5, f"no run R_b={R_b:g} {mode} seed {seed} in {data_dir}")
             return fig
-        run = found[seed]
+        image, best, g = view
         fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 3.8))
-        net = plotting.fig_network(genome_from_dict(run.best_record), load_config(mode), mode)
-        net.canvas.draw()
-        a.imshow(np.asarray(net.canvas.buffer_rgba()))
+        a.imshow(image)
         a.axis("off")
-        plt.close(net)
-        b.plot(run.history["best"], color=plotting.MODE_COLOURS[mode])
+        b.plot(best, color=plotting.MODE_COLOURS[mode])
         b.set_xlabel("generation")
         b.set_ylabel("best fitness")
-        g = gaits.Gait.from_trajectory(run.trajectory())
         orbit = g.body_frame[g.period()]
+        shape = orbit[frame * (len(orbit) - 1) // _FRAMES]
         for k in (1, 2):
-            c.plot(*orbit[:, k].T, color="tab:orange")
-        c.add_patch(plt.Circle((0, 0), R_b, fill=False, ls="--"))
+            c.plot(*orbit[:, k].T, color="tab:orange", lw=0.8)
+        for (x, y), r in zip(shape, (R_b, 1.0, 1.0)):
+            c.add_patch(plt.Circle((x, y), r, fc="gold", ec="k"))
         c.set_aspect("equal")
         c.set_xlabel("$x - x_1$")
         c.set_ylabel("$y - y_1$")
@@ -117,12 +138,18 @@ def run_browser(data_dir: Path = results.DATA) -> w.VBox:
         return fig
 
     rbs = sorted({rb for rb, _ in present})
+    frame = w.IntSlider(0, min=0, max=_FRAMES, description="frame")
+    play = w.Play(0, min=0, max=_FRAMES, interval=60)
+    w.jslink((play, "value"), (frame, "value"))
     controls = [
         w.Dropdown(options=rbs, value=rbs[0], description="R_b"),
         w.ToggleButtons(options=["S", "N"], value=present[0][1], description="mode"),
         w.BoundedIntText(0, min=0, max=99, description="seed"),
+        frame,
     ]
-    return _panel(draw, controls)
+    box = _panel(draw, controls)
+    box.children[1].children += (play,)
+    return box
 
 
 def flow_viewer(traj: Trajectory, half_width: float = 25.0, n: int = 80) -> w.VBox:

@@ -10,8 +10,8 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from biflag.policies import compile_genome
 from biflag.model import population_displacements
+from biflag.policies import compile_genome
 from biflag.storage import load_genome, read_csv
 from biflag.training import RunError, RunSpec, generation_start, load_config, train
 

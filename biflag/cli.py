@@ -27,18 +27,26 @@ def _policy_from_args(args: argparse.Namespace):
         return sign_policy(args.la, args.lb, args.ca)
     if args.genome is None:
         raise ValueError("--policy genome needs --genome PATH")
-    mode = args.mode or read_json(args.genome).get("mode")
+    record = read_json(args.genome)
+    if not isinstance(record, dict):
+        raise ValueError(f"{args.genome}: not a genome record")
+    mode = args.mode or record.get("mode")
     if mode is None:
         raise ValueError(f"{args.genome} does not say its mode: pass --mode S or --mode N")
-    return compile_genome(load_genome(args.genome), load_config(mode), mode)
+    if args.rb is None:
+        args.rb = record.get("rb", 5.0)  # the body size the genome was trained for
+    try:
+        return compile_genome(load_genome(args.genome), load_config(mode), mode)
+    except (KeyError, AttributeError, TypeError) as exc:
+        raise ValueError(f"{args.genome}: not a valid {mode} network ({exc!r})") from exc
 
 
 def _simulate(args: argparse.Namespace) -> None:
     from biflag.metrics import stroke_metrics
     from biflag.model import simulate
 
-    params = Params(R_b=args.rb)
     policy = _policy_from_args(args)
+    params = Params(R_b=5.0 if args.rb is None else args.rb)
     traj = simulate(policy, params, args.steps, noise=args.noise, seed=args.seed)
     m = stroke_metrics(traj)
     if args.json:
@@ -107,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     sim = sub.add_parser("simulate", help="simulate one swimmer and print its stroke metrics")
-    sim.add_argument("--rb", type=float, default=5.0, help="body radius in units of R_f")
+    sim.add_argument("--rb", type=float, default=None,
+                     help="body radius in units of R_f (default 5, or the genome's own)")
     sim.add_argument("--policy", choices=["sign", "genome"], default="sign")
     sim.add_argument("--la", type=float, default=-5.0, help="sign policy: l_a")
     sim.add_argument("--lb", type=float, default=8.0, help="sign policy: l_b")
@@ -162,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args.run(args)
-    except (ValueError, RunError, FileNotFoundError, FloatingPointError) as exc:
+    except (ValueError, RunError, FileNotFoundError, FloatingPointError, RuntimeError) as exc:
         print(f"biflag: error: {exc}", file=sys.stderr)
         return 2
     return 0

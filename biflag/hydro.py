@@ -2,9 +2,9 @@
 
 Two implementations of the mobility, checked against each other in the tests:
 `mobility_matrix` is the plain 3D numpy tensor for any number of beads (the obvious
-reference), `apply_mobility` is the jitted in-plane product v = M F used inside the
-time loop. With all positions and forces in the x-y plane, the 3D tensor's x-y block
-is all that acts, so the kernel works in 2D without approximation.
+reference); `pair_mobility` is the jitted in-plane block of one pair that the time loop
+(`model._step`) builds v = M F from. With all positions and forces in the x-y plane,
+the 3D tensor's x-y block is all that acts, so the kernel works in 2D exactly.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from biflag._jit import jit, jit_inline
+from biflag._jit import jit_inline
 
 
 def mobility_matrix(pos: np.ndarray, radii: np.ndarray, eta: float = 1.0) -> np.ndarray:
@@ -54,26 +54,6 @@ def pair_mobility(dx: float, dy: float, inv_d: float, a2: float, eta: float) -> 
     iso = c * (1.0 + a2 * inv_d2 / 3.0)  # coefficient of the identity
     dya = c * (1.0 - a2 * inv_d2) * inv_d2  # coefficient of r r^T
     return iso + dya * dx * dx, dya * dx * dy, iso + dya * dy * dy
-
-
-@jit
-def apply_mobility(pos: np.ndarray, F: np.ndarray, radii: np.ndarray, eta: float, v: np.ndarray) -> None:
-    """v = M(pos) F for three beads in the plane; pos, F, v have shape (3, 2)."""
-    for i in range(3):
-        s = 1.0 / (6.0 * math.pi * eta * radii[i])
-        v[i, 0] = s * F[i, 0]
-        v[i, 1] = s * F[i, 1]
-    for i in range(3):
-        for j in range(i + 1, 3):
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            inv_d = 1.0 / math.sqrt(dx * dx + dy * dy)
-            mxx, mxy, myy = pair_mobility(dx, dy, inv_d, radii[i] ** 2 + radii[j] ** 2, eta)
-            # M_ij = M_ji: bead i feels F_j and bead j feels F_i through the same block
-            v[i, 0] += mxx * F[j, 0] + mxy * F[j, 1]
-            v[i, 1] += mxy * F[j, 0] + myy * F[j, 1]
-            v[j, 0] += mxx * F[i, 0] + mxy * F[i, 1]
-            v[j, 1] += mxy * F[i, 0] + myy * F[i, 1]
 
 
 def check_no_overlap(pos: np.ndarray, radii: np.ndarray) -> None:

@@ -74,9 +74,14 @@ def speed(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
     return float((stop - start) / (c[-1] - c[0]))
 
 
-def fitness(traj: Trajectory) -> float:
-    """Training fitness (x1(T_T) - x1(0)) / T_T over the whole trajectory."""
-    return float((traj.positions[-1, 0, 0] - traj.positions[0, 0, 0]) / traj.time[-1])
+#: Euler steps of one fitness evaluation in training (the paper's N_t).
+TRAINING_STEPS = 10_000
+
+
+def fitness(traj: Trajectory, steps: int = TRAINING_STEPS) -> float:
+    """Training fitness (x1(T_T) - x1(0)) / T_T over the first `steps` steps (all, if fewer)."""
+    n = min(steps, traj.steps)
+    return float((traj.positions[n, 0, 0] - traj.positions[0, 0, 0]) / traj.time[n])
 
 
 def power(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:

@@ -22,7 +22,6 @@ from biflag.policies import Policy, active_forces, pack
 
 #: Bead pairs of the arms 12, 13, 23 (0-based bead indices).
 ARMS = np.array([[0, 1], [0, 2], [1, 2]], dtype=np.int64)
-_ARM_NAMES = ("12", "13", "23")
 
 
 def kernel_constants(params: Params) -> np.ndarray:

@@ -30,7 +30,8 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def strokes(data: Path) -> list[dict]:
     """One row per (R_b, mode) in data/: the best run's stroke and its analytic and circular counterparts."""
     rows, optimised = [], {}
-    for rb, mode in results.available(data):
+    # S before N: the analytic optimum of each R_b starts from the fit to the S network
+    for rb, mode in sorted(results.available(data), key=lambda key: (key[0], key[1] != "S")):
         run = results.best_run(rb, mode, data)
         traj = run.trajectory()
         params = Params(R_b=rb)
@@ -107,8 +108,8 @@ def render(data: Path = results.DATA) -> str:
     ])
 
 
-def main(target: Path = TARGET) -> int:
-    write_atomic(target, render())
+def main(target: Path = TARGET, data: Path = results.DATA) -> int:
+    write_atomic(target, render(data))
     print(f"wrote {target}")
     return 0
 

@@ -9,7 +9,6 @@ the size budget of the repository). data/index.csv lists every run.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from biflag.model import Trajectory, simulate
 from biflag.policies import Policy, compile_genome
-from biflag.storage import genome_from_dict, read_csv, read_json, write_csv
+from biflag.storage import genome_from_dict, read_csv, read_json, write_atomic, write_csv
 from biflag.sweep import INDEX_COLUMNS, run_summary
 from biflag.training import HISTORY_COLUMNS, RunSpec, generation_start, load_config
 
@@ -38,9 +37,9 @@ def ship(runs: Path, data: Path = DATA) -> list[dict]:
         target = data / "runs" / folder.name
         target.mkdir(parents=True, exist_ok=True)
         for name in ("spec.json", "config.ini", "metadata.json", "best_genome.json"):
-            shutil.copy2(folder / name, target / name)
+            write_atomic(target / name, (folder / name).read_bytes())
         last = max((folder / "genomes").glob("gen_*.json"))
-        shutil.copy2(last, target / "final_genome.json")
+        write_atomic(target / "final_genome.json", last.read_bytes())
         rows = read_csv(folder / "history.csv")
         for row in rows:
             for key in _ROUNDED:
@@ -72,9 +71,10 @@ class Run:
         return read_json(self.folder / "best_genome.json")
 
     def policy(self) -> Policy:
-        """The best genome of the run, compiled."""
+        """The best genome of the run, compiled with the run's own NEAT config."""
         mode = self.spec["mode"]
-        return compile_genome(genome_from_dict(self.best_record), load_config(mode), mode)
+        config = load_config(mode, self.spec["population"], self.folder / "config.ini")
+        return compile_genome(genome_from_dict(self.best_record), config, mode)
 
     def initial_positions(self) -> np.ndarray:
         """The initial conditions the best genome's fitness was measured in (its generation's)."""
@@ -127,8 +127,12 @@ def runs(rb: float, mode: str, data: Path = DATA) -> list[Run]:
 
 
 def best_run(rb: float, mode: str, data: Path = DATA) -> Run:
-    """The run with the highest final best fitness (the paper analyses the best run)."""
-    return max(runs(rb, mode, data), key=lambda r: r.history["best"][-1])
+    """The run whose best genome (the one analysed) has the highest recorded fitness.
+
+    The paper analyses the best run; ranking runs by the fitness of the very genome that
+    is then analysed keeps the choice and the analysis consistent.
+    """
+    return max(runs(rb, mode, data), key=lambda r: r.best_record["fitness"])
 
 
 if __name__ == "__main__":

@@ -66,6 +66,8 @@ class RunSpec:
         for name in ("generations", "population", "steps", "snapshot_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed}")
         if self.population < 2:
             raise ValueError(f"population must be at least 2, got {self.population}")
         if not np.isfinite(self.noise) or self.noise < 0:
@@ -80,9 +82,9 @@ class RunSpec:
         return Params(R_b=self.rb)
 
 
-def load_config(mode: str, population: int = 100) -> neat.Config:
-    """The shipped NEAT config of mode S or N, with the population size set."""
-    path = files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
+def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
+    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set."""
+    path = path or files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
     config = neat.Config(
         neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
     )
@@ -257,9 +259,10 @@ def _run_lock(folder: Path) -> Iterator[None]:
 def _train_locked(
     spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
 ) -> Path:
+    if resume and (folder / "spec.json").exists() and _finished(folder):
+        _open_folder(folder, spec, resume)  # still refuses a folder with other parameters
+        return folder  # nothing to do, and nothing on disk is touched (checkpoint or not)
     state = _open_folder(folder, spec, resume)
-    if state is not None and state.generation == spec.generations and _finished(folder):
-        return folder  # nothing to do, and nothing on disk is touched
     config = load_config(spec.mode, spec.population)
     if state is None:
         state = _State(neat.Population(config, seed=spec.seed))

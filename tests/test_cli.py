@@ -4,6 +4,7 @@ import sys
 
 import pytest
 
+from biflag import results
 from biflag.cli import main
 
 KEYS = {"rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
@@ -23,15 +24,20 @@ def test_simulate_table_gives_physical_units(capsys):
     assert "1/s" in table and "um/s" in table
 
 
-def test_simulate_a_trained_genome(tmp_path, capsys):
-    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "10",
+def test_train_writes_a_genome_that_simulate_reads(tmp_path, capsys):
+    assert main(["train", "--rb", "4", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "10",
                  "--steps", "300", "--out", str(tmp_path)]) == 0
-    genome = tmp_path / "rb5_S_seed0" / "best_genome.json"
-    capsys.readouterr()
-    main(["simulate", "--rb", "5", "--policy", "genome", "--genome", str(genome), "--steps", "300", "--json"])
-    captured = capsys.readouterr()
-    # a 3-generation network may well not stroke periodically: then a one-line error, status 2
-    assert captured.out or captured.err.startswith("biflag: error:")
+    genome = tmp_path / "rb4_S_seed0" / "best_genome.json"
+    assert json.loads(genome.read_text())["mode"] == "S"
+
+
+@pytest.mark.skipif(not results.available(), reason="data/ holds no trained runs")
+def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
+    run = results.Run(sorted((results.DATA / "runs").glob("rb*"))[0])
+    assert main(["simulate", "--policy", "genome", "--genome", str(run.folder / "best_genome.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rb"] == run.spec["rb"]  # read from the genome, not the --rb default
+    assert KEYS <= out.keys() and out["speed"] > 0
 
 
 @pytest.mark.parametrize(
@@ -54,12 +60,14 @@ def test_bad_input_exits_2_with_one_line(argv):
     assert "Traceback" not in proc.stderr
 
 
-def test_corrupt_genome_file_is_named(tmp_path):
+@pytest.mark.parametrize("content", ["{ not json", "[1, 2]", '{"key": 1, "nodes": [], "connections": '
+                                     '[{"in": -1, "out": 7, "weight": 1.0, "enabled": true, "innovation": 1}]}'])
+def test_corrupt_genome_file_is_named(tmp_path, content):
     bad = tmp_path / "g.json"
-    bad.write_text("{ not json")
+    bad.write_text(content)
     proc = subprocess.run([sys.executable, "-m", "biflag.cli", "simulate", "--policy", "genome", "--genome", str(bad),
                            "--mode", "S"], capture_output=True, text=True)
-    assert proc.returncode == 2 and str(bad) in proc.stderr
+    assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_circular_json(capsys):

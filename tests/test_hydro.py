@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from biflag.hydro import apply_mobility, check_no_overlap, mobility_matrix
+from biflag.hydro import check_no_overlap, mobility_matrix, pair_mobility
 
 
 def _random_config(rng, radii):
@@ -47,16 +47,16 @@ def test_mobility_is_symmetric_positive_definite_and_equals_eq_M(rng):
         np.testing.assert_allclose(M, _plain_rotne_prager(pos3, radii, eta), rtol=1e-13, atol=1e-16)
 
 
-def test_jitted_in_plane_product_equals_numpy_matrix(rng):
+def test_jitted_pair_block_equals_numpy_matrix(rng):
     for _ in range(50):
         radii = np.array([rng.uniform(1.5, 8), 1.0, 1.0])
         pos = _random_config(rng, radii)
-        F = rng.normal(size=(3, 2))
-        v = np.empty((3, 2))
-        apply_mobility(pos, F, radii, 1.3, v)
-        full = mobility_matrix(pos, radii, 1.3) @ np.column_stack([F, np.zeros(3)]).ravel()
-        np.testing.assert_allclose(v, full.reshape(3, 3)[:, :2], rtol=1e-13, atol=1e-15)
-        assert np.allclose(full.reshape(3, 3)[:, 2], 0)  # in-plane forces move beads in-plane
+        M = mobility_matrix(pos, radii, 1.3)
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            dx, dy = pos[i] - pos[j]
+            xx, xy, yy = pair_mobility(dx, dy, 1 / np.hypot(dx, dy), radii[i] ** 2 + radii[j] ** 2, 1.3)
+            np.testing.assert_allclose([[xx, xy], [xy, yy]], M[3 * i : 3 * i + 2, 3 * j : 3 * j + 2], rtol=1e-13)
+            assert np.allclose(M[3 * i + 2, 3 * j : 3 * j + 2], 0)  # in-plane forces move beads in-plane
 
 
 def test_overlap_and_nan_are_named():

@@ -78,10 +78,11 @@ def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path):
     checkpoint = out / spec.name / "checkpoint.pkl"
     rng = np.random.default_rng(0)
     for _ in range(2):
+        before = checkpoint.stat().st_mtime_ns if checkpoint.exists() else 0
         proc = subprocess.Popen([sys.executable, "-c", _TRAIN, str(out)])
         deadline = time.time() + 60
-        while not checkpoint.exists() and time.time() < deadline:
-            time.sleep(0.05)
+        while (not checkpoint.exists() or checkpoint.stat().st_mtime_ns == before) and time.time() < deadline:
+            time.sleep(0.02)  # wait until this process itself is mid-run and checkpointing
         time.sleep(rng.uniform(0.0, 0.3))
         os.kill(proc.pid, signal.SIGKILL)
         assert proc.wait() == -signal.SIGKILL  # killed mid-run, not after finishing
@@ -120,3 +121,17 @@ def test_corrupt_checkpoint_is_reported_and_kept(tmp_path):
 def test_bad_specs(kwargs, message):
     with pytest.raises(ValueError, match=message):
         RunSpec(**{**dict(rb=5.0, mode="S", seed=0), **kwargs})
+
+
+def test_finished_run_without_checkpoint_is_not_retrained(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    (folder / "checkpoint.pkl").unlink()  # as in data/, where runs ship without checkpoints
+    before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir() if p.is_file()}
+    train(spec, tmp_path, resume=True, progress=False)
+    assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir() if p.is_file()} == before
+
+
+def test_negative_seed_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ValueError, match="seed"):
+        RunSpec(rb=5.0, mode="S", seed=-1)

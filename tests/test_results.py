@@ -1,0 +1,52 @@
+"""Shipping runs into a data folder, loading them back, and the generated reports."""
+
+import pytest
+
+from biflag import reproduction, results
+from biflag.analysis import report
+from biflag.storage import read_csv
+from biflag.training import RunSpec, train
+
+
+@pytest.fixture(scope="module")
+def shipped(tmp_path_factory):
+    runs, data = tmp_path_factory.mktemp("runs"), tmp_path_factory.mktemp("data")
+    for seed in (0, 1):
+        train(RunSpec(rb=5.0, mode="S", seed=seed, generations=40, population=60, steps=3000), runs, progress=False)
+    train(RunSpec(rb=5.0, mode="N", seed=0, generations=2, population=10, steps=300), runs, progress=False,
+          checkpoint_every=1)
+    (runs / "rb5_N_seed0" / "metadata.json").unlink()  # an unfinished run is not shipped
+    results.ship(runs, data)
+    return data
+
+
+def test_ship_copies_finished_runs_without_checkpoints(shipped):
+    names = sorted(p.name for p in (shipped / "runs").iterdir())
+    assert names == ["rb5_S_seed0", "rb5_S_seed1"]
+    assert not list(shipped.rglob("*.pkl"))
+    assert [r["seed"] for r in read_csv(shipped / "index.csv")] == ["0", "1"]
+    assert results.available(shipped) == [(5.0, "S")]
+
+
+def test_best_run_is_the_one_whose_analysed_genome_scored_highest(shipped):
+    best = results.best_run(5.0, "S", shipped)
+    assert best.best_record["fitness"] == max(r.best_record["fitness"] for r in results.runs(5.0, "S", shipped))
+
+
+def test_paper_comparison_flags_agreement():
+    rows = [{"rb": rb, "mode": "S", "frequency": 0.021, "speed": s, "efficiency": 0.002, "dipole_mean": d}
+            for rb, s, d in ((4.0, 0.010, 1.0), (5.0, 0.011, 2.0), (6.0, 0.009, -0.5))]
+    table = {r["claim"]: r["agrees"] for r in report.paper_comparison(rows, {5.0: 0.02})}
+    assert table["stroke frequency at R_b = 5 (S)"] and table["swimming speed at R_b = 5 (S)"]
+    assert not table["stroke-averaged dipole p_bar > 0 (pusher) for all R_b"]
+    assert table["speed peaks at intermediate R_b (S)"]
+    assert not table["RL (S) faster than the circular stroke for all R_b"]
+    assert "no data" in report.markdown(report.paper_comparison(rows[:1]))
+
+
+def test_reproduction_report_is_generated_from_the_data(shipped, tmp_path):
+    text = reproduction.render(shipped)
+    assert "| 5 | S | " in text and "## The paper's statements next to ours" in text
+    target = tmp_path / "R.md"
+    reproduction.main(target, shipped)
+    assert target.read_text() == text

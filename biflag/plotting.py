@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch
 
-from biflag.metrics import DEFAULT_TRANSIENT, stroke_crossings
+from biflag.analysis.gaits import Gait
 from biflag.model import Trajectory
 from biflag.params import Params
 
@@ -34,17 +34,9 @@ def save(fig: Figure, folder: Path, name: str) -> list[Path]:
     return paths
 
 
-def one_period(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> slice:
-    """Steps of the first whole stroke period after the transient (for orbits)."""
-    c = stroke_crossings(traj, transient)
-    return slice(int(np.ceil(c[0] / traj.params.dt)), int(np.ceil(c[1] / traj.params.dt)) + 1)
-
-
-def periods(traj: Trajectory, n: int = 3, transient: int = DEFAULT_TRANSIENT) -> slice:
-    """Steps of the first n whole periods after the transient (for time series)."""
-    c = stroke_crossings(traj, transient)
-    n = min(n, len(c) - 1)
-    return slice(int(np.ceil(c[0] / traj.params.dt)), int(np.ceil(c[n] / traj.params.dt)) + 1)
+def _first_periods(g: Gait, n: int) -> slice:
+    """Index range of the first n whole periods of a gait (for time series)."""
+    return slice(g.bounds[0], g.bounds[min(n, g.periods)] + 1)
 
 
 # -- fig. 1 -------------------------------------------------------------------
@@ -168,8 +160,9 @@ def fig_performance(rows: Sequence[Mapping[str, float]], circular: Mapping[float
 
 def fig_trajectories(traj: Trajectory, n_periods: int = 3) -> Figure:
     """(a) body trajectory in the plane; (b) flagella coordinates over time (fig. A)."""
-    w = periods(traj, n_periods)
-    t, p = traj.time[w], traj.positions[w]
+    g = Gait.from_trajectory(traj)
+    w = _first_periods(g, n_periods)
+    t, p = g.time[w], g.positions[w]
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
     a.plot(p[:, 0, 0], p[:, 0, 1], "k")
     a.set_xlabel("$x_1 / R_f$")
@@ -201,19 +194,20 @@ def _orbit(ax, xyz: np.ndarray, labels: Sequence[str]) -> None:
 
 def fig_arm_lengths(trajs: Mapping[str, Trajectory]) -> Figure:
     """(a) l_ij(t) of the first swimmer; orbits in arm-length space with projections per mode (fig. 3)."""
-    fig = plt.figure(figsize=(4 + 3.5 * len(trajs), 3.5))
-    first = next(iter(trajs.values()))
-    ax = fig.add_subplot(1, 1 + len(trajs), 1)
-    w = periods(first)
+    gaits = {mode: Gait.from_trajectory(traj) for mode, traj in trajs.items()}
+    fig = plt.figure(figsize=(4 + 3.5 * len(gaits), 3.5))
+    first = next(iter(gaits.values()))
+    ax = fig.add_subplot(1, 1 + len(gaits), 1)
+    w = _first_periods(first, 3)
     for a, label in enumerate(ARM_LABELS):
         ax.plot(first.time[w], first.arm_lengths[w, a], "--" if a == 1 else "-", label=label)
     ax.set_xlabel("time")
     ax.set_ylabel("arm length / $R_f$")
-    ax.set_title(next(iter(trajs)))
+    ax.set_title(next(iter(gaits)))
     ax.legend()
-    for k, (mode, traj) in enumerate(trajs.items()):
-        ax3 = fig.add_subplot(1, 1 + len(trajs), k + 2, projection="3d")
-        _orbit(ax3, traj.arm_lengths[one_period(traj)], ARM_LABELS)
+    for k, (mode, g) in enumerate(gaits.items()):
+        ax3 = fig.add_subplot(1, 1 + len(gaits), k + 2, projection="3d")
+        _orbit(ax3, g.arm_orbit, ARM_LABELS)
         ax3.set_title(mode)
     fig.tight_layout()
     return fig
@@ -221,21 +215,21 @@ def fig_arm_lengths(trajs: Mapping[str, Trajectory]) -> Figure:
 
 def fig_active_forces(trajs: Mapping[str, Trajectory]) -> Figure:
     """(a) f12^a/f_max and f23^a/f_max over time per mode; (b) orbits in force space (fig. 4)."""
-    fig = plt.figure(figsize=(4 + 3.5 * len(trajs), 3.5))
-    ax = fig.add_subplot(1, 1 + len(trajs), 1)
-    for mode, traj in trajs.items():
-        w = periods(traj)
-        f = traj.active[w.start : w.stop - 1] / traj.params.f_max
-        t = traj.time[w.start : w.stop - 1]
-        ax.plot(t - t[0], f[:, 0], color=MODE_COLOURS.get(mode, "k"), label=f"{FORCE_LABELS[0]} {mode}")
-        ax.plot(t - t[0], f[:, 2], "--", color=MODE_COLOURS.get(mode, "k"), label=f"{FORCE_LABELS[2]} {mode}")
+    gaits = {mode: Gait.from_trajectory(traj) for mode, traj in trajs.items()}
+    fig = plt.figure(figsize=(4 + 3.5 * len(gaits), 3.5))
+    ax = fig.add_subplot(1, 1 + len(gaits), 1)
+    for mode, g in gaits.items():
+        w = _first_periods(g, 3)
+        f = g.active[w] / trajs[mode].params.f_max
+        t = g.time[w] - g.time[w][0]
+        ax.plot(t, f[:, 0], color=MODE_COLOURS.get(mode, "k"), label=f"{FORCE_LABELS[0]} {mode}")
+        ax.plot(t, f[:, 2], "--", color=MODE_COLOURS.get(mode, "k"), label=f"{FORCE_LABELS[2]} {mode}")
     ax.set_xlabel("time")
     ax.set_ylabel("$f^a / f_{max}$")
     ax.legend(fontsize=7)
-    for k, (mode, traj) in enumerate(trajs.items()):
-        ax3 = fig.add_subplot(1, 1 + len(trajs), k + 2, projection="3d")
-        w = one_period(traj)
-        _orbit(ax3, traj.active[w.start : w.stop - 1] / traj.params.f_max, FORCE_LABELS)
+    for k, (mode, g) in enumerate(gaits.items()):
+        ax3 = fig.add_subplot(1, 1 + len(gaits), k + 2, projection="3d")
+        _orbit(ax3, g.force_orbit / trajs[mode].params.f_max, FORCE_LABELS)
         ax3.set_title(mode)
     fig.tight_layout()
     return fig

@@ -330,7 +330,7 @@ def fig_policy(maps: Mapping[tuple[float, str], object], orbits: Mapping[tuple[f
     stroke's (l12, l13, l23) over a period (drawn as its (l12, l23) projection).
     """
     keys = list(maps)
-    fig, axes = plt.subplots(len(keys), 3, figsize=(10, 2.9 * len(keys)), squeeze=False)
+    fig, axes = plt.subplots(len(keys), 3, figsize=(11, 3.3 * len(keys)), squeeze=False, layout="constrained")
     for row, key in zip(axes, keys):
         m = maps[key]
         for k, ax in enumerate(row):

@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test paper bench train sweep lab strip clean
+.PHONY: test paper bench train sweep sweep-shipped lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,13 @@ train: $(STAMP)
 
 sweep: $(STAMP)
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 20 --out runs
+
+## make sweep-shipped: the runs shipped in data/ (5 seeds per R_b, 20 for R_b = 6 and 8), then ship them
+sweep-shipped: $(STAMP)
+	$(BIN)/biflag sweep --rb 5 6 8 --mode S N --seeds 5 --out runs
+	$(BIN)/biflag sweep --rb 3 4 7 --mode S N --seeds 5 --out runs
+	$(BIN)/biflag sweep --rb 6 8 --mode S N --seeds 20 --out runs
+	$(BIN)/python -m biflag.results runs
 
 clean:
 	rm -rf $(VENV) build

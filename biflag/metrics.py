@@ -43,11 +43,22 @@ def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     return t[i] + (t[i + 1] - t[i]) * (level - signal[i]) / (signal[i + 1] - signal[i])
 
 
+def window_weights(traj: Trajectory, start: float, stop: float) -> tuple[np.ndarray, np.ndarray]:
+    """Steps overlapping [start, stop) and their weights (overlap / (stop - start), summing to 1).
+
+    Per-step quantities are constant over each Euler step [t_n, t_n + dt), so the
+    weighted sum is the exact time average of that step function over the window.
+    """
+    t = traj.time
+    overlap = np.minimum(t[1:], stop) - np.maximum(t[:-1], start)
+    steps = np.flatnonzero(overlap > 0)
+    return steps, overlap[steps] / (stop - start)
+
+
 def _window_mean(traj: Trajectory, series: np.ndarray, crossings: np.ndarray) -> float:
     """Mean over the window of a per-step series (constant over each Euler step)."""
-    integral = np.concatenate([[0.0], np.cumsum(series)]) * traj.params.dt
-    start, stop = np.interp(crossings[[0, -1]], traj.time, integral)
-    return float((stop - start) / (crossings[-1] - crossings[0]))
+    steps, weights = window_weights(traj, crossings[0], crossings[-1])
+    return float(weights @ series[steps])
 
 
 def forward_backward(x: np.ndarray) -> tuple[float, float]:

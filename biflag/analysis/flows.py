@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.metrics import DEFAULT_TRANSIENT, force_dipole, stroke_crossings
+from biflag.metrics import DEFAULT_TRANSIENT, force_dipole, stroke_crossings, window_weights
 from biflag.model import Trajectory
 
 #: Snapshots per stroke period: t_i = t0 + i T/6, i = 1..6 (fig. 5a).
@@ -73,16 +73,9 @@ def _step_flow(traj: Trajectory, n: int, points: np.ndarray) -> np.ndarray:
 
 
 def _cycle_weights(traj: Trajectory, transient: int) -> tuple[np.ndarray, np.ndarray]:
-    """Steps overlapping the first period and their weights (overlap / T, summing to 1).
-
-    Per-step quantities are constant over each Euler step [t_n, t_n + dt), so the weighted
-    sum is the exact period average of that step function (as in `metrics`).
-    """
+    """Steps overlapping the first period and their weights (`metrics.window_weights`)."""
     t0, period = _cycle(traj, transient)
-    t = traj.time
-    overlap = np.minimum(t[1:], t0 + period) - np.maximum(t[:-1], t0)
-    steps = np.flatnonzero(overlap > 0)
-    return steps, overlap[steps] / period
+    return window_weights(traj, t0, t0 + period)
 
 
 def snapshot_steps(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> np.ndarray:

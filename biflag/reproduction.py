@@ -11,9 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from biflag import results
+from biflag import results, sweep
 from biflag.analysis import circular, gaits, policy_maps, report
 from biflag.metrics import stroke_metrics
 from biflag.params import Params, Units
@@ -48,16 +46,9 @@ def strokes(data: Path) -> list[dict]:
 
 
 def convergence(data: Path) -> list[list[str]]:
-    """Per (R_b, mode): runs, best final fitness, and how many runs end within 5 % of the best S run."""
-    index = read_csv(Path(data) / "index.csv")
-    out = []
-    for rb, mode in results.available(data):
-        final = np.array([float(r["final_best"]) for r in index if float(r["rb"]) == rb and r["mode"] == mode])
-        s_best = max(float(r["final_best"]) for r in index if float(r["rb"]) == rb and r["mode"] == "S") if any(
-            float(r["rb"]) == rb and r["mode"] == "S" for r in index) else final.max()
-        out.append([f"{rb:g}", mode, str(len(final)), f"{final.max():.5f}", f"{np.median(final):.5f}",
-                    f"{(final >= 0.95 * s_best).sum()} / {len(final)}"])
-    return out
+    """`sweep.convergence` of the shipped index, as table rows."""
+    return [[f"{c['rb']:g}", c["mode"], str(c["runs"]), f"{c['best_final']:.5f}", f"{c['median_final']:.5f}",
+             f"{c['within_5pc']} / {c['runs']}"] for c in sweep.convergence(read_csv(Path(data) / "index.csv"))]
 
 
 def render(data: Path = results.DATA) -> str:

@@ -22,6 +22,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from dask.distributed import Client, Future, LocalCluster, as_completed
 from tqdm.auto import tqdm
 
@@ -86,14 +87,28 @@ def run_sweep(specs: list[RunSpec], out: Path, client: Client, progress: bool | 
     return sorted(rows, key=lambda r: (r["rb"], r["mode"], r["seed"]))
 
 
+def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (R_b, mode): runs, best and median final fitness (best of the last generation),
+    and how many runs end within 5 % of the best S run of that R_b (of the mode's own best
+    when there is no S run); the paper: S converges more reliably than N.
+    """
+    def finals(rb: float, mode: str) -> np.ndarray:
+        return np.array([float(r["final_best"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode])
+
+    out = []
+    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
+        final, s = finals(rb, mode), finals(rb, "S")
+        reference = (s if s.size else final).max()
+        out.append({"rb": rb, "mode": mode, "runs": len(final), "best_final": float(final.max()),
+                    "median_final": float(np.median(final)), "within_5pc": int((final >= 0.95 * reference).sum())})
+    return out
+
+
 def summary_table(rows: list[dict[str, Any]]) -> str:
-    """Best fitness per R_b and mode, and how many runs reached within 5 % of it."""
-    lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best fitness':>13} {'median':>10} {'within 5%':>9}"]
-    for key in sorted({(r["rb"], r["mode"]) for r in rows}):
-        best = sorted((r["final_best"] for r in rows if (r["rb"], r["mode"]) == key), reverse=True)
-        top = max(best)
-        near = sum(b >= 0.95 * top for b in best)
-        lines.append(f"{key[0]:>5g} {key[1]:>4} {len(best):>4} {top:>13.6f} {best[len(best) // 2]:>10.6f} {near:>9}")
+    """The sweep's `convergence`, as a text table."""
+    lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best final':>11} {'median':>10} {'within 5% of best S':>20}"]
+    lines += [f"{c['rb']:>5g} {c['mode']:>4} {c['runs']:>4} {c['best_final']:>11.6f} {c['median_final']:>10.6f} "
+              f"{c['within_5pc']:>20}" for c in convergence(rows)]
     return "\n".join(lines)
 
 

@@ -51,6 +51,39 @@ def convergence(data: Path) -> list[list[str]]:
              f"{c['within_5pc']} / {c['runs']}"] for c in sweep.convergence(read_csv(Path(data) / "index.csv"))]
 
 
+#: The paper's point values (Sec. 4.1), for the relative deviations below.
+PAPER_VALUES = {"frequency_hz": 21.0, "speed_um_s": 11.0, "efficiency_max_percent": 0.3}
+
+
+def deviations(rows: list[dict], claims: list[dict]) -> str:
+    """How far our numbers are from the paper's point values, and our reading of why."""
+    r5 = [r for r in rows if r["rb"] == 5.0]
+    lines = []
+    for r in r5:
+        f = r["frequency_hz"] / PAPER_VALUES["frequency_hz"] - 1
+        v = r["speed_um_s"] / PAPER_VALUES["speed_um_s"] - 1
+        lines.append(f"- R_b = 5, {r['mode']}: frequency {100 * f:+.0f} %, speed {100 * v:+.0f} % against the paper's"
+                     " ~21 1/s and ~11 um/s.")
+    if not rows:
+        return "no data\n"
+    e = 100 * max(r["efficiency"] for r in rows) / PAPER_VALUES["efficiency_max_percent"] - 1
+    slower = [100 * (1 - r["speed"] / r["fitness"]) for r in rows]
+    lines.append(f"- largest efficiency {100 * e:+.0f} % against the paper's 'up to ~0.3 %'.")
+    lines += [
+        "",
+        "Our reading: the paper gives these as rough values ('~', 'up to approximately') read off its fig. 2,"
+        " and leaves the NEAT hyper-parameters and the size of the initial noise unstated; ours are in"
+        " `biflag/configs/neat_S.ini` and `params.DEFAULT_NOISE`. The training fitness also rewards the"
+        f" initial transient (our strokes swim {min(slower):.0f} to {max(slower):.0f} % slower after it than"
+        " their training fitness), so two trainings"
+        " can settle on slightly different strokes of nearly equal fitness.",
+        "",
+        "Claims our data does not support: "
+        + ("; ".join(c["claim"] for c in claims if not c["agrees"]) or "none (table above)."),
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
@@ -84,6 +117,9 @@ def render(data: Path = results.DATA) -> str:
         "## The paper's statements next to ours",
         "",
         report.markdown(claims),
+        "## Where ours differs",
+        "",
+        deviations(rows, claims),
         "## Convergence",
         "",
         "Runs whose best fitness in the last generation is within 5 % of the best S run of that body size"

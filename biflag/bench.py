@@ -85,8 +85,8 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     """Measure and return the figures (seconds and ns per swimmer-step).
 
     The headline kernel figure is on the trained networks shipped in data/ (the
-    typical evolved network), each at its own R_b; the randomly evolved ones are
-    reported beside it.
+    typical evolved network: those of R_b = 5, simulated at R_b = 5); the randomly
+    evolved ones are reported beside it.
     """
     params = Params(R_b=5.0)
     pos0 = params.initial_positions()

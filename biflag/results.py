@@ -18,7 +18,7 @@ from biflag.model import Trajectory, simulate
 from biflag.policies import Policy, compile_genome
 from biflag.storage import genome_from_dict, read_csv, read_json, write_atomic, write_csv
 from biflag.sweep import INDEX_COLUMNS, run_summary
-from biflag.training import HISTORY_COLUMNS, RunSpec, generation_start, load_config
+from biflag.training import HISTORY_COLUMNS, RunSpec, generation_start, is_finished, load_config
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 _ROUNDED = ("best", "mean", "std")
@@ -31,8 +31,7 @@ class MissingResult(LookupError):
 def ship(runs: Path, data: Path = DATA) -> list[dict]:
     """Copy every finished run under `runs` into data/runs/ and rewrite data/index.csv."""
     for folder in sorted(Path(runs).glob("rb*_seed*")):
-        meta = folder / "metadata.json"
-        if not meta.exists() or not read_json(meta)["finished"]:
+        if not is_finished(folder):
             continue
         target = data / "runs" / folder.name
         target.mkdir(parents=True, exist_ok=True)

@@ -194,7 +194,7 @@ def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -
     write_json(folder / "metadata.json", _metadata(spec, state, finished))
 
 
-def _finished(folder: Path) -> bool:
+def is_finished(folder: Path) -> bool:
     """Whether the run's files were written for its last generation."""
     meta = folder / "metadata.json"
     return meta.exists() and bool(read_json(meta).get("finished"))
@@ -259,7 +259,7 @@ def _run_lock(folder: Path) -> Iterator[None]:
 def _train_locked(
     spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
 ) -> Path:
-    if resume and (folder / "spec.json").exists() and _finished(folder):
+    if resume and (folder / "spec.json").exists() and is_finished(folder):
         _open_folder(folder, spec, resume)  # still refuses a folder with other parameters
         return folder  # nothing to do, and nothing on disk is touched (checkpoint or not)
     state = _open_folder(folder, spec, resume)

@@ -13,12 +13,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
 from biflag.hydro import check_no_overlap, pair_mobility
 from biflag.params import Params
-from biflag.policies import Policy, active_forces, pack
+from biflag.policies import FORCE_ROW, NODE_ROW, Policy, lane_forces, lane_policies, pack
 
 #: Bead pairs of the arms 12, 13, 23 (0-based bead indices).
 ARMS = np.array([[0, 1], [0, 2], [1, 2]], dtype=np.int64)
@@ -49,40 +50,51 @@ def _arm_force(fa: float, l: float, f_max: float, k: float, l_min: float, l_max:
     return f
 
 
-@jit_inline
-def _step(
-    pos: np.ndarray, p: int, kind: int, ints: np.ndarray, i0: int, floats: np.ndarray, f0: int,
-    c: np.ndarray, buf: np.ndarray, fa: np.ndarray,
-) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
-    """Velocities and forces of swimmer p (positions pos[p], shape (3, 2)) under its policy.
+#: Rows of a lane state: positions x0, y0, x1, y1, x2, y2, the step at which the lane
+#: failed (-1 while it has not), then the policy's lane buffer (`policies.lane_forces`).
+#: One array for everything the time loop touches: with several, LLVM would need more
+#: run-time aliasing checks than it allows and not vectorize the loop.
+_FAILED = 6
+_BUF = 7
 
-    Arm vectors r_ij and lengths, active forces from the policy (into fa), bead forces
-    F_i = sum_j f_ij r_hat_ij, velocities v = M F with the Rotne-Prager blocks (whose
-    pair separations are the arm vectors). Written in scalars: this is the cost of
-    training. Returns (v0x, v0y, v1x, v1y, v2x, v2y, F0x, F0y, F1x, F1y, F2x, F2y).
+
+@jit_inline
+def _mechanics_constants(c: np.ndarray) -> tuple:
+    """The constants of `_mechanics` from `kernel_constants`, as a tuple of scalars (hoisted out of the loops)."""
+    eta = c[3]
+    return (
+        eta, c[4], c[5], c[7], c[8], c[9], c[10], c[11], c[12],
+        c[0] ** 2 + c[1] ** 2, c[0] ** 2 + c[2] ** 2, c[1] ** 2 + c[2] ** 2,
+        1.0 / (6.0 * math.pi * eta * c[0]), 1.0 / (6.0 * math.pi * eta * c[1]), 1.0 / (6.0 * math.pi * eta * c[2]),
+    )
+
+
+@jit_inline
+def _mechanics(
+    x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
+    l01: float, l02: float, l12: float, fa01: float, fa02: float, fa12: float, m: tuple,
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """Bead velocities and forces of one swimmer at these positions, arm lengths and active forces.
+
+    Bead forces F_i = sum_j f_ij r_hat_ij, velocities v = M F with the Rotne-Prager
+    blocks (whose pair separations are the arm vectors); m from `_mechanics_constants`.
+    Returns (v0x, v0y, v1x, v1y, v2x, v2y, F0x, F0y, F1x, F1y, F2x, F2y).
     """
-    eta, f_max, k = c[3], c[4], c[5]
-    x0, y0, x1, y1, x2, y2 = pos[p, 0, 0], pos[p, 0, 1], pos[p, 1, 0], pos[p, 1, 1], pos[p, 2, 0], pos[p, 2, 1]
+    eta, f_max, k = m[0], m[1], m[2]
     dx01, dy01 = x0 - x1, y0 - y1
     dx02, dy02 = x0 - x2, y0 - y2
     dx12, dy12 = x1 - x2, y1 - y2
-    l01 = math.sqrt(dx01 * dx01 + dy01 * dy01)
-    l02 = math.sqrt(dx02 * dx02 + dy02 * dy02)
-    l12 = math.sqrt(dx12 * dx12 + dy12 * dy12)
     i01, i02, i12 = 1.0 / l01, 1.0 / l02, 1.0 / l12
-    active_forces(kind, ints, i0, floats, f0, f_max, l01, l02, l12, buf, fa)
-    g01 = _arm_force(fa[0], l01, f_max, k, c[7], c[8]) * i01
-    g02 = _arm_force(fa[1], l02, f_max, k, c[9], c[10]) * i02
-    g12 = _arm_force(fa[2], l12, f_max, k, c[11], c[12]) * i12
+    g01 = _arm_force(fa01, l01, f_max, k, m[3], m[4]) * i01
+    g02 = _arm_force(fa02, l02, f_max, k, m[5], m[6]) * i02
+    g12 = _arm_force(fa12, l12, f_max, k, m[7], m[8]) * i12
     F0x, F0y = g01 * dx01 + g02 * dx02, g01 * dy01 + g02 * dy02
     F1x, F1y = -g01 * dx01 + g12 * dx12, -g01 * dy01 + g12 * dy12
     F2x, F2y = -g02 * dx02 - g12 * dx12, -g02 * dy02 - g12 * dy12
-    axx, axy, ayy = pair_mobility(dx01, dy01, i01, c[0] ** 2 + c[1] ** 2, eta)
-    bxx, bxy, byy = pair_mobility(dx02, dy02, i02, c[0] ** 2 + c[2] ** 2, eta)
-    cxx, cxy, cyy = pair_mobility(dx12, dy12, i12, c[1] ** 2 + c[2] ** 2, eta)
-    mu0 = 1.0 / (6.0 * math.pi * eta * c[0])
-    mu1 = 1.0 / (6.0 * math.pi * eta * c[1])
-    mu2 = 1.0 / (6.0 * math.pi * eta * c[2])
+    axx, axy, ayy = pair_mobility(dx01, dy01, i01, m[9], eta)
+    bxx, bxy, byy = pair_mobility(dx02, dy02, i02, m[10], eta)
+    cxx, cxy, cyy = pair_mobility(dx12, dy12, i12, m[11], eta)
+    mu0, mu1, mu2 = m[12], m[13], m[14]
     return (
         mu0 * F0x + axx * F1x + axy * F1y + bxx * F2x + bxy * F2y,
         mu0 * F0y + axy * F1x + ayy * F1y + bxy * F2x + byy * F2y,
@@ -95,68 +107,160 @@ def _step(
 
 
 @jit_inline
-def _move(pos: np.ndarray, p: int, dt: float, s: tuple) -> bool:
-    """Euler step pos[p] += dt v with v = s[0:6]; False (and no move) if v is not finite."""
-    if not math.isfinite(s[0] + s[1] + s[2] + s[3] + s[4] + s[5]):
-        return False
-    for b in range(3):
-        pos[p, b, 0] += dt * s[2 * b]
-        pos[p, b, 1] += dt * s[2 * b + 1]
-    return True
+def _lane_mechanics(S: np.ndarray, l: int, m: tuple) -> tuple:
+    """`_mechanics` of lane l of the lane state S (arm lengths and active forces from its buffer)."""
+    f = _BUF + FORCE_ROW
+    return _mechanics(
+        S[0, l], S[1, l], S[2, l], S[3, l], S[4, l], S[5, l],
+        S[_BUF, l], S[_BUF + 1, l], S[_BUF + 2, l], S[f, l], S[f + 1, l], S[f + 2, l], m,
+    )
+
+
+@jit
+def _advance(
+    S: np.ndarray, net: tuple, c: np.ndarray, nsteps: int,
+    rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
+) -> None:
+    """Advance the swimmer of every lane (state S, policies net from `lane_policies`) nsteps Euler steps.
+
+    Per step: arm lengths, active forces from the policy, `_mechanics`, then x += dt v.
+    A lane whose velocities are not finite records the step in row _FAILED and stops
+    moving. If the rec_ arrays have rows, lane 0 is recorded at every step (and the
+    loop ends when it fails). Written as loops over lanes on scalars: this is the
+    cost of training.
+    """
+    w = S.shape[1]
+    record = rec_vel.shape[0] > 0
+    buf = S[_BUF:]
+    m = _mechanics_constants(c)
+    f_max, dt = c[4], c[6]
+    for step in range(nsteps):
+        failed_now = float(step)
+        for l in range(w):
+            dx01, dy01 = S[0, l] - S[2, l], S[1, l] - S[3, l]
+            dx02, dy02 = S[0, l] - S[4, l], S[1, l] - S[5, l]
+            dx12, dy12 = S[2, l] - S[4, l], S[3, l] - S[5, l]
+            S[_BUF, l] = math.sqrt(dx01 * dx01 + dy01 * dy01)
+            S[_BUF + 1, l] = math.sqrt(dx02 * dx02 + dy02 * dy02)
+            S[_BUF + 2, l] = math.sqrt(dx12 * dx12 + dy12 * dy12)
+        lane_forces(buf, net, f_max)
+        if record:
+            s = _lane_mechanics(S, 0, m)
+            for b in range(3):
+                for d in range(2):
+                    rec_pos[step, b, d] = S[2 * b + d, 0]
+                    rec_vel[step, b, d] = s[2 * b + d]
+                    rec_force[step, b, d] = s[6 + 2 * b + d]
+            for a in range(3):
+                rec_active[step, a] = S[_BUF + FORCE_ROW + a, 0]
+        for l in range(w):
+            s = _lane_mechanics(S, l, m)
+            v0x, v0y, v1x, v1y, v2x, v2y = s[0], s[1], s[2], s[3], s[4], s[5]
+            # selects, not branches, so that the loop vectorizes
+            failed = S[_FAILED, l]
+            finite = abs(v0x + v0y + v1x + v1y + v2x + v2y) < math.inf
+            failed = failed if finite else (failed_now if failed < 0.0 else failed)
+            S[_FAILED, l] = failed
+            alive = failed < 0.0
+            S[0, l] = S[0, l] + dt * v0x if alive else S[0, l]
+            S[1, l] = S[1, l] + dt * v0y if alive else S[1, l]
+            S[2, l] = S[2, l] + dt * v1x if alive else S[2, l]
+            S[3, l] = S[3, l] + dt * v1y if alive else S[3, l]
+            S[4, l] = S[4, l] + dt * v2x if alive else S[4, l]
+            S[5, l] = S[5, l] + dt * v2y if alive else S[5, l]
+        if record and S[_FAILED, 0] >= 0.0:
+            return
+    if record:
+        for b in range(3):
+            for d in range(2):
+                rec_pos[nsteps, b, d] = S[2 * b + d, 0]
+
+
+@jit_inline
+def _lane_state(pos: np.ndarray, members: np.ndarray, n: int) -> np.ndarray:
+    """Lane state of swimmers pos[members[l]], not failed, with a buffer for networks of n nodes."""
+    S = np.zeros((_BUF + NODE_ROW + n, members.shape[0]))
+    for l in range(members.shape[0]):
+        for b in range(3):
+            S[2 * b, l] = pos[members[l], b, 0]
+            S[2 * b + 1, l] = pos[members[l], b, 1]
+        S[_FAILED, l] = -1.0
+    return S
 
 
 @jit
 def _record_run(
-    pos: np.ndarray, kind: int, ints: np.ndarray, floats: np.ndarray, c: np.ndarray, buf: np.ndarray,
+    pos: np.ndarray, kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray,
+    float_off: np.ndarray, c: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> int:
-    """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps, recording everything.
+    """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps in one lane, recording everything.
 
     Returns -1, or the first step whose velocities are not finite.
     """
-    nsteps = rec_vel.shape[0]
-    for n in range(nsteps):
-        rec_pos[n] = pos[0]
-        s = _step(pos, 0, kind, ints, 0, floats, 0, c, buf, rec_active[n])
-        for b in range(3):
-            for d in range(2):
-                rec_vel[n, b, d] = s[2 * b + d]
-                rec_force[n, b, d] = s[6 + 2 * b + d]
-        if not _move(pos, 0, c[6], s):
-            return n
-    rec_pos[nsteps] = pos[0]
-    return -1
-
-
-#: Swimmers one thread advances in lockstep. A step is one long chain of dependent
-#: operations (sqrt, division, tanh); interleaving independent swimmers lets the CPU
-#: overlap their chains.
-_GROUP = 4
+    members = np.zeros(1, dtype=np.int64)
+    net = lane_policies(kinds, ints, int_off, floats, float_off, members)
+    S = _lane_state(pos, members, net[0])
+    _advance(S, net, c, rec_vel.shape[0],
+             rec_pos, rec_vel, rec_force, rec_active)
+    return int(S[_FAILED, 0])
 
 
 @jit_parallel
 def _population_run(
     pos: np.ndarray, kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray,
-    float_off: np.ndarray, buffer_size: int, c: np.ndarray, nsteps: int, failed: np.ndarray,
+    float_off: np.ndarray, order: np.ndarray, starts: np.ndarray, c: np.ndarray, nsteps: int, failed: np.ndarray,
 ) -> None:
-    """Advance every swimmer p (pos[p], its own policy p) for nsteps, in parallel over groups.
+    """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
 
-    failed[p] is -1, or the step at which swimmer p's velocities stopped being finite.
+    Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
+    multiple of _SIMD lanes by repeating its last swimmer. failed[p] is -1, or the
+    step at which swimmer p's velocities stopped being finite.
     """
-    n_swimmers = pos.shape[0]
-    for g in prange((n_swimmers + _GROUP - 1) // _GROUP):
-        lo = g * _GROUP
-        hi = min(lo + _GROUP, n_swimmers)
-        buf = np.empty((_GROUP, buffer_size))
-        fa = np.empty((_GROUP, 3))
-        for p in range(lo, hi):
-            failed[p] = -1
-        for n in range(nsteps):
-            for p in range(lo, hi):
-                if failed[p] < 0:
-                    s = _step(pos, p, kinds[p], ints, int_off[p], floats, float_off[p], c, buf[p - lo], fa[p - lo])
-                    if not _move(pos, p, c[6], s):
-                        failed[p] = n
+    no_record = np.empty((0, 3, 2))
+    for g in prange(starts.shape[0] - 1):
+        lo, hi = starts[g], starts[g + 1]
+        lanes = (hi - lo + _SIMD - 1) // _SIMD * _SIMD
+        members = np.empty(lanes, dtype=np.int64)
+        for l in range(lanes):
+            members[l] = order[min(lo + l, hi - 1)]
+        net = lane_policies(kinds, ints, int_off, floats, float_off, members)
+        S = _lane_state(pos, members, net[0])
+        _advance(S, net, c, nsteps,
+                 no_record, no_record, no_record, np.empty((0, 3)))
+        for l in range(hi - lo):
+            p = members[l]
+            for b in range(3):
+                pos[p, b, 0] = S[2 * b, l]
+                pos[p, b, 1] = S[2 * b + 1, l]
+            failed[p] = int(S[_FAILED, l])
+
+
+#: Lanes come in multiples of the SIMD width LLVM uses for doubles here (4: 256 bits),
+#: so no loop has a scalar remainder; a group has at most _MAX_LANES: enough to
+#: amortize each loop's set-up, few enough that lanes whose networks have fewer nodes
+#: than their group's largest waste little.
+_SIMD = 4
+_MAX_LANES = 16
+
+
+def _lane_groups(policies: list[Policy], threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Swimmer order and group starts for `_population_run`.
+
+    Swimmers sorted by network size are dealt to the threads in turn, so every thread
+    gets an equal share of small and large networks; each share is cut into the same
+    number of groups (numba gives each thread an equal, contiguous range of groups),
+    and a group holds networks of similar size, padding few nodes.
+    """
+    by_size = np.argsort([p.n_nodes for p in policies], kind="stable")
+    shares = [by_size[t::threads] for t in range(min(threads, len(policies)))]
+    per_share = math.ceil(len(shares[0]) / _MAX_LANES)
+    order, starts = [], [0]
+    for share in shares:
+        for chunk in np.array_split(share, per_share):
+            order.extend(chunk)
+            starts.append(len(order))
+    return np.array(order, dtype=np.int64), np.array(starts, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -216,9 +320,8 @@ def simulate(
     _check_steps(steps)
     pos = _start(params, pos0, noise, seed)[None]
     rec = np.empty((steps + 1, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3))
-    failed = _record_run(
-        pos, policy.kind, policy.ints, policy.floats, kernel_constants(params), np.empty(policy.buffer_size), *rec
-    )
+    p = pack([policy])
+    failed = _record_run(pos, p.kinds, p.ints, p.int_offsets, p.floats, p.float_offsets, kernel_constants(params), *rec)
     if failed >= 0:
         raise FloatingPointError(f"bead velocities became NaN or infinite at step {failed}")
     return Trajectory(params, *rec)
@@ -245,9 +348,10 @@ def population_displacements(
     failed = np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
+    order, starts = _lane_groups(policies, numba.get_num_threads())
     _population_run(
         pos, packed.kinds, packed.ints, packed.int_offsets, packed.floats, packed.float_offsets,
-        packed.buffer_size, kernel_constants(params), steps, failed,
+        order, starts, kernel_constants(params), steps, failed,
     )
     bad = np.flatnonzero(failed >= 0)
     if bad.size:

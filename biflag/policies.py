@@ -6,7 +6,7 @@ evaluate it without Python objects. Two kinds exist:
 
 * NETWORK: a neat-python feed-forward network, compiled from the `node_evals` that
   neat-python's own `FeedForwardNetwork.create` builds (so node order and the pruning
-  of dangling nodes are neat-python's); `active_forces` matches
+  of dangling nodes are neat-python's); `forces_at` matches
   `FeedForwardNetwork.activate` to rounding (tested to 1e-12).
 * SIGN: the paper's approximate analytic policy (Sec. 4.4) in our sign convention
   (positive = extension): f12 = f13 = -f_max sign(l23 - c_a l12 - l_a),
@@ -15,12 +15,21 @@ evaluate it without Python objects. Two kinds exist:
 Network outputs are multiplied by f_max. Mode S has two outputs (f_bf = f12 = f13,
 f23), mode N three (f12, f13, f23).
 
-Layout of a NETWORK with n evaluated nodes. Scratch buffer: slots 0..2 hold the inputs
-(l12, l13, l23), slot 3 + i node i in evaluation order, slot 3 + n a constant 0.
-ints = [n, slot of f12, slot of f13, slot of f23]; floats = [bias(n), response(n),
-then row i of a dense lower-triangular weight matrix: 3 + i weights, one per slot
-before node i]. Dense rows cost a few multiply-adds of zeros but give every node a
-fixed-length loop, with no indirection.
+Layout of a NETWORK with n evaluated nodes: slots 0..2 are the inputs (l12, l13,
+l23), slot 3 + i is node i in evaluation order, slot 3 + n stands for an output that
+no node computes (neat-python leaves it 0). ints = [n, slot of f12, slot of f13,
+slot of f23]; floats = [bias(n), response(n), then row i of a dense lower-triangular
+weight matrix: 3 + i weights, one per slot before node i]. Dense rows cost a few
+multiply-adds of zeros but give every node a fixed-length loop, with no indirection.
+
+Evaluation is by *lanes*: w independent evaluations side by side, lane l in column l
+of 2D arrays, each lane with its own policy (the swimmers of a population) or all
+with the same one (the points of a policy map). Every loop runs over lanes
+innermost, so LLVM vectorizes it (SIMD across swimmers); `lane_policies` spreads the
+flat policies over lanes, `lane_forces` evaluates them. An output slot is read
+through one-hot weights rather than a per-lane gather, which would defeat the
+vectorizer. Lane arithmetic is the scalar arithmetic, operation for operation:
+results do not depend on how swimmers are grouped into lanes.
 """
 
 from __future__ import annotations
@@ -33,7 +42,7 @@ import numpy as np
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
-from biflag._jit import jit_inline
+from biflag._jit import jit, jit_inline
 
 NETWORK = 0
 SIGN = 1
@@ -50,9 +59,9 @@ class Policy:
     floats: np.ndarray
 
     @property
-    def buffer_size(self) -> int:
-        """Scratch slots the evaluation needs: inputs, network nodes and the zero slot."""
-        return N_INPUTS + (int(self.ints[0]) if self.kind == NETWORK else 0) + 1
+    def n_nodes(self) -> int:
+        """Evaluated network nodes (0 for the sign policy)."""
+        return int(self.ints[0]) if self.kind == NETWORK else 0
 
 
 def check_mode(mode: str) -> str:
@@ -80,9 +89,8 @@ def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
     slot = {key: i for i, key in enumerate(net.input_nodes)}
     for i, (node, *_rest) in enumerate(net.node_evals):
         slot[node] = N_INPUTS + i
-    # An output that no evaluated node computes keeps neat-python's initial value 0.0;
-    # a constant-zero slot is then needed: give it the node count (past all nodes) and
-    # have the evaluator zero it.
+    # An output that no evaluated node computes keeps neat-python's initial value 0.0:
+    # it gets the slot past all nodes, which the evaluator reads as zero.
     zero_slot = N_INPUTS + len(net.node_evals)
     outs = [slot.get(key, zero_slot) for key in net.output_nodes]
     arms = outs if mode == "N" else [outs[0], outs[0], outs[1]]
@@ -109,25 +117,107 @@ def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -
 
 
 #: Beyond |x| = 20, tanh(x) is exactly +-1.0 in double precision (1 - tanh x ~ 2 e^{-2x}
-#: < 2^-54 from x ~ 19.06 on), so returning it directly changes no bit.
+#: < 2^-54 from x ~ 19.06 on), so skipping exp there changes no bit.
 _TANH_SATURATED = 20.0
+
+#: Rows of a lane buffer: inputs l12, l13, l23 (0-2), active forces f12, f13, f23
+#: (3-5), two scratch rows, then the network's nodes from row NODE_ROW on.
+FORCE_ROW = 3
+_ACC_ROW = 6
+_EXP_ROW = 7
+NODE_ROW = 8
 
 
 @jit_inline
-def _neat_tanh(z: float) -> float:
-    """neat-python's tanh activation, tanh(2.5 z) with 2.5 z clamped to [-60, 60].
+def _row(slot: int) -> int:
+    """Lane-buffer row of a network slot (inputs stay, nodes move past the fixed rows)."""
+    return slot if slot < N_INPUTS else slot - N_INPUTS + NODE_ROW
 
-    Computed as (1 - e)/(1 + e) with e = exp(-2|x|): within 2e-16 of libm's tanh
-    and about a third cheaper, in the loop that dominates training.
+
+@jit_inline
+def lane_policies(
+    kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray, float_off: np.ndarray,
+    members: np.ndarray,
+) -> tuple:
+    """Spread packed policies over lanes: lane l evaluates policy members[l].
+
+    Returns the tuple (n, bias, response, weights, outputs, sign, links) that
+    `lane_forces` takes: n the most nodes of any lane; bias and response (n, w) and
+    the dense weight rows (sum of 3 + i, w), zero-padded for lanes with fewer nodes (a
+    padded node computes tanh(0) and feeds nothing); outputs (3 (3 + n), w) the
+    one-hot weights picking each force's slot; sign (4, w): 1 for a SIGN lane, then
+    its l_a, l_b, c_a. links row i < n lists (count first) the slots node i reads in
+    any lane, row n + a the slots force a may come from: the only terms worth adding,
+    since a weight that is zero in every lane adds exactly +-0 to a sum that starts
+    at +0, changing no bit.
     """
-    x = 2.5 * z
-    if x > _TANH_SATURATED:
-        return 1.0
-    if x < -_TANH_SATURATED:
-        return -1.0
-    e = math.exp(-2.0 * abs(x))
-    t = (1.0 - e) / (1.0 + e)
-    return t if x >= 0.0 else -t
+    w = members.shape[0]
+    n = 0
+    for l in range(w):
+        p = members[l]
+        if kinds[p] == NETWORK:
+            n = max(n, ints[int_off[p]])
+    bias = np.zeros((max(n, 1), w))
+    response = np.zeros((max(n, 1), w))
+    weights = np.zeros((max(n * N_INPUTS + n * (n - 1) // 2, 1), w))
+    outputs = np.zeros((3 * (N_INPUTS + n), w))
+    sign = np.zeros((4, w))
+    for l in range(w):
+        p = members[l]
+        i0, f0 = int_off[p], float_off[p]
+        if kinds[p] == SIGN:
+            sign[0, l] = 1.0
+            sign[1, l] = floats[f0]
+            sign[2, l] = floats[f0 + 1]
+            sign[3, l] = floats[f0 + 2]
+            continue
+        m = ints[i0]
+        for i in range(m):
+            bias[i, l] = floats[f0 + i]
+            response[i, l] = floats[f0 + m + i]
+        for j in range(m * N_INPUTS + m * (m - 1) // 2):
+            weights[j, l] = floats[f0 + 2 * m + j]
+        for a in range(3):
+            slot = ints[i0 + 1 + a]
+            if slot < N_INPUTS + m:  # else: an output no node computes, neat-python's 0.0
+                outputs[a * (N_INPUTS + n) + slot, l] = 1.0
+    links = np.zeros((n + 3, N_INPUTS + n + 1), dtype=np.int64)
+    r = 0
+    for i in range(n + 3):
+        node = i < n
+        for j in range(N_INPUTS + i if node else N_INPUTS + n):
+            used = False
+            for l in range(w):
+                used |= (weights[r + j, l] if node else outputs[(i - n) * (N_INPUTS + n) + j, l]) != 0.0
+            if used:
+                links[i, 0] += 1
+                links[i, links[i, 0]] = j
+        if node:
+            r += N_INPUTS + i
+    return n, bias, response, weights, outputs, sign, links
+
+
+@jit_inline
+def _neat_node_lanes(buf: np.ndarray, bias: np.ndarray, response: np.ndarray, i: int) -> None:
+    """Node i of every lane from its weighted sum in the scratch row: tanh_activation(bias + response sum).
+
+    neat-python's tanh activation is tanh(2.5 z) with 2.5 z clamped to [-60, 60];
+    computed as (1 - e)/(1 + e) with e = exp(-2|x|): within 2e-16 of libm's tanh and
+    about a third cheaper. libm's exp does not vectorize, so it runs in a loop of its
+    own, skipped where tanh is saturated; the loops around it vectorize.
+    """
+    w = buf.shape[1]
+    for l in range(w):
+        x = 2.5 * (bias[i, l] + response[i, l] * buf[_ACC_ROW, l])
+        buf[_ACC_ROW, l] = x
+        buf[_EXP_ROW, l] = abs(x)
+    for l in range(w):  # comparisons written so that a NaN stays NaN
+        ax = buf[_EXP_ROW, l]
+        buf[_EXP_ROW, l] = 0.0 if ax >= _TANH_SATURATED else math.exp(-2.0 * ax)
+    for l in range(w):
+        e = buf[_EXP_ROW, l]
+        t = (1.0 - e) / (1.0 + e)
+        buf[NODE_ROW + i, l] = t if buf[_ACC_ROW, l] >= 0.0 else -t
 
 
 @jit_inline
@@ -136,37 +226,42 @@ def _sign(x: float) -> float:
 
 
 @jit_inline
-def active_forces(
-    kind: int, ints: np.ndarray, i0: int, floats: np.ndarray, f0: int, f_max: float,
-    l12: float, l13: float, l23: float, buf: np.ndarray, fa: np.ndarray,
-) -> None:
-    """Write the active forces (f12, f13, f23) at these arm lengths into fa[0:3].
+def _weighted_sum(buf: np.ndarray, links: np.ndarray, row: int, weights: np.ndarray, first: int) -> None:
+    """Scratch row = sum over the slots j in links[row] of buf[slot j] * weights[first + j], per lane."""
+    w = buf.shape[1]
+    for l in range(w):
+        buf[_ACC_ROW, l] = 0.0
+    for k in range(links[row, 0]):
+        j = links[row, 1 + k]
+        src = _row(j)
+        for l in range(w):
+            buf[_ACC_ROW, l] += buf[src, l] * weights[first + j, l]
 
-    The policy's arrays start at ints[i0] and floats[f0] (offsets, not slices, so that
-    the population kernel takes no views in its time loop); buf is scratch of at least
-    the policy's buffer_size.
+
+@jit_inline
+def lane_forces(buf: np.ndarray, net: tuple, f_max: float) -> None:
+    """Active forces of every lane at the arm lengths in buf[0:3], into buf[FORCE_ROW:FORCE_ROW + 3].
+
+    net is what `lane_policies` returns; buf has NODE_ROW + n rows or more.
     """
-    if kind == SIGN:
-        f_bf = -f_max * _sign(l23 - floats[f0 + 2] * l12 - floats[f0])
-        fa[0] = f_bf
-        fa[1] = f_bf
-        fa[2] = f_max * _sign(l12 - floats[f0 + 1])
-        return
-    n = ints[i0]
-    buf[0] = l12
-    buf[1] = l13
-    buf[2] = l23
-    buf[N_INPUTS + n] = 0.0
-    w = f0 + 2 * n
+    n, bias, response, weights, outputs, sign, links = net
+    w = buf.shape[1]
+    first = 0
     for i in range(n):
-        s = 0.0
-        for j in range(N_INPUTS + i):
-            s += buf[j] * floats[w + j]
-        w += N_INPUTS + i
-        buf[N_INPUTS + i] = _neat_tanh(floats[f0 + i] + floats[f0 + n + i] * s)
-    fa[0] = f_max * buf[ints[i0 + 1]]
-    fa[1] = f_max * buf[ints[i0 + 2]]
-    fa[2] = f_max * buf[ints[i0 + 3]]
+        _weighted_sum(buf, links, i, weights, first)
+        _neat_node_lanes(buf, bias, response, i)
+        first += N_INPUTS + i
+    for a in range(3):
+        _weighted_sum(buf, links, n + a, outputs, a * (N_INPUTS + n))
+        for l in range(w):
+            buf[FORCE_ROW + a, l] = f_max * buf[_ACC_ROW, l]
+    for l in range(w):
+        is_sign = sign[0, l] != 0.0
+        f_bf = -f_max * _sign(buf[2, l] - sign[3, l] * buf[0, l] - sign[1, l])
+        f_ff = f_max * _sign(buf[0, l] - sign[2, l])
+        buf[FORCE_ROW, l] = f_bf if is_sign else buf[FORCE_ROW, l]
+        buf[FORCE_ROW + 1, l] = f_bf if is_sign else buf[FORCE_ROW + 1, l]
+        buf[FORCE_ROW + 2, l] = f_ff if is_sign else buf[FORCE_ROW + 2, l]
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,7 +273,6 @@ class PackedPolicies:
     int_offsets: np.ndarray
     floats: np.ndarray
     float_offsets: np.ndarray
-    buffer_size: int
 
 
 def pack(policies: list[Policy]) -> PackedPolicies:
@@ -193,5 +287,27 @@ def pack(policies: list[Policy]) -> PackedPolicies:
         int_offsets=int_offsets,
         floats=np.concatenate([p.floats for p in policies]).astype(float),
         float_offsets=float_offsets,
-        buffer_size=max(p.buffer_size for p in policies),
     )
+
+
+@jit
+def _forces_kernel(
+    kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray, float_off: np.ndarray,
+    f_max: float, lengths: np.ndarray, out: np.ndarray,
+) -> None:
+    w = lengths.shape[0]
+    net = lane_policies(kinds, ints, int_off, floats, float_off, np.zeros(w, dtype=np.int64))
+    buf = np.zeros((NODE_ROW + net[0], w))
+    buf[0:3] = lengths.T
+    lane_forces(buf, net, f_max)
+    out[:] = buf[FORCE_ROW : FORCE_ROW + 3].T
+
+
+def forces_at(policy: Policy, f_max: float, lengths: np.ndarray) -> np.ndarray:
+    """Active forces (f12, f13, f23) of a policy at arm lengths (..., 3): exactly what the time loop uses."""
+    lengths = np.asarray(lengths, dtype=float)
+    flat = np.ascontiguousarray(lengths.reshape(-1, 3))
+    out = np.empty_like(flat)
+    p = pack([policy])
+    _forces_kernel(p.kinds, p.ints, p.int_offsets, p.floats, p.float_offsets, f_max, flat, out)
+    return out.reshape(lengths.shape)

@@ -65,6 +65,18 @@ def test_population_call_equals_single_runs_and_is_thread_independent(evolved, r
     assert np.array_equal(one, np.array(single))
 
 
+def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, rng):
+    """Lanes are grouped by network size and padded: any order of the same swimmers gives the same bits."""
+    genomes, config = evolved["S"]
+    p = Params(R_b=6.0)
+    policies = [compile_genome(g, config, "S") for g in genomes[:37]] + [sign_policy(-6.0, 9.0, 1.5)] * 3
+    pos0 = np.array([p.initial_positions(0.1, rng) for _ in policies])
+    forward = population_displacements(policies, p, pos0, 300, threads=2)
+    perm = rng.permutation(len(policies))
+    shuffled = population_displacements([policies[i] for i in perm], p, pos0[perm], 300, threads=1)
+    assert np.array_equal(forward[perm], shuffled)
+
+
 def test_sign_policy_swims_forward_and_is_reproducible():
     p = Params(R_b=5.0)
     a = simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, noise=0.1, seed=3)

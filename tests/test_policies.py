@@ -5,17 +5,14 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.policies import OUTPUTS, _neat_tanh, active_forces, compile_genome, compile_network, sign_policy
+from biflag.policies import OUTPUTS, compile_genome, compile_network, forces_at, sign_policy
 from biflag.storage import genome_from_dict, genome_to_dict
 
 F_MAX = 10.0
 
 
 def _compiled_forces(policy, lengths):
-    fa = np.empty(3)
-    buf = np.empty(policy.buffer_size)
-    active_forces(policy.kind, policy.ints, 0, policy.floats, 0, F_MAX, *lengths, buf, fa)
-    return fa
+    return forces_at(policy, F_MAX, np.asarray(lengths))
 
 
 @pytest.mark.parametrize("mode", ["S", "N"])
@@ -51,11 +48,18 @@ def test_dangling_nodes_and_unreachable_outputs(evolved):
 
 
 def test_neat_tanh_matches_neat_python_and_saturates_exactly():
+    """One node, output = tanh_activation(l12), evaluated at many l12 side by side (lanes)."""
     from neat.activations import tanh_activation
+    from neat.aggregations import sum_aggregation
 
-    for z in np.linspace(-30, 30, 20001):
-        assert abs(_neat_tanh(z) - tanh_activation(z)) < 5e-16
-    for x in np.linspace(20.0, 60.0, 200):  # where _neat_tanh stops computing, the formula gives exactly 1
+    node = [(0, tanh_activation, sum_aggregation, 0.0, 1.0, [(-1, 1.0)])]
+    net = neat.nn.FeedForwardNetwork([-1, -2, -3], [0, 1], node)
+    z = np.linspace(-30, 30, 20001)
+    lengths = np.stack([z, z, z], axis=-1)
+    forces = forces_at(compile_network(net, "S"), 1.0, lengths)
+    np.testing.assert_allclose(forces[:, 0], [tanh_activation(x) for x in z], rtol=0, atol=5e-16)
+    assert np.all(forces[:, 2] == 0.0)  # the output no node computes is neat-python's 0.0
+    for x in np.linspace(20.0, 60.0, 200):  # where the kernel skips exp, the formula gives exactly 1
         e = math.exp(-2 * x)
         assert (1 - e) / (1 + e) == 1.0
 

@@ -17,36 +17,16 @@ from dataclasses import dataclass
 import cma
 import numpy as np
 
-from biflag._jit import jit
 from biflag.analysis.gaits import DEFAULT_STEPS
 from biflag.metrics import DEFAULT_TRANSIENT, speed, stroke_crossings
 from biflag.model import population_displacements, simulate
 from biflag.params import Params
-from biflag.policies import Policy, active_forces, sign_policy
+from biflag.policies import Policy, forces_at, sign_policy
 
 #: How far the map reaches beyond the arms' free ranges. An arm held at +-f_max by its own
 #: force settles f_max/k = 1 R_f beyond its limit; the other arms push it further (strokes
 #: reach ~1.8 R_f below l_bf_min), so 2.5 R_f shows every shape a stroke visits.
 MARGIN = 2.5
-
-
-@jit
-def _forces_kernel(
-    kind: int, ints: np.ndarray, floats: np.ndarray, f_max: float, lengths: np.ndarray, buf: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """out[n] = the active forces at arm lengths lengths[n], for every n."""
-    for n in range(lengths.shape[0]):
-        active_forces(kind, ints, 0, floats, 0, f_max, lengths[n, 0], lengths[n, 1], lengths[n, 2], buf, out[n])
-
-
-def forces_at(policy: Policy, params: Params, lengths: np.ndarray) -> np.ndarray:
-    """Active forces (f12, f13, f23) of a policy at arm lengths (..., 3): exactly what the time loop uses."""
-    lengths = np.asarray(lengths, dtype=float)
-    flat = np.ascontiguousarray(lengths.reshape(-1, 3))
-    out = np.empty_like(flat)
-    _forces_kernel(policy.kind, policy.ints, policy.floats, params.f_max, flat, np.empty(policy.buffer_size), out)
-    return out.reshape(lengths.shape)
 
 
 def reachable(l12: np.ndarray, l23: np.ndarray, params: Params) -> np.ndarray:
@@ -72,7 +52,7 @@ def policy_map(
     l12 = np.linspace(*(l12_range or (bf_min - MARGIN, bf_max + MARGIN)), n)
     l23 = np.linspace(*(l23_range or (ff_min - MARGIN, ff_max + MARGIN)), n)
     L12, L23 = np.meshgrid(l12, l23)
-    forces = forces_at(policy, params, np.stack([L12, L12, L23], axis=-1))
+    forces = forces_at(policy, params.f_max, np.stack([L12, L12, L23], axis=-1))
     forces[~reachable(L12, L23, params)] = np.nan
     return PolicyMap(l12, l23, np.moveaxis(forces, -1, 0))
 

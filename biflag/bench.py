@@ -3,8 +3,9 @@
 (a) kernel: the population call on one thread, ns per swimmer-step; (b) reference:
 neat-python's FeedForwardNetwork.activate driving the numpy Euler loop
 (`reference.reference_simulate`), on the same genomes and initial shape. Also the time
-of one generation's evaluation (population 100, 10^4 steps) on all cores, and of one
-whole training generation (evaluation plus neat-python's reproduction).
+of one generation's evaluation (population 100, 10^4 steps) on all cores, of one
+whole training generation (evaluation plus neat-python's reproduction), and of a
+200 x 200 policy map (what the policy explorer redraws on every slider move).
 
 The headline networks are the trained ones shipped in data/ with up to 4 hidden
 nodes (at R_b = 5 where available). Beside them, "randomly evolved" networks:
@@ -114,6 +115,12 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     )
     reference_ns = reference / (len(nets) * reference_steps) * 1e9
 
+    from biflag.analysis.policy_maps import policy_map
+
+    largest = max(policies, key=lambda p: p.n_nodes)
+    policy_map(largest, params, n=10)  # compile outside the timing
+    map_seconds = _best_of(lambda: policy_map(largest, params, n=200), repeats)
+
     threads = numba.config.NUMBA_NUM_THREADS
     set_threads(threads)
     # a generation of the randomly evolved (unsaturated) networks: the pessimistic case
@@ -129,6 +136,7 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
         "generation_threads": threads,
         "training_generation_seconds": _training_generation_seconds(),
         "mean_hidden_nodes_random": float(np.mean([len(g.nodes) - 3 for g in genomes])),
+        "policy_map_seconds": map_seconds,
     }
 
 
@@ -160,5 +168,6 @@ def format_report(r: dict[str, Any]) -> str:
             f"one generation's evaluation (100 x 10^4 steps, {r['generation_threads']} threads): "
             f"{r['generation_seconds'] * 1e3:.1f} ms",
             f"one training generation (evaluation + reproduction): {r['training_generation_seconds'] * 1e3:.1f} ms",
+            f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
         ]
     )

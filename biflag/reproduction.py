@@ -11,6 +11,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from biflag import results, sweep
 from biflag.analysis import circular, gaits, policy_maps, report
 from biflag.metrics import stroke_metrics
@@ -88,7 +90,7 @@ def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
     index = read_csv(Path(data) / "index.csv")
-    hours = sum(float(r["wall_time_s"]) for r in index) / 3600
+    wall = [float(r["wall_time_s"]) for r in index]
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",
@@ -128,9 +130,11 @@ def render(data: Path = results.DATA) -> str:
         _table(["R_b", "mode", "runs", "best final", "median final", "within 5 % of best S"], convergence(data)),
         "## Cost",
         "",
-        f"{len(index)} runs of 2000 generations (population 100, 10^4 steps) took {hours:.1f} core-hours of"
-        " training on this 2-core machine (wall time per run summed; the sweep ran two runs at a time)."
-        " The paper needed the Vienna Scientific Cluster and does not state its cost.",
+        f"{len(index)} runs of 2000 generations (population 100, 10^4 steps) took {sum(wall) / 3600:.1f} core-hours"
+        " of training on this 2-core machine (wall time per run summed; the sweep ran two runs at a time, one"
+        f" thread each), {np.median(wall):.0f} s per run (median; fastest {min(wall):.0f} s). At the median, the"
+        f" paper's full sweep of 240 runs takes {240 * np.median(wall) / 2 / 3600:.1f} h here. The paper needed"
+        " the Vienna Scientific Cluster and does not state its cost.",
         "",
     ])
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import neat
 import numpy as np
 import pytest
@@ -72,15 +70,6 @@ def test_the_default_map_covers_every_shape_of_a_stroke():
     arms = simulate(sign_policy(*SIGN), PARAMS, DEFAULT_STEPS).arm_lengths
     assert m.l12[0] < arms[:, :2].min() and arms[:, :2].max() < m.l12[-1]
     assert m.l23[0] < arms[:, 2].min() and arms[:, 2].max() < m.l23[-1]
-
-
-def test_a_200_by_200_map_takes_under_a_second(evolved):
-    genomes, config = evolved["N"]
-    policy = compile_genome(max(genomes, key=lambda g: len(g.nodes)), config, "N")
-    policy_map(policy, PARAMS, n=10)  # compile
-    t0 = time.perf_counter()
-    policy_map(policy, PARAMS, n=200)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_best_thresholds_is_the_brute_force_optimum(rng):

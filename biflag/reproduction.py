@@ -98,7 +98,8 @@ def render(data: Path = results.DATA) -> str:
          f"{r['optimised_speed']:.5f}", f"{r['circular_speed']:.5f}", f"{r['asymmetry']:.3f}"]
         for r in rows
     ]
-    claims = report.paper_comparison(rows, {r["rb"]: r["circular_speed"] for r in rows if r["mode"] == "S"})
+    claims = report.paper_comparison(rows, {r["rb"]: r["circular_speed"] for r in rows if r["mode"] == "S"},
+                                     sweep.convergence(index))
     return "\n".join([
         "# Reproduction report",
         "",

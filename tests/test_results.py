@@ -44,6 +44,18 @@ def test_paper_comparison_flags_agreement():
     assert "no data" in report.markdown(report.paper_comparison(rows[:1]))
 
 
+def test_symmetry_and_convergence_claims_can_fail():
+    rows = [{"rb": 5.0, "mode": "N", "frequency": 0.02, "speed": 0.011, "efficiency": 0.002, "dipole_mean": 1.0,
+             "asymmetry": a} for a in (0.05, 0.1)]
+    runs = [{"rb": 5.0, "mode": m, "runs": 10, "within_5pc": k} for m, k in (("S", 9), ("N", 6))]
+    table = {r["claim"]: r["agrees"] for r in report.paper_comparison(rows, None, runs)}
+    assert table["N swimmers beat quasi-symmetrically"] and table["S converges more reliably than N"]
+    rows[1]["asymmetry"] = 0.4
+    runs[1]["within_5pc"] = 10
+    table = {r["claim"]: r["agrees"] for r in report.paper_comparison(rows, None, runs)}
+    assert not table["N swimmers beat quasi-symmetrically"] and not table["S converges more reliably than N"]
+
+
 def test_reproduction_report_is_generated_from_the_data(shipped, tmp_path):
     text = reproduction.render(shipped)
     assert "| 5 | S | " in text and "## The paper's statements next to ours" in text

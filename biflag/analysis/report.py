@@ -10,17 +10,26 @@ from biflag.storage import write_atomic, write_csv
 
 COLUMNS = ["claim", "paper", "ours", "agrees"]
 
+#: The paper calls its N strokes quasi-symmetric without a number. Ours: the largest
+#: mirror deviation of a stroke (`gaits.Gait.symmetry`, relative to the stroke's own
+#: amplitude) stays below a quarter.
+QUASI_SYMMETRIC = 0.25
+
 
 def _at(rows: Sequence[Mapping], rb: float, mode: str) -> Mapping | None:
     return next((r for r in rows if r["rb"] == rb and r["mode"] == mode), None)
 
 
-def paper_comparison(rows: Sequence[Mapping], circular: Mapping[float, float] | None = None) -> list[dict]:
+def paper_comparison(
+    rows: Sequence[Mapping], circular: Mapping[float, float] | None = None,
+    convergence: Sequence[Mapping] | None = None,
+) -> list[dict]:
     """Claims of the paper's text checked against per-(R_b, mode) stroke metrics.
 
-    rows: dicts with rb, mode and the keys of metrics.stroke_metrics; circular:
-    R_b -> speed of the equivalent circular stroke. Claims whose data is absent are
-    reported as such rather than dropped.
+    rows: dicts with rb, mode and the keys of metrics.stroke_metrics (and, for the
+    symmetry claim, asymmetry: the largest of `gaits.Gait.symmetry`); circular:
+    R_b -> speed of the equivalent circular stroke; convergence: `sweep.convergence`
+    of all runs. Claims whose data is absent are reported as such rather than dropped.
     """
     u = Units()
     table = []
@@ -53,6 +62,21 @@ def paper_comparison(rows: Sequence[Mapping], circular: Mapping[float, float] | 
         table.append({"claim": "RL (S) faster than the circular stroke for all R_b", "paper": "yes",
                       "ours": ", ".join(f"R_b={rb:g}: {s_rows[rb] / circular[rb]:.2f}x" for rb in sorted(wins)),
                       "agrees": bool(wins) and all(wins.values())})
+    n_rows = [r for r in rows if r["mode"] == "N" and "asymmetry" in r]
+    if n_rows:
+        worst = max(n_rows, key=lambda r: r["asymmetry"])
+        table.append({"claim": "N swimmers beat quasi-symmetrically", "paper": "quasi-symmetric",
+                      "ours": f"largest asymmetry {worst['asymmetry']:.2f} (R_b = {worst['rb']:g}); "
+                              f"quasi-symmetric below {QUASI_SYMMETRIC}",
+                      "agrees": worst["asymmetry"] < QUASI_SYMMETRIC})
+    if convergence:
+        near = {m: sum(c["within_5pc"] for c in convergence if c["mode"] == m) for m in ("S", "N")}
+        runs = {m: sum(c["runs"] for c in convergence if c["mode"] == m) for m in ("S", "N")}
+        if runs["S"] and runs["N"]:
+            table.append({"claim": "S converges more reliably than N", "paper": "yes",
+                          "ours": f"runs ending within 5 % of the best S run: S {near['S']} / {runs['S']}, "
+                                  f"N {near['N']} / {runs['N']}",
+                          "agrees": near["S"] / runs["S"] > near["N"] / runs["N"]})
     return table
 
 

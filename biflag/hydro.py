@@ -3,7 +3,7 @@
 Two implementations of the mobility, checked against each other in the tests:
 `mobility_matrix` is the plain 3D numpy tensor for any number of beads (the obvious
 reference); `pair_mobility` is the jitted in-plane block of one pair that the time loop
-(`model._step`) builds v = M F from. With all positions and forces in the x-y plane,
+(`model._mechanics`) builds v = M F from. With all positions and forces in the x-y plane,
 the 3D tensor's x-y block is all that acts, so the kernel works in 2D exactly.
 """
 

@@ -236,10 +236,10 @@ def _population_run(
             failed[p] = int(S[_FAILED, l])
 
 
-#: Lanes come in multiples of the SIMD width LLVM uses for doubles here (4: 256 bits),
-#: so no loop has a scalar remainder; a group has at most _MAX_LANES: enough to
-#: amortize each loop's set-up, few enough that lanes whose networks have fewer nodes
-#: than their group's largest waste little.
+#: A group's lanes are padded to a multiple of the SIMD width LLVM uses for doubles
+#: on AVX2 machines (4: 256 bits), which spares the loops most scalar remainders; a
+#: group has at most _MAX_LANES: enough to amortize each loop's set-up, few enough
+#: that lanes whose networks have fewer nodes than their group's largest waste little.
 _SIMD = 4
 _MAX_LANES = 16
 
@@ -248,17 +248,19 @@ def _lane_groups(policies: list[Policy], threads: int) -> tuple[np.ndarray, np.n
     """Swimmer order and group starts for `_population_run`.
 
     Swimmers sorted by network size are dealt to the threads in turn, so every thread
-    gets an equal share of small and large networks; each share is cut into the same
-    number of groups (numba gives each thread an equal, contiguous range of groups),
-    and a group holds networks of similar size, padding few nodes.
+    gets an equal share of small and large networks (numba gives each thread an
+    equal, contiguous range of groups); each share is cut into as few groups of at
+    most _MAX_LANES as it takes, of near-equal sizes in whole _SIMD units, so a group
+    holds networks of similar size and pads few lanes.
     """
     by_size = np.argsort([p.n_nodes for p in policies], kind="stable")
-    shares = [by_size[t::threads] for t in range(min(threads, len(policies)))]
-    per_share = math.ceil(len(shares[0]) / _MAX_LANES)
     order, starts = [], [0]
-    for share in shares:
-        for chunk in np.array_split(share, per_share):
-            order.extend(chunk)
+    for t in range(min(threads, len(policies))):
+        share = by_size[t::threads]
+        units = math.ceil(len(share) / _SIMD)
+        groups = math.ceil(units * _SIMD / _MAX_LANES)
+        for g in range(groups):
+            order.extend(share[_SIMD * (units * g // groups) : _SIMD * (units * (g + 1) // groups)])
             starts.append(len(order))
     return np.array(order, dtype=np.int64), np.array(starts, dtype=np.int64)
 

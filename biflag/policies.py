@@ -19,15 +19,15 @@ Layout of a NETWORK with n evaluated nodes: slots 0..2 are the inputs (l12, l13,
 l23), slot 3 + i is node i in evaluation order, slot 3 + n stands for an output that
 no node computes (neat-python leaves it 0). ints = [n, slot of f12, slot of f13,
 slot of f23]; floats = [bias(n), response(n), then row i of a dense lower-triangular
-weight matrix: 3 + i weights, one per slot before node i]. Dense rows cost a few
-multiply-adds of zeros but give every node a fixed-length loop, with no indirection.
+weight matrix: 3 + i weights, one per slot before node i]. Dense rows give every
+node of every lane the same layout, whatever its links.
 
 Evaluation is by *lanes*: w independent evaluations side by side, lane l in column l
 of 2D arrays, each lane with its own policy (the swimmers of a population) or all
 with the same one (the points of a policy map). Every loop runs over lanes
 innermost, so LLVM vectorizes it (SIMD across swimmers); `lane_policies` spreads the
 flat policies over lanes, `lane_forces` evaluates them. An output slot is read
-through one-hot weights rather than a per-lane gather, which would defeat the
+through one-hot selects rather than a per-lane gather, which would defeat the
 vectorizer. Lane arithmetic is the scalar arithmetic, operation for operation:
 results do not depend on how swimmers are grouped into lanes.
 """
@@ -147,9 +147,10 @@ def lane_policies(
     padded node computes tanh(0) and feeds nothing); outputs (3 (3 + n), w) the
     one-hot weights picking each force's slot; sign (4, w): 1 for a SIGN lane, then
     its l_a, l_b, c_a. links row i < n lists (count first) the slots node i reads in
-    any lane, row n + a the slots force a may come from: the only terms worth adding,
-    since a weight that is zero in every lane adds exactly +-0 to a sum that starts
-    at +0, changing no bit.
+    any lane, row n + a the slots force a may come from. Only those terms are added:
+    for finite values a weight that is zero in every lane adds exactly +-0 to a sum
+    that starts at +0, changing no bit. (A NaN node read through a weight of exactly
+    0 is not propagated; a NaN bias, response or weight is.)
     """
     w = members.shape[0]
     n = 0
@@ -251,8 +252,15 @@ def lane_forces(buf: np.ndarray, net: tuple, f_max: float) -> None:
         _weighted_sum(buf, links, i, weights, first)
         _neat_node_lanes(buf, bias, response, i)
         first += N_INPUTS + i
-    for a in range(3):
-        _weighted_sum(buf, links, n + a, outputs, a * (N_INPUTS + n))
+    for a in range(3):  # force = f_max * (the lane's output slot), picked by selects
+        for l in range(w):
+            buf[_ACC_ROW, l] = 0.0
+        for k in range(links[n + a, 0]):
+            j = links[n + a, 1 + k]
+            src = _row(j)
+            for l in range(w):
+                picked = outputs[a * (N_INPUTS + n) + j, l] != 0.0
+                buf[_ACC_ROW, l] = buf[src, l] if picked else buf[_ACC_ROW, l]
         for l in range(w):
             buf[FORCE_ROW + a, l] = f_max * buf[_ACC_ROW, l]
     for l in range(w):

@@ -62,7 +62,7 @@ def test_population_call_equals_single_runs_and_is_thread_independent(evolved, r
     two = population_displacements(policies, p, pos0, 500, threads=2)
     assert np.array_equal(one, two)
     single = [simulate(pol, p, 500, pos0=x).positions[-1, 0, 0] - x[0, 0] for pol, x in zip(policies, pos0)]
-    assert np.array_equal(one, np.array(single))
+    assert np.array_equal(one.view(np.int64), np.array(single).view(np.int64))  # bits, signs of zero included
 
 
 def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, rng):

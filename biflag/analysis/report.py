@@ -70,8 +70,9 @@ def paper_comparison(
                               f"quasi-symmetric below {QUASI_SYMMETRIC}",
                       "agrees": worst["asymmetry"] < QUASI_SYMMETRIC})
     if convergence:
-        near = {m: sum(c["within_5pc"] for c in convergence if c["mode"] == m) for m in ("S", "N")}
-        runs = {m: sum(c["runs"] for c in convergence if c["mode"] == m) for m in ("S", "N")}
+        with_s = {c["rb"] for c in convergence if c["mode"] == "S"}  # N is measured against the best S run
+        near = {m: sum(c["within_5pc"] for c in convergence if c["mode"] == m and c["rb"] in with_s) for m in "SN"}
+        runs = {m: sum(c["runs"] for c in convergence if c["mode"] == m and c["rb"] in with_s) for m in "SN"}
         if runs["S"] and runs["N"]:
             table.append({"claim": "S converges more reliably than N", "paper": "yes",
                           "ours": f"runs ending within 5 % of the best S run: S {near['S']} / {runs['S']}, "

@@ -86,11 +86,30 @@ def deviations(rows: list[dict], claims: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cost(index: list[dict]) -> str:
+    """Training time of the shipped runs, per biflag version, and the full sweep at the newest version's pace."""
+    wall: dict[str, list[float]] = {}
+    for r in index:
+        wall.setdefault(r.get("biflag") or sweep.UNVERSIONED, []).append(float(r["wall_time_s"]))
+    by_version = "; ".join(
+        f"{len(w)} with biflag {v}: median {np.median(w):.0f} s (fastest {min(w):.0f} s)"
+        for v, w in sorted(wall.items())
+    )
+    newest = wall[max(wall, key=lambda v: tuple(map(int, v.split("."))))]
+    return (
+        f"{len(index)} runs of 2000 generations (population 100, 10^4 steps) took"
+        f" {sum(map(sum, wall.values())) / 3600:.1f} core-hours of training on this 2-core machine (wall time per"
+        " run summed; the sweep ran two runs at a time, one thread each). Per run: " + by_version + ". Runs"
+        f" without a recorded version were trained, at least in part, with 0.1's scalar time loop. At the newest"
+        f" version's median, the paper's full sweep of 240 runs takes {240 * np.median(newest) / 2 / 3600:.1f} h"
+        " here. The paper needed the Vienna Scientific Cluster and does not state its cost."
+    )
+
+
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
     index = read_csv(Path(data) / "index.csv")
-    wall = [float(r["wall_time_s"]) for r in index]
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",
@@ -131,11 +150,7 @@ def render(data: Path = results.DATA) -> str:
         _table(["R_b", "mode", "runs", "best final", "median final", "within 5 % of best S"], convergence(data)),
         "## Cost",
         "",
-        f"{len(index)} runs of 2000 generations (population 100, 10^4 steps) took {sum(wall) / 3600:.1f} core-hours"
-        " of training on this 2-core machine (wall time per run summed; the sweep ran two runs at a time, one"
-        f" thread each), {np.median(wall):.0f} s per run (median; fastest {min(wall):.0f} s). At the median, the"
-        f" paper's full sweep of 240 runs takes {240 * np.median(wall) / 2 / 3600:.1f} h here. The paper needed"
-        " the Vienna Scientific Cluster and does not state its cost.",
+        cost(index),
         "",
     ])
 

@@ -29,7 +29,10 @@ from tqdm.auto import tqdm
 from biflag.storage import read_csv, read_json
 from biflag.training import RunSpec, train
 
-INDEX_COLUMNS = ["rb", "mode", "seed", "generations", "best_fitness", "final_best", "wall_time_s"]
+INDEX_COLUMNS = ["rb", "mode", "seed", "generations", "best_fitness", "final_best", "wall_time_s", "biflag"]
+
+#: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
+UNVERSIONED = "0.1.0"
 
 
 def run_task(spec: dict[str, Any], out: str) -> dict[str, Any]:
@@ -48,7 +51,7 @@ def run_summary(folder: Path) -> dict[str, Any]:
     return {
         "rb": spec["rb"], "mode": spec["mode"], "seed": spec["seed"], "generations": meta["generations_done"],
         "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
-        "wall_time_s": meta["wall_time_s"],
+        "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
     }
 
 

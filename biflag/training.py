@@ -35,6 +35,7 @@ import neat
 import numpy as np
 from tqdm.auto import tqdm
 
+import biflag
 from biflag.model import population_displacements
 from biflag.params import DEFAULT_NOISE, Params
 from biflag.policies import check_mode, compile_genome
@@ -180,7 +181,7 @@ def _metadata(spec: RunSpec, state: _State, finished: bool) -> dict[str, Any]:
         "generations_done": state.generation,
         "finished": finished,
         "wall_time_s": state.wall_time,
-        "versions": {"python": platform.python_version(), **versions},
+        "versions": {"python": platform.python_version(), "biflag": biflag.__version__, **versions},
         "machine": platform.machine(),
     }
 

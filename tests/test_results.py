@@ -62,3 +62,10 @@ def test_reproduction_report_is_generated_from_the_data(shipped, tmp_path):
     target = tmp_path / "R.md"
     reproduction.main(target, shipped)
     assert target.read_text() == text
+
+
+def test_cost_extrapolates_from_the_newest_version():
+    index = [{"wall_time_s": "300", "biflag": "0.9.0"}] * 3 + [{"wall_time_s": "120", "biflag": "0.10.0"}] * 2
+    text = reproduction.cost(index)
+    assert "3 with biflag 0.9.0: median 300 s" in text and "2 with biflag 0.10.0: median 120 s" in text
+    assert "240 runs takes 4.0 h" in text  # 240 x 120 s / 2: 0.10 is newer than 0.9, though not as text

@@ -49,11 +49,10 @@ train: $(STAMP)
 sweep: $(STAMP)
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 20 --out runs
 
-## make sweep-shipped: the runs shipped in data/ (5 seeds per R_b, 20 for R_b = 6 and 8), then ship them
+## make sweep-shipped: the runs shipped in data/ (the whole sweep, as far as it has run), then ship them
 sweep-shipped: $(STAMP)
-	$(BIN)/biflag sweep --rb 5 6 8 --mode S N --seeds 5 --out runs
-	$(BIN)/biflag sweep --rb 3 4 7 --mode S N --seeds 5 --out runs
 	$(BIN)/biflag sweep --rb 6 8 --mode S N --seeds 20 --out runs
+	$(BIN)/biflag sweep --rb 3 4 5 7 --mode S N --seeds 20 --out runs
 	$(BIN)/python -m biflag.results runs
 
 clean:

@@ -126,8 +126,9 @@ def _advance(
     Per step: arm lengths, active forces from the policy, `_mechanics`, then x += dt v.
     A lane whose velocities are not finite records the step in row _FAILED and stops
     moving. If the rec_ arrays have rows, lane 0 is recorded at every step (and the
-    loop ends when it fails). Written as loops over lanes on scalars: this is the
-    cost of training.
+    loop ends when it fails); its mechanics are then computed a second time for the
+    record, because the vectorized loop keeps nothing but positions. Written as loops
+    over lanes on scalars: this is the cost of training.
     """
     w = S.shape[1]
     record = rec_vel.shape[0] > 0

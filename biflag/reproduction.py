@@ -90,7 +90,7 @@ def cost(index: list[dict]) -> str:
     """Training time of the shipped runs, per biflag version, and the full sweep at the newest version's pace."""
     wall: dict[str, list[float]] = {}
     for r in index:
-        wall.setdefault(r.get("biflag") or sweep.UNVERSIONED, []).append(float(r["wall_time_s"]))
+        wall.setdefault(r["biflag"], []).append(float(r["wall_time_s"]))  # sweep.run_summary fills it
     by_version = "; ".join(
         f"{len(w)} with biflag {v}: median {np.median(w):.0f} s (fastest {min(w):.0f} s)"
         for v, w in sorted(wall.items())

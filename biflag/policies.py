@@ -34,7 +34,6 @@ results do not depend on how swimmers are grouped into lanes.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import neat
@@ -42,6 +41,7 @@ import numpy as np
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
+from biflag._exp import exp_nonpositive
 from biflag._jit import jit, jit_inline
 
 NETWORK = 0
@@ -121,11 +121,10 @@ def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -
 _TANH_SATURATED = 20.0
 
 #: Rows of a lane buffer: inputs l12, l13, l23 (0-2), active forces f12, f13, f23
-#: (3-5), two scratch rows, then the network's nodes from row NODE_ROW on.
+#: (3-5), a scratch row, then the network's nodes from row NODE_ROW on.
 FORCE_ROW = 3
 _ACC_ROW = 6
-_EXP_ROW = 7
-NODE_ROW = 8
+NODE_ROW = 7
 
 
 @jit_inline
@@ -204,21 +203,16 @@ def _neat_node_lanes(buf: np.ndarray, bias: np.ndarray, response: np.ndarray, i:
 
     neat-python's tanh activation is tanh(2.5 z) with 2.5 z clamped to [-60, 60];
     computed as (1 - e)/(1 + e) with e = exp(-2|x|): within 2e-16 of libm's tanh and
-    about a third cheaper. libm's exp does not vectorize, so it runs in a loop of its
-    own, skipped where tanh is saturated; the loops around it vectorize.
+    about a third cheaper. The exp is glibc's, written out (`biflag._exp`) so that
+    this loop vectorizes; it is skipped (e = 0) where tanh is saturated.
     """
     w = buf.shape[1]
-    for l in range(w):
-        x = 2.5 * (bias[i, l] + response[i, l] * buf[_ACC_ROW, l])
-        buf[_ACC_ROW, l] = x
-        buf[_EXP_ROW, l] = abs(x)
     for l in range(w):  # comparisons written so that a NaN stays NaN
-        ax = buf[_EXP_ROW, l]
-        buf[_EXP_ROW, l] = 0.0 if ax >= _TANH_SATURATED else math.exp(-2.0 * ax)
-    for l in range(w):
-        e = buf[_EXP_ROW, l]
+        x = 2.5 * (bias[i, l] + response[i, l] * buf[_ACC_ROW, l])
+        ax = abs(x)
+        e = 0.0 if ax >= _TANH_SATURATED else exp_nonpositive(-2.0 * ax)
         t = (1.0 - e) / (1.0 + e)
-        buf[NODE_ROW + i, l] = t if buf[_ACC_ROW, l] >= 0.0 else -t
+        buf[NODE_ROW + i, l] = t if x >= 0.0 else -t
 
 
 @jit_inline

@@ -188,8 +188,10 @@ def _metadata(spec: RunSpec, state: _State, finished: bool) -> dict[str, Any]:
 
 def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -> None:
     write_csv(folder / "history.csv", state.history, HISTORY_COLUMNS)
-    for gen, record in state.snapshots.items():
-        write_json(folder / "genomes" / f"gen_{gen:05d}.json", record)
+    for gen, record in state.snapshots.items():  # a snapshot never changes: write it once
+        path = folder / "genomes" / f"gen_{gen:05d}.json"
+        if not path.exists():
+            write_json(path, record)
     if state.best is not None:
         write_json(folder / "best_genome.json", state.best)
     write_json(folder / "metadata.json", _metadata(spec, state, finished))
@@ -201,21 +203,20 @@ def is_finished(folder: Path) -> bool:
     return meta.exists() and bool(read_json(meta).get("finished"))
 
 
-def _open_folder(folder: Path, spec: RunSpec, resume: bool) -> _State | None:
-    """Check the run folder against the spec; return the checkpointed state when resuming."""
+def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
+    """Check the run folder against the spec; return whether it holds this run already."""
     spec_file = folder / "spec.json"
     if not spec_file.exists():
         if folder.exists() and any(folder.iterdir()):
             raise RunError(f"{folder} is not empty and holds no run spec; refusing to write into it")
-        return None
+        return False
     on_disk = read_json(spec_file)
     if on_disk != asdict(spec):
         diff = {k: (on_disk.get(k), v) for k, v in asdict(spec).items() if on_disk.get(k) != v}
         raise RunError(f"{folder} holds a run with different parameters {diff} (on disk, asked); refusing to overwrite")
-    checkpoint = folder / "checkpoint.pkl"
     if not resume:
         raise RunError(f"{folder} already holds this run; pass --resume to continue or finish it")
-    return _load_checkpoint(checkpoint) if checkpoint.exists() else None
+    return True
 
 
 def train(
@@ -224,7 +225,7 @@ def train(
     resume: bool = False,
     threads: int | None = None,
     progress: bool | None = None,
-    checkpoint_every: int = 20,
+    checkpoint_every: int = 50,
 ) -> Path:
     """Train one run into out/<spec.name>/ and return that folder.
 
@@ -260,10 +261,11 @@ def _run_lock(folder: Path) -> Iterator[None]:
 def _train_locked(
     spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
 ) -> Path:
-    if resume and (folder / "spec.json").exists() and is_finished(folder):
-        _open_folder(folder, spec, resume)  # still refuses a folder with other parameters
-        return folder  # nothing to do, and nothing on disk is touched (checkpoint or not)
-    state = _open_folder(folder, spec, resume)
+    started = _check_folder(folder, spec, resume)
+    if started and is_finished(folder):
+        return folder  # nothing to do, and nothing on disk is touched
+    checkpoint = folder / "checkpoint.pkl"
+    state = _load_checkpoint(checkpoint) if started and checkpoint.exists() else None
     config = load_config(spec.mode, spec.population)
     if state is None:
         state = _State(neat.Population(config, seed=spec.seed))
@@ -296,12 +298,14 @@ def _train_locked(
         while state.generation < spec.generations:
             t0 = time.perf_counter()
             pop.run(fitness_function, 1)
+            if state.generation % checkpoint_every == 0 or state.generation == spec.generations:
+                state.wall_time += time.perf_counter() - t0  # the checkpoint's own writes count too
+                t0 = time.perf_counter()
+                _save_checkpoint(folder / "checkpoint.pkl", state)
+                _write_outputs(folder, spec, state, finished=False)
             state.wall_time += time.perf_counter() - t0
             bar.update(1)
             bar.set_postfix(best=f"{state.history[-1]['best']:.5f}")
-            if state.generation % checkpoint_every == 0 or state.generation == spec.generations:
-                _save_checkpoint(folder / "checkpoint.pkl", state)
-                _write_outputs(folder, spec, state, finished=False)
     finally:
         bar.close()
     _write_outputs(folder, spec, state, finished=True)

@@ -1,4 +1,4 @@
-"""The shipped results in data/: every run re-simulates to its recorded fitness; no pickles; size budget."""
+"""The shipped results in data/: every run re-simulates its recorded fitness bit for bit; no pickles; size budget."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def test_best_genome_reproduces_its_recorded_fitness(folder):
     run = results.Run(folder)
     spec = RunSpec(**run.spec)
     disp = population_displacements([run.policy()], spec.params, run.initial_positions(), spec.steps)
-    assert disp[0] / (spec.steps * spec.params.dt) == pytest.approx(run.best_record["fitness"], rel=1e-9, abs=1e-12)
+    assert disp[0] / (spec.steps * spec.params.dt) == run.best_record["fitness"]  # bit for bit
     assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
 
 

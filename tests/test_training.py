@@ -108,6 +108,9 @@ def test_corrupt_checkpoint_is_reported_and_kept(tmp_path):
     spec = RunSpec(mode="S", seed=0, **SMALL)
     folder = train(spec, tmp_path, progress=False, checkpoint_every=5)
     (folder / "checkpoint.pkl").write_bytes(b"not a pickle")
+    train(spec, tmp_path, resume=True, progress=False)  # finished: the checkpoint is not needed, nor read
+    meta = json.loads((folder / "metadata.json").read_text())
+    (folder / "metadata.json").write_text(json.dumps({**meta, "finished": False}))  # as if killed before the end
     with pytest.raises(RunError, match="corrupt"):
         train(spec, tmp_path, resume=True, progress=False)
     assert (folder / "checkpoint.pkl").read_bytes() == b"not a pickle"

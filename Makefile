@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test paper bench train sweep sweep-shipped lab strip clean
+.PHONY: test paper bench train sweep sweep-shipped sweep-timing lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,7 +23,7 @@ test: $(STAMP)
 ## make paper: run every notebook (one target each, so make -j2 works) from data/; never retrains
 paper: $(EXECUTED) REPRODUCTION.md
 
-REPRODUCTION.md: $(SOURCES) $(wildcard data/index.csv) $(STAMP)
+REPRODUCTION.md: $(SOURCES) $(wildcard data/index.csv data/sweep_timing.json) $(STAMP)
 	$(BIN)/python -m biflag.reproduction
 
 build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv) $(STAMP)
@@ -49,11 +49,14 @@ train: $(STAMP)
 sweep: $(STAMP)
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 20 --out runs
 
-## make sweep-shipped: the runs shipped in data/ (the whole sweep, as far as it has run), then ship them
-sweep-shipped: $(STAMP)
-	$(BIN)/biflag sweep --rb 6 8 --mode S N --seeds 20 --out runs
-	$(BIN)/biflag sweep --rb 3 4 5 7 --mode S N --seeds 20 --out runs
+## make sweep-shipped: the sweep, then ship it into data/ (what data/ holds)
+sweep-shipped: sweep
 	$(BIN)/python -m biflag.results runs
+
+## make sweep-timing: time a tenth of the sweep (seeds 0 and 1 everywhere) from scratch, into data/sweep_timing.json
+sweep-timing: $(STAMP)
+	rm -rf runs/timing
+	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 2 --out runs/timing --record data/sweep_timing.json
 
 clean:
 	rm -rf $(VENV) build

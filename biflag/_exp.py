@@ -5,19 +5,24 @@ cannot be vectorized: that call was a third of the time loop. This is the algori
 of glibc's exp (since 2.28; from Arm's optimized-routines) as the x86-64 build with
 FMA runs it: the operations, their order and the fused multiply-adds are read off
 the machine code of glibc 2.36's `__exp_fma`, and the 128-entry table is computed
-here from its definition (2^(k/128) = H_k (1 + T_k)) and checked against libm's at
-test time. Every operation is IEEE (the fma is a true fused multiply-add on any CPU),
-so the result is the same on every machine, and the same as libm's wherever libm runs
-`__exp_fma` (x86-64 with FMA and AVX2; tested bit for bit on random arguments).
+here from its definition (2^(k/128) = H_k (1 + T_k); the tests pin it to glibc's).
+Every operation is IEEE (the fma is a true fused multiply-add on any CPU; without
+hardware FMA, LLVM calls libm's fma, which is exact but slow), so the result is the
+same on every machine, and the same as libm's wherever libm runs `__exp_fma`
+(x86-64 with FMA and AVX2; tested bit for bit on random arguments).
 
 Only glibc's main path is written out, which covers what the network needs:
--512 < x <= 0 (below 2^-54 in magnitude exp is 1 + x, as in glibc). NaN gives NaN.
+-512 < x <= 0 (below 2^-54 in magnitude exp is 1 + x, as in glibc; below -512 the
+result is undefined). NaN gives NaN. With NUMBA_DISABLE_JIT set, the intrinsics
+cannot run and libm's exp stands in (the same bits where libm is `__exp_fma`).
 """
 
 from __future__ import annotations
 
+import math
 from decimal import Decimal, localcontext
 
+import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
@@ -94,9 +99,13 @@ def exp_nonpositive(x: float) -> float:
     r = _fma(kd, _NEG_LN2_LO_N, r)
     k = ki & (_N - 1)
     tail = _double(_TAIL[k])
-    scale = _double(_HEAD[k] + (ki << 45))
+    scale = _double(_HEAD[k] + (ki << 45))  # cannot overflow for |x| < 512: the terms differ in sign or are small
     r2 = r * r
     tmp = _fma(_fma(r, _C3, _C2), r2, tail + r)
     tmp = _fma(r2 * r2, _fma(r, _C5, _C4), tmp)
     e = _fma(scale, tmp, scale)
     return 1.0 + x if abs(x) < _TINY else e
+
+
+if numba.config.DISABLE_JIT:  # plain Python (debugging, coverage)
+    exp_nonpositive = math.exp  # noqa: F811

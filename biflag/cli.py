@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from biflag.params import Params, Units
@@ -94,12 +95,18 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> None:
-    from biflag.sweep import connect, run_sweep, summary_table, sweep_specs
+    from biflag.sweep import connect, record_timing, run_sweep, summary_table, sweep_specs
 
     specs = sweep_specs(args.rb, args.mode, args.seeds, generations=args.generations,
                         population=args.population, steps=args.steps)
+    started = [s.name for s in specs if (Path(args.out) / s.name).exists()]
+    if args.record and started:
+        raise ValueError(f"--record times a sweep from scratch, but {args.out} already holds {started[0]}")
+    t0 = time.perf_counter()
     with connect(args.scheduler) as client:
         rows = run_sweep(specs, Path(args.out), client)
+        if args.record:
+            record_timing(args.record, specs, rows, time.perf_counter() - t0, client)
     print(summary_table(rows))
 
 
@@ -157,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--mode", nargs="+", default=["S", "N"])
     sw.add_argument("--seeds", type=int, default=20, help="seeds 0..SEEDS-1 for each (R_b, mode)")
     sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
+    sw.add_argument("--record", type=Path, default=None,
+                    help="write the sweep's wall time and runs to this JSON file (needs a fresh --out)")
     sw.set_defaults(run=_sweep)
 
     be = sub.add_parser("bench", help="compiled kernel against the plain reference")

@@ -17,7 +17,8 @@ from biflag import results, sweep
 from biflag.analysis import circular, gaits, policy_maps, report
 from biflag.metrics import stroke_metrics
 from biflag.params import Params, Units
-from biflag.storage import read_csv, write_atomic
+from biflag.storage import read_csv, read_json, write_atomic
+from biflag.training import RunSpec
 
 TARGET = results.DATA.parent / "REPRODUCTION.md"
 
@@ -86,30 +87,63 @@ def deviations(rows: list[dict], claims: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def cost(index: list[dict]) -> str:
-    """Training time of the shipped runs, per biflag version, and the full sweep at the newest version's pace."""
+def reproduced(runs: list[dict], data: Path) -> int:
+    """How many retrained runs end with exactly the shipped run's best and last-generation best fitness."""
+    same = 0
+    for r in runs:
+        folder = Path(data) / "runs" / RunSpec(rb=r["rb"], mode=r["mode"], seed=r["seed"]).name
+        if (folder / "best_genome.json").exists() and (folder / "final_genome.json").exists():
+            same += (read_json(folder / "best_genome.json")["fitness"] == r["best_fitness"]
+                     and read_json(folder / "final_genome.json")["fitness"] == r["final_best"])
+    return same
+
+
+def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
+    """Training time of the shipped runs per biflag version, and the timed sweep (data/sweep_timing.json),
+    `same` of whose runs reproduce the shipped ones."""
     wall: dict[str, list[float]] = {}
     for r in index:
         wall.setdefault(r["biflag"], []).append(float(r["wall_time_s"]))  # sweep.run_summary fills it
     by_version = "; ".join(
         f"{len(w)} with biflag {v}: median {np.median(w):.0f} s (fastest {min(w):.0f} s)"
-        for v, w in sorted(wall.items())
+        for v, w in sorted(wall.items(), key=lambda item: tuple(map(int, item[0].split("."))))
     )
-    newest = wall[max(wall, key=lambda v: tuple(map(int, v.split("."))))]
-    return (
+    shipped = (
         f"{len(index)} runs of 2000 generations (population 100, 10^4 steps) took"
         f" {sum(map(sum, wall.values())) / 3600:.1f} core-hours of training on this 2-core machine (wall time per"
         " run summed; the sweep ran two runs at a time, one thread each). Per run: " + by_version + ". Runs"
-        f" without a recorded version were trained, at least in part, with 0.1's scalar time loop. At the newest"
-        f" version's median, the paper's full sweep of 240 runs takes {240 * np.median(newest) / 2 / 3600:.1f} h"
-        " here. The paper needed the Vienna Scientific Cluster and does not state its cost."
+        " without a recorded version were trained, at least in part, with 0.1's scalar time loop; from 0.3 on,"
+        " a run's wall time includes its checkpoints. The paper needed the Vienna Scientific Cluster and does"
+        " not state its cost."
     )
+    if timing is None:
+        return shipped + " No timed sweep is in data/ (`make sweep-timing` makes one)."
+    runs, spec = timing["runs"], timing["spec"]
+    cells = {(float(r["rb"]), r["mode"]) for r in runs}
+    seeds = sorted({int(r["seed"]) for r in runs})
+    text = (
+        f"\n\nA timed sweep with biflag {timing['biflag']} (`make sweep-timing`: seeds"
+        f" {', '.join(map(str, seeds))} of {len(cells)} (R_b, scheme) pairs, {len(runs)} runs of"
+        f" {spec['generations']} generations, population {spec['population']}, {spec['steps']} steps, on"
+        f" {timing['workers']} workers with {timing['threads']} threads in all) took {timing['elapsed_s'] / 60:.1f}"
+        " min from start to end, the cluster's start and every run's start-up and checkpoints included;"
+        f" median {np.median([r['wall_time_s'] for r in runs]):.0f} s per run. {same} of its {len(runs)} runs end"
+        " with exactly the best fitness, and the last generation's best, of the shipped run with the same seed."
+    )
+    paper = {(float(rb), m) for rb in range(3, 9) for m in "SN"}
+    stratified = len(runs) == len(cells) * len(seeds)  # the same seeds everywhere
+    if cells == paper and stratified and spec == {"generations": 2000, "population": 100, "steps": 10_000}:
+        scale = 240 / len(runs)
+        text += (f" The paper's sweep is {scale:g} times as many runs of the same mix: at this pace"
+                 f" {timing['elapsed_s'] * scale / 3600:.2f} h on this machine.")
+    return shipped + text
 
 
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
     index = read_csv(Path(data) / "index.csv")
+    timing = read_json(Path(data) / "sweep_timing.json") if (Path(data) / "sweep_timing.json").exists() else None
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",
@@ -150,7 +184,7 @@ def render(data: Path = results.DATA) -> str:
         _table(["R_b", "mode", "runs", "best final", "median final", "within 5 % of best S"], convergence(data)),
         "## Cost",
         "",
-        cost(index),
+        cost(index, timing, reproduced(timing["runs"], data) if timing else 0),
         "",
     ])
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 from dataclasses import asdict
@@ -26,7 +27,8 @@ import numpy as np
 from dask.distributed import Client, Future, LocalCluster, as_completed
 from tqdm.auto import tqdm
 
-from biflag.storage import read_csv, read_json
+import biflag
+from biflag.storage import read_csv, read_json, write_json
 from biflag.training import RunSpec, train
 
 INDEX_COLUMNS = ["rb", "mode", "seed", "generations", "best_fitness", "final_best", "wall_time_s", "biflag"]
@@ -88,6 +90,17 @@ def run_sweep(specs: list[RunSpec], out: Path, client: Client, progress: bool | 
         bar.update(1)
     bar.close()
     return sorted(rows, key=lambda r: (r["rb"], r["mode"], r["seed"]))
+
+
+def record_timing(path: Path, specs: list[RunSpec], rows: list[dict[str, Any]], elapsed_s: float,
+                  client: Client) -> None:
+    """Write a timed sweep (data/sweep_timing.json): its wall time from start to end, run parameters, cluster, runs."""
+    nthreads = client.nthreads()
+    write_json(path, {
+        "biflag": biflag.__version__, "elapsed_s": elapsed_s, "workers": len(nthreads),
+        "threads": sum(nthreads.values()), "machine": platform.machine(), "cpus": os.cpu_count(),
+        "spec": {k: getattr(specs[0], k) for k in ("generations", "population", "steps")}, "runs": rows,
+    })
 
 
 def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -11,7 +11,8 @@ steps. Python's `random` (which neat-python uses) is seeded with `seed`.
 A run folder holds: spec.json (what was asked), config.ini (NEAT config used),
 history.csv (one row per generation), best_genome.json (best of the run),
 genomes/gen_NNNNN.json (best of selected generations), metadata.json, and
-checkpoint.pkl (private, never shared: the pickled neat-python state).
+checkpoint.pkl (private, never shared: the pickled neat-python state, removed when the
+run finishes).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import itertools
 import pickle
 import platform
 import random
+import shutil
 import sys
 import time
 from collections.abc import Iterator
@@ -271,6 +273,7 @@ def _train_locked(
         state = _State(neat.Population(config, seed=spec.seed))
         write_json(folder / "spec.json", asdict(spec))
         config.save(str(folder / "config.ini"))
+        shutil.rmtree(folder / "genomes", ignore_errors=True)  # snapshots of an earlier start (checkpoint lost)
     pop = state.population
 
     def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
@@ -298,8 +301,8 @@ def _train_locked(
         while state.generation < spec.generations:
             t0 = time.perf_counter()
             pop.run(fitness_function, 1)
-            if state.generation % checkpoint_every == 0 or state.generation == spec.generations:
-                state.wall_time += time.perf_counter() - t0  # the checkpoint's own writes count too
+            if state.generation % checkpoint_every == 0 and state.generation < spec.generations:
+                state.wall_time += time.perf_counter() - t0  # a checkpoint's writes count too (from the next on)
                 t0 = time.perf_counter()
                 _save_checkpoint(folder / "checkpoint.pkl", state)
                 _write_outputs(folder, spec, state, finished=False)
@@ -309,4 +312,5 @@ def _train_locked(
     finally:
         bar.close()
     _write_outputs(folder, spec, state, finished=True)
+    (folder / "checkpoint.pkl").unlink(missing_ok=True)  # a finished run is never resumed
     return folder

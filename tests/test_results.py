@@ -1,10 +1,12 @@
 """Shipping runs into a data folder, loading them back, and the generated reports."""
 
+import math
+
 import pytest
 
 from biflag import reproduction, results
 from biflag.analysis import report
-from biflag.storage import read_csv
+from biflag.storage import read_csv, read_json
 from biflag.training import RunSpec, train
 
 
@@ -64,8 +66,29 @@ def test_reproduction_report_is_generated_from_the_data(shipped, tmp_path):
     assert target.read_text() == text
 
 
-def test_cost_extrapolates_from_the_newest_version():
-    index = [{"wall_time_s": "300", "biflag": "0.9.0"}] * 3 + [{"wall_time_s": "120", "biflag": "0.10.0"}] * 2
-    text = reproduction.cost(index)
-    assert "3 with biflag 0.9.0: median 300 s" in text and "2 with biflag 0.10.0: median 120 s" in text
-    assert "240 runs takes 4.0 h" in text  # 240 x 120 s / 2: 0.10 is newer than 0.9, though not as text
+def test_cost_gives_each_version_and_scales_the_timed_sweep():
+    index = [{"wall_time_s": "300", "biflag": "0.10.0"}] * 3 + [{"wall_time_s": "120", "biflag": "0.9.0"}] * 2
+    text = reproduction.cost(index, None)
+    assert text.index("2 with biflag 0.9.0: median 120 s") < text.index("3 with biflag 0.10.0: median 300 s")
+    assert "`make sweep-timing`" in text
+    paper = {"generations": 2000, "population": 100, "steps": 10_000}
+    runs = [{"rb": float(rb), "mode": m, "seed": s, "wall_time_s": 100.0} for rb in range(3, 9) for m in "SN"
+            for s in (0, 1)]
+    timing = {"biflag": "0.11.0", "elapsed_s": 1800.0, "workers": 2, "threads": 2, "spec": paper, "runs": runs}
+    text = reproduction.cost(index, timing, same=23)
+    assert "seeds 0, 1 of 12 (R_b, scheme) pairs, 24 runs" in text and "30.0 min" in text
+    assert "23 of its 24 runs end with exactly" in text
+    assert "at this pace 5.00 h" in text  # 1800 s x 240 / 24 runs
+    short = reproduction.cost(index, {**timing, "spec": {**paper, "steps": 3000}}, same=0)
+    unstratified = reproduction.cost(index, {**timing, "runs": runs[:-1]}, same=0)
+    assert "at this pace" not in short and "at this pace" not in unstratified  # not the paper's sweep: no 240
+
+
+def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):
+    rows = [{**r, "rb": float(r["rb"]), "seed": int(r["seed"]),
+             "best_fitness": results.Run(shipped / "runs" / f"rb5_S_seed{r['seed']}").best_record["fitness"],
+             "final_best": read_json(shipped / "runs" / f"rb5_S_seed{r['seed']}" / "final_genome.json")["fitness"]}
+            for r in read_csv(shipped / "index.csv")]
+    assert reproduction.reproduced(rows, shipped) == 2
+    rows[1]["final_best"] = math.nextafter(rows[1]["final_best"], 1.0)  # one ulp off
+    assert reproduction.reproduced(rows, shipped) == 1

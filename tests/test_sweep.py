@@ -1,9 +1,11 @@
+import json
 import os
 import signal
 
 import pytest
 from dask.distributed import Client, LocalCluster, as_completed
 
+from biflag.cli import main
 from biflag.sweep import run_summary, run_sweep, submit, summary_table, sweep_specs
 from biflag.training import train
 
@@ -46,3 +48,17 @@ def test_finished_runs_are_skipped_and_summarised(tmp_path, client):
     assert (tmp_path / specs[0].name / "history.csv").stat().st_mtime_ns == stamp
     table = summary_table(first)
     assert "5" in table.splitlines()[1] and f"{max(r['final_best'] for r in first):.6f}" in table
+
+
+def test_sweep_records_its_timing_and_refuses_to_time_a_started_sweep(tmp_path, client, capsys):
+    args = ["sweep", "--rb", "5", "--mode", "S", "--seeds", "2", "--generations", "3", "--population", "30",
+            "--steps", "300", "--out", str(tmp_path / "runs"), "--scheduler", client.scheduler_info()["address"]]
+    record = tmp_path / "timing.json"
+    assert main([*args, "--record", str(record)]) == 0
+    timing = json.loads(record.read_text())
+    assert timing["workers"] == 2 and timing["elapsed_s"] > 0 and len(timing["runs"]) == 2
+    assert [r["seed"] for r in timing["runs"]] == [0, 1] and all(r["generations"] == 3 for r in timing["runs"])
+    capsys.readouterr()
+    assert main([*args, "--record", str(tmp_path / "again.json")]) == 2
+    assert "already holds rb5_S_seed0" in capsys.readouterr().err
+    assert not (tmp_path / "again.json").exists()

@@ -19,7 +19,9 @@ SMALL = dict(rb=5.0, generations=12, population=30, steps=400)
 
 
 def _files(folder):
-    return {name: (folder / name).read_text() for name in ("history.csv", "best_genome.json")}
+    """The run's results (all but metadata.json, whose wall time differs)."""
+    snapshots = sorted(p.relative_to(folder) for p in (folder / "genomes").glob("*.json"))
+    return {str(name): (folder / name).read_text() for name in ["history.csv", "best_genome.json", *snapshots]}
 
 
 def test_configs_differ_only_in_output_count():
@@ -129,7 +131,7 @@ def test_bad_specs(kwargs, message):
 def test_finished_run_without_checkpoint_is_not_retrained(tmp_path):
     spec = RunSpec(mode="S", seed=0, **SMALL)
     folder = train(spec, tmp_path, progress=False)
-    (folder / "checkpoint.pkl").unlink()  # as in data/, where runs ship without checkpoints
+    assert not (folder / "checkpoint.pkl").exists()  # removed when the run finished, as in data/
     before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir() if p.is_file()}
     train(spec, tmp_path, resume=True, progress=False)
     assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir() if p.is_file()} == before
@@ -138,3 +140,15 @@ def test_finished_run_without_checkpoint_is_not_retrained(tmp_path):
 def test_negative_seed_is_refused_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="seed"):
         RunSpec(rb=5.0, mode="S", seed=-1)
+
+
+def test_a_restart_without_checkpoint_rewrites_every_snapshot(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    reference = _files(train(spec, tmp_path / "ref", progress=False, checkpoint_every=5))
+    folder = train(spec, tmp_path, progress=False, checkpoint_every=5)
+    meta = json.loads((folder / "metadata.json").read_text())
+    (folder / "metadata.json").write_text(json.dumps({**meta, "finished": False}))  # killed, checkpoint lost
+    stale = sorted((folder / "genomes").iterdir())[0]
+    stale.write_text("{}")
+    train(spec, tmp_path, resume=True, progress=False, checkpoint_every=5)
+    assert _files(folder) == reference

@@ -91,10 +91,10 @@ def reproduced(runs: list[dict], data: Path) -> int:
     """How many retrained runs end with exactly the shipped run's best and last-generation best fitness."""
     same = 0
     for r in runs:
-        folder = Path(data) / "runs" / RunSpec(rb=r["rb"], mode=r["mode"], seed=r["seed"]).name
-        if (folder / "best_genome.json").exists() and (folder / "final_genome.json").exists():
-            same += (read_json(folder / "best_genome.json")["fitness"] == r["best_fitness"]
-                     and read_json(folder / "final_genome.json")["fitness"] == r["final_best"])
+        shipped = results.Run(Path(data) / "runs" / RunSpec(rb=r["rb"], mode=r["mode"], seed=r["seed"]).name)
+        if shipped.folder.is_dir():
+            same += (shipped.best_record["fitness"] == r["best_fitness"]
+                     and shipped.final_record["fitness"] == r["final_best"])
     return same
 
 
@@ -143,7 +143,8 @@ def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
     index = read_csv(Path(data) / "index.csv")
-    timing = read_json(Path(data) / "sweep_timing.json") if (Path(data) / "sweep_timing.json").exists() else None
+    timing_file = Path(data) / "sweep_timing.json"
+    timing = read_json(timing_file) if timing_file.exists() else None
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",

@@ -69,6 +69,11 @@ class Run:
     def best_record(self) -> dict:
         return read_json(self.folder / "best_genome.json")
 
+    @property
+    def final_record(self) -> dict:
+        """The best genome of the last generation."""
+        return read_json(self.folder / "final_genome.json")
+
     def policy(self) -> Policy:
         """The best genome of the run, compiled with the run's own NEAT config."""
         mode = self.spec["mode"]

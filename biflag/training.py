@@ -304,7 +304,7 @@ def _train_locked(
             if state.generation % checkpoint_every == 0 and state.generation < spec.generations:
                 state.wall_time += time.perf_counter() - t0  # a checkpoint's writes count too (from the next on)
                 t0 = time.perf_counter()
-                _save_checkpoint(folder / "checkpoint.pkl", state)
+                _save_checkpoint(checkpoint, state)
                 _write_outputs(folder, spec, state, finished=False)
             state.wall_time += time.perf_counter() - t0
             bar.update(1)
@@ -312,5 +312,5 @@ def _train_locked(
     finally:
         bar.close()
     _write_outputs(folder, spec, state, finished=True)
-    (folder / "checkpoint.pkl").unlink(missing_ok=True)  # a finished run is never resumed
+    checkpoint.unlink(missing_ok=True)  # a finished run is never resumed
     return folder

@@ -6,7 +6,7 @@ import pytest
 
 from biflag import reproduction, results
 from biflag.analysis import report
-from biflag.storage import read_csv, read_json
+from biflag.storage import read_csv
 from biflag.training import RunSpec, train
 
 
@@ -85,10 +85,8 @@ def test_cost_gives_each_version_and_scales_the_timed_sweep():
 
 
 def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):
-    rows = [{**r, "rb": float(r["rb"]), "seed": int(r["seed"]),
-             "best_fitness": results.Run(shipped / "runs" / f"rb5_S_seed{r['seed']}").best_record["fitness"],
-             "final_best": read_json(shipped / "runs" / f"rb5_S_seed{r['seed']}" / "final_genome.json")["fitness"]}
-            for r in read_csv(shipped / "index.csv")]
+    rows = [{"rb": 5.0, "mode": "S", "seed": run.spec["seed"], "best_fitness": run.best_record["fitness"],
+             "final_best": run.final_record["fitness"]} for run in results.runs(5.0, "S", shipped)]
     assert reproduction.reproduced(rows, shipped) == 2
     rows[1]["final_best"] = math.nextafter(rows[1]["final_best"], 1.0)  # one ulp off
     assert reproduction.reproduced(rows, shipped) == 1

@@ -16,7 +16,6 @@ fitness keeps weights unsaturated, the harder case (saturated tanh is skipped).
 
 from __future__ import annotations
 
-import random
 import shutil
 import tempfile
 import time
@@ -28,27 +27,11 @@ import numba
 import numpy as np
 
 from biflag._jit import set_threads
-from biflag.model import population_displacements
-from biflag.params import Params
+from biflag.model import population_integrals
+from biflag.params import TRAINING_STEPS, Params
 from biflag.policies import compile_genome, sign_policy
-from biflag.reference import network_forces, reference_simulate
-
-
-def evolved_genomes(mode: str, generations: int = 40, seed: int = 7) -> tuple[list[neat.DefaultGenome], neat.Config]:
-    """Genomes after NEAT generations under random fitness: hidden nodes, disabled and dangling links."""
-    from biflag.training import load_config
-
-    config = load_config(mode)
-    pop = neat.Population(config, seed=seed)
-    fit = random.Random(seed)
-
-    def assign(genomes, _config):
-        for _, g in genomes:
-            g.fitness = fit.random()
-
-    for _ in range(generations):
-        pop.run(assign, 1)
-    return list(pop.population.values()), config
+from biflag.reference import evolved_genomes, network_forces, reference_simulate
+from biflag.runfiles import RunSpec, load_config
 
 
 def _best_of(fn, repeats: int) -> float:
@@ -62,8 +45,8 @@ def _best_of(fn, repeats: int) -> float:
 
 def _ns_per_step(policies: list, params: Params, pos0: np.ndarray, steps: int, repeats: int) -> float:
     """Single-thread population-call time per swimmer-step."""
-    population_displacements(policies[:2], params, pos0, 10, threads=1)  # compile outside the timing
-    seconds = _best_of(lambda: population_displacements(policies, params, pos0, steps, threads=1), repeats)
+    population_integrals(policies[:2], params, pos0, 10, threads=1)  # compile outside the timing
+    seconds = _best_of(lambda: population_integrals(policies, params, pos0, steps, threads=1), repeats)
     return seconds / (len(policies) * steps) * 1e9
 
 
@@ -71,7 +54,6 @@ def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.
     """The shipped best genomes of data/ with at most max_hidden hidden nodes: (genome, config, mode, R_b)."""
     from biflag import results
     from biflag.storage import genome_from_dict
-    from biflag.training import load_config
 
     out = []
     for rb, mode in results.available():
@@ -124,7 +106,8 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     threads = numba.config.NUMBA_NUM_THREADS
     set_threads(threads)
     # a generation of the randomly evolved (unsaturated) networks: the pessimistic case
-    generation = _best_of(lambda: population_displacements(policies, params, pos0, 10_000, threads=threads), repeats)
+    generation = _best_of(
+        lambda: population_integrals(policies, params, pos0, TRAINING_STEPS, threads=threads), repeats)
     return {
         "kernel_ns_per_step": kernel_ns,
         "kernel_networks": "trained (data/)" if trained else "randomly evolved",
@@ -142,7 +125,7 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
 
 def _training_generation_seconds(generations: int = 20) -> float:
     """Mean wall time of a training generation (evaluation + reproduction), R_b = 5, mode N."""
-    from biflag.training import RunSpec, train
+    from biflag.training import train
 
     out = Path(tempfile.mkdtemp(prefix="biflag-bench-"))
     try:

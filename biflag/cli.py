@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from biflag.params import Params, Units
+from biflag.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
 
 
 class _Parser(argparse.ArgumentParser):
@@ -21,8 +21,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _policy_from_args(args: argparse.Namespace):
     from biflag.policies import compile_genome, sign_policy
+    from biflag.runfiles import load_config
     from biflag.storage import load_genome, read_json
-    from biflag.training import load_config
 
     if args.policy == "sign":
         return sign_policy(args.la, args.lb, args.ca)
@@ -34,8 +34,12 @@ def _policy_from_args(args: argparse.Namespace):
     mode = args.mode or record.get("mode")
     if mode is None:
         raise ValueError(f"{args.genome} does not say its mode: pass --mode S or --mode N")
+    trained_rb = record.get("rb")
     if args.rb is None:
-        args.rb = record.get("rb", 5.0)  # the body size the genome was trained for
+        args.rb = 5.0 if trained_rb is None else trained_rb  # the body size the genome was trained for
+    elif trained_rb is not None and float(args.rb) != float(trained_rb) and not args.any_rb:
+        raise ValueError(f"{args.genome} was trained at R_b = {trained_rb:g}, not --rb {args.rb:g}; "
+                         "pass --any-rb to run it at another body size")
     try:
         return compile_genome(load_genome(args.genome), load_config(mode), mode)
     except (KeyError, AttributeError, TypeError) as exc:
@@ -48,7 +52,7 @@ def _simulate(args: argparse.Namespace) -> None:
 
     policy = _policy_from_args(args)
     params = Params(R_b=5.0 if args.rb is None else args.rb)
-    traj = simulate(policy, params, args.steps, noise=args.noise, seed=args.seed)
+    traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
     m = stroke_metrics(traj)
     if args.json:
         print(json.dumps(m))
@@ -85,20 +89,34 @@ def _circular(args: argparse.Namespace) -> None:
     print(f"d_power / d_recov  {result['d_power']:.4g} / {result['d_recov']:.4g}")
 
 
-def _train(args: argparse.Namespace) -> None:
-    from biflag.training import RunSpec, train
+def _run_fields(args: argparse.Namespace) -> dict:
+    """The RunSpec fields that train and sweep share, from their common options."""
+    reward_args = {}
+    for item in args.reward_arg:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--reward-arg {item!r}: write NAME=VALUE")
+        reward_args[key] = float(value)
+    if args.dipole_max is not None:
+        reward_args["dipole_max"] = args.dipole_max
+    return dict(generations=args.generations, population=args.population, steps=args.steps, jitter=args.jitter,
+                reward=args.reward, reward_args=reward_args)
 
-    spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, generations=args.generations,
-                   population=args.population, steps=args.steps)
+
+def _train(args: argparse.Namespace) -> None:
+    from biflag.runfiles import RunSpec
+    from biflag.training import train
+
+    spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, **_run_fields(args))
     folder = train(spec, Path(args.out), resume=args.resume, threads=args.threads)
     print(folder)
 
 
 def _sweep(args: argparse.Namespace) -> None:
-    from biflag.sweep import connect, record_timing, run_sweep, summary_table, sweep_specs
+    from biflag.runfiles import summary_table
+    from biflag.sweep import connect, record_timing, run_sweep, sweep_specs
 
-    specs = sweep_specs(args.rb, args.mode, args.seeds, generations=args.generations,
-                        population=args.population, steps=args.steps)
+    specs = sweep_specs(args.rb, args.mode, args.seeds, **_run_fields(args))
     started = [s.name for s in specs if (Path(args.out) / s.name).exists()]
     if args.record and started:
         raise ValueError(f"--record times a sweep from scratch, but {args.out} already holds {started[0]}")
@@ -130,8 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--ca", type=float, default=1.5, help="sign policy: c_a")
     sim.add_argument("--genome", type=Path, help="genome JSON written by biflag train")
     sim.add_argument("--mode", choices=["S", "N"], help="genome's scheme (default: read from the file)")
-    sim.add_argument("--steps", type=int, default=13000)
-    sim.add_argument("--noise", type=float, default=0.0, help="std of initial-position noise, units of R_f")
+    sim.add_argument("--any-rb", action="store_true", help="allow --rb to differ from the genome's own R_b")
+    sim.add_argument("--steps", type=int, default=ANALYSIS_STEPS)
+    sim.add_argument("--jitter", type=float, default=0.0, help="std of start-position jitter, units of R_f")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
     sim.set_defaults(run=_simulate)
@@ -148,7 +167,14 @@ def build_parser() -> argparse.ArgumentParser:
     run_args = argparse.ArgumentParser(add_help=False)
     run_args.add_argument("--generations", type=int, default=2000)
     run_args.add_argument("--population", type=int, default=100)
-    run_args.add_argument("--steps", type=int, default=10_000, help="Euler steps per fitness evaluation")
+    run_args.add_argument("--steps", type=int, default=TRAINING_STEPS, help="Euler steps per fitness evaluation")
+    run_args.add_argument("--jitter", type=float, default=DEFAULT_JITTER,
+                          help="std of each generation's start-position jitter, units of R_f")
+    run_args.add_argument("--reward", default="speed", help="training reward, a name in biflag.rewards (default speed)")
+    run_args.add_argument("--reward-arg", action="append", default=[], metavar="NAME=VALUE",
+                          help="a parameter of the reward (repeatable)")
+    run_args.add_argument("--dipole-max", type=float, default=None,
+                          help="speed-dipole reward: the largest mean force dipole without penalty")
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 
     tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")

@@ -14,12 +14,9 @@ import math
 
 import numpy as np
 
-from biflag.model import Trajectory
-
-#: Steps discarded before any stroke average. A few stroke periods (T is about 560
-#: steps for the R_b = 5 sign-policy stroke), and in a 13000-step run it leaves the
-#: training length N_t = 10^4 for the analysis.
-DEFAULT_TRANSIENT = 3000
+from biflag import rewards
+from biflag.params import TRAINING_STEPS, TRANSIENT
+from biflag.trajectory import Trajectory
 
 
 def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
@@ -72,40 +69,36 @@ def forward_backward(x: np.ndarray) -> tuple[float, float]:
     return float(dx[dx > 0].sum()), float(-dx[dx < 0].sum())
 
 
-def stroke_period(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def stroke_period(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """Stroke period T: the mean spacing of the window's crossings."""
     c = stroke_crossings(traj, transient)
     return float((c[-1] - c[0]) / (len(c) - 1))
 
 
-def speed(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def speed(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """Stroke-averaged speed v = (x1(t_a + nT) - x1(t_a)) / nT over the window's n periods."""
     c = stroke_crossings(traj, transient)
     start, stop = np.interp(c[[0, -1]], traj.time, traj.positions[:, 0, 0])
     return float((stop - start) / (c[-1] - c[0]))
 
 
-#: Euler steps of one fitness evaluation in training (the paper's N_t).
-TRAINING_STEPS = 10_000
+def fitness(traj: Trajectory, steps: int = TRAINING_STEPS, reward: str = "speed", **args: float) -> float:
+    """Training fitness (a reward, default the paper's speed) over the first `steps` steps (all, if fewer)."""
+    integrals = rewards.Integrals.of_trajectory(traj, min(steps, traj.steps))
+    return float(rewards.fitness(reward, integrals, args)[0])
 
 
-def fitness(traj: Trajectory, steps: int = TRAINING_STEPS) -> float:
-    """Training fitness (x1(T_T) - x1(0)) / T_T over the first `steps` steps (all, if fewer)."""
-    n = min(steps, traj.steps)
-    return float((traj.positions[n, 0, 0] - traj.positions[0, 0, 0]) / traj.time[n])
-
-
-def power(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def power(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """Stroke-averaged power P: the window mean of sum_i v_i . F_i."""
     return _window_mean(traj, np.einsum("nbd,nbd->n", traj.velocities, traj.forces), stroke_crossings(traj, transient))
 
 
-def power_ratio(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def power_ratio(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """P / P0, P0 the power of three non-interacting beads each dragged with f_max."""
     return power(traj, transient) / traj.params.P0
 
 
-def efficiency(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def efficiency(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """Hydrodynamic efficiency 6 pi eta v^2 sum_i R_i / P."""
     p = traj.params
     return 6 * math.pi * p.eta * speed(traj, transient) ** 2 * float(p.radii.sum()) / power(traj, transient)
@@ -117,12 +110,12 @@ def force_dipole(traj: Trajectory) -> np.ndarray:
     return np.einsum("nd,nd->n", traj.forces[:, 0], r[:, 0] - (r[:, 1] + r[:, 2]) / 2)
 
 
-def dipole_mean(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> float:
+def dipole_mean(traj: Trajectory, transient: int = TRANSIENT) -> float:
     """Stroke average of the force dipole p(t) (positive: pusher, negative: puller)."""
     return _window_mean(traj, force_dipole(traj), stroke_crossings(traj, transient))
 
 
-def stroke_distances(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tuple[float, float]:
+def stroke_distances(traj: Trajectory, transient: int = TRANSIENT) -> tuple[float, float]:
     """(d_power, d_recov): the body's forward and backward motion per period.
 
     d_power is the sum of the positive increments of x1(t) over the window, d_recov the
@@ -138,7 +131,7 @@ def stroke_distances(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tu
     return forward / (len(c) - 1), backward / (len(c) - 1)
 
 
-def stroke_metrics(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> dict[str, float]:
+def stroke_metrics(traj: Trajectory, transient: int = TRANSIENT) -> dict[str, float]:
     """All metrics of a stroke as plain floats (simulation units); `periods` is the window's period count."""
     period = stroke_period(traj, transient)
     d_power, d_recov = stroke_distances(traj, transient)

@@ -98,8 +98,8 @@ class Params:
         """Power of three non-interacting beads each dragged with f_max."""
         return self.f_max**2 / (6 * math.pi * self.eta) * float(np.sum(1 / self.radii))
 
-    def initial_positions(self, noise: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
-        """The paper's initial shape, plus Gaussian noise of std `noise` on every x, y coordinate.
+    def initial_positions(self, jitter: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The paper's initial shape, plus Gaussian jitter of std `jitter` on every x, y coordinate.
 
         Body at the origin, flagella at x = sqrt(l12_0^2 - (l_ff_min/2)^2), y = +-l_ff_min/2
         with l12_0 = (l_bf_min + l_bf_max)/2. Returns shape (3, 2).
@@ -107,18 +107,30 @@ class Params:
         l12_0 = (self.l_bf_min + self.l_bf_max) / 2
         x = math.sqrt(l12_0**2 - (self.l_ff_min / 2) ** 2)
         pos = np.array([[0.0, 0.0], [x, self.l_ff_min / 2], [x, -self.l_ff_min / 2]])
-        if noise > 0:
+        if jitter > 0:
             if rng is None:
-                raise ValueError("noise > 0 needs a seeded numpy Generator (rng)")
-            pos = pos + rng.normal(0.0, noise, size=pos.shape)
+                raise ValueError("jitter > 0 needs a seeded numpy Generator (rng)")
+            pos = pos + rng.normal(0.0, jitter, size=pos.shape)
         return pos
 
 
-#: Default std of the initial-position noise, in units of R_f. The paper says only
-#: "small"; 0.1 R_f is 1 % of a typical arm length: it breaks the mirror symmetry of the
-#: initial shape (so the N swimmer must learn to synchronise) without moving the
-#: initial shape out of the arms' free range.
-DEFAULT_NOISE = 0.1
+# -- the protocol (paper Sec. 3 and 4): every module takes these from here ----
+
+#: Euler steps of one fitness evaluation in training (the paper's N_t = 10^4).
+TRAINING_STEPS = 10_000
+
+#: Steps discarded before any stroke average. A few stroke periods (T is about 560
+#: steps for the R_b = 5 sign-policy stroke).
+TRANSIENT = 3000
+
+#: Steps of an analysis simulation: the transient, then the training length.
+ANALYSIS_STEPS = TRANSIENT + TRAINING_STEPS
+
+#: Default std of the start-position jitter, in units of R_f. The paper says only
+#: "small" noise on the initial positions; 0.1 R_f is 1 % of a typical arm length: it
+#: breaks the mirror symmetry of the initial shape (so the N swimmer must learn to
+#: synchronise) without moving the initial shape out of the arms' free range.
+DEFAULT_JITTER = 0.1
 
 
 @dataclass(frozen=True)

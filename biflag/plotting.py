@@ -16,8 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch
 
 from biflag.analysis.gaits import Gait
-from biflag.model import Trajectory
 from biflag.params import Params
+from biflag.trajectory import Trajectory
 
 MODE_COLOURS = {"S": "tab:orange", "N": "tab:blue"}
 ARM_LABELS = ("$l_{12}$", "$l_{13}$", "$l_{23}$")

@@ -22,11 +22,11 @@ slot of f23]; floats = [bias(n), response(n), then row i of a dense lower-triang
 weight matrix: 3 + i weights, one per slot before node i]. Dense rows give every
 node of every lane the same layout, whatever its links.
 
-Evaluation is by *lanes*: w independent evaluations side by side, lane l in column l
-of 2D arrays, each lane with its own policy (the swimmers of a population) or all
-with the same one (the points of a policy map). Every loop runs over lanes
-innermost, so LLVM vectorizes it (SIMD across swimmers); `lane_policies` spreads the
-flat policies over lanes, `lane_forces` evaluates them. An output slot is read
+Evaluation is by *lanes* (`biflag.lanes`): w independent evaluations side by side,
+lane l in column l of the lane state, each lane with its own policy (the swimmers of
+a population) or all with the same one (the points of a policy map). Every loop runs
+over lanes innermost, so LLVM vectorizes it (SIMD across swimmers); `lane_policies`
+spreads the packed policies over lanes, `lane_forces` evaluates them. An output slot is read
 through one-hot selects rather than a per-lane gather, which would defeat the
 vectorizer. Lane arithmetic is the scalar arithmetic, operation for operation:
 results do not depend on how swimmers are grouped into lanes.
@@ -35,12 +35,14 @@ results do not depend on how swimmers are grouped into lanes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import neat
 import numpy as np
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
+from biflag import lanes
 from biflag._exp import exp_nonpositive
 from biflag._jit import jit, jit_inline
 
@@ -116,41 +118,72 @@ def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -
     return compile_network(neat.nn.FeedForwardNetwork.create(genome, config), mode)
 
 
-#: Beyond |x| = 20, tanh(x) is exactly +-1.0 in double precision (1 - tanh x ~ 2 e^{-2x}
-#: < 2^-54 from x ~ 19.06 on), so skipping exp there changes no bit.
-_TANH_SATURATED = 20.0
+def passive() -> Policy:
+    """No active force at all: a network without nodes, whose outputs keep neat-python's 0.0."""
+    return Policy(NETWORK, np.array([0, N_INPUTS, N_INPUTS, N_INPUTS], dtype=np.int64), np.zeros(0))
 
-#: Rows of a lane buffer: inputs l12, l13, l23 (0-2), active forces f12, f13, f23
-#: (3-5), a scratch row, then the network's nodes from row NODE_ROW on.
-FORCE_ROW = 3
-_ACC_ROW = 6
-NODE_ROW = 7
+
+
+class PackedPolicies(NamedTuple):
+    """Many policies concatenated for one kernel call (policy p owns slices p of ints and floats)."""
+
+    kinds: np.ndarray
+    ints: np.ndarray
+    int_offsets: np.ndarray
+    floats: np.ndarray
+    float_offsets: np.ndarray
+
+
+def pack(policies: list[Policy]) -> PackedPolicies:
+    """Concatenate policies for one population call."""
+    if not policies:
+        raise ValueError("no policies to evaluate")
+    int_offsets = np.cumsum([0] + [len(p.ints) for p in policies]).astype(np.int64)
+    float_offsets = np.cumsum([0] + [len(p.floats) for p in policies]).astype(np.int64)
+    return PackedPolicies(
+        kinds=np.array([p.kind for p in policies], dtype=np.int64),
+        ints=np.concatenate([p.ints for p in policies]).astype(np.int64),
+        int_offsets=int_offsets,
+        floats=np.concatenate([p.floats for p in policies]).astype(float),
+        float_offsets=float_offsets,
+    )
+
+
+class LanePolicies(NamedTuple):
+    """The policies of a group of lanes, as `lane_forces` reads them (`lane_policies` builds it).
+
+    n is the most nodes of any lane; bias and response are (n, w) and the dense weight
+    rows (sum of 3 + i, w), zero-padded for lanes with fewer nodes (a padded node
+    computes tanh(0) and feeds nothing); outputs (3 (3 + n), w) are the one-hot weights
+    picking each force's slot. sign (4, w) holds, in rows IS_SIGN, L_A, L_B, C_A, 1 for a
+    SIGN lane and its parameters (one array, not four: each array the lane loops read
+    costs LLVM a run-time aliasing check). links row i < n lists (count first) the slots node i reads in
+    any lane, row n + a the slots force a may come from.
+    """
+
+    n: int
+    bias: np.ndarray
+    response: np.ndarray
+    weights: np.ndarray
+    outputs: np.ndarray
+    sign: np.ndarray
+    links: np.ndarray
+
+
+#: Rows of LanePolicies.sign.
+IS_SIGN, L_A, L_B, C_A = range(4)
 
 
 @jit_inline
-def _row(slot: int) -> int:
-    """Lane-buffer row of a network slot (inputs stay, nodes move past the fixed rows)."""
-    return slot if slot < N_INPUTS else slot - N_INPUTS + NODE_ROW
-
-
-@jit_inline
-def lane_policies(
-    kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray, float_off: np.ndarray,
-    members: np.ndarray,
-) -> tuple:
+def lane_policies(packed: PackedPolicies, members: np.ndarray) -> LanePolicies:
     """Spread packed policies over lanes: lane l evaluates policy members[l].
 
-    Returns the tuple (n, bias, response, weights, outputs, sign, links) that
-    `lane_forces` takes: n the most nodes of any lane; bias and response (n, w) and
-    the dense weight rows (sum of 3 + i, w), zero-padded for lanes with fewer nodes (a
-    padded node computes tanh(0) and feeds nothing); outputs (3 (3 + n), w) the
-    one-hot weights picking each force's slot; sign (4, w): 1 for a SIGN lane, then
-    its l_a, l_b, c_a. links row i < n lists (count first) the slots node i reads in
-    any lane, row n + a the slots force a may come from. Only those terms are added:
-    for finite values a weight that is zero in every lane adds exactly +-0 to a sum
-    that starts at +0, changing no bit. (A NaN node read through a weight of exactly
-    0 is not propagated; a NaN bias, response or weight is.)
+    Only the links some lane uses are added: for finite values a weight that is zero in
+    every lane adds exactly +-0 to a sum that starts at +0, changing no bit. (A NaN node
+    read through a weight of exactly 0 is not propagated; a NaN bias, response or weight
+    is.)
     """
+    kinds, ints, int_off, floats, float_off = packed
     w = members.shape[0]
     n = 0
     for l in range(w):
@@ -166,10 +199,8 @@ def lane_policies(
         p = members[l]
         i0, f0 = int_off[p], float_off[p]
         if kinds[p] == SIGN:
-            sign[0, l] = 1.0
-            sign[1, l] = floats[f0]
-            sign[2, l] = floats[f0 + 1]
-            sign[3, l] = floats[f0 + 2]
+            sign[IS_SIGN, l] = 1.0
+            sign[L_A, l], sign[L_B, l], sign[C_A, l] = floats[f0], floats[f0 + 1], floats[f0 + 2]
             continue
         m = ints[i0]
         for i in range(m):
@@ -194,11 +225,16 @@ def lane_policies(
                 links[i, links[i, 0]] = j
         if node:
             r += N_INPUTS + i
-    return n, bias, response, weights, outputs, sign, links
+    return LanePolicies(n, bias, response, weights, outputs, sign, links)
+
+
+#: Beyond |x| = 20, tanh(x) is exactly +-1.0 in double precision (1 - tanh x ~ 2 e^{-2x}
+#: < 2^-54 from x ~ 19.06 on), so skipping exp there changes no bit.
+_TANH_SATURATED = 20.0
 
 
 @jit_inline
-def _neat_node_lanes(buf: np.ndarray, bias: np.ndarray, response: np.ndarray, i: int) -> None:
+def _neat_node_lanes(S: np.ndarray, bias: np.ndarray, response: np.ndarray, i: int) -> None:
     """Node i of every lane from its weighted sum in the scratch row: tanh_activation(bias + response sum).
 
     neat-python's tanh activation is tanh(2.5 z) with 2.5 z clamped to [-60, 60];
@@ -206,13 +242,13 @@ def _neat_node_lanes(buf: np.ndarray, bias: np.ndarray, response: np.ndarray, i:
     about a third cheaper. The exp is glibc's, written out (`biflag._exp`) so that
     this loop vectorizes; it is skipped (e = 0) where tanh is saturated.
     """
-    w = buf.shape[1]
+    w = S.shape[1]
     for l in range(w):  # comparisons written so that a NaN stays NaN
-        x = 2.5 * (bias[i, l] + response[i, l] * buf[_ACC_ROW, l])
+        x = 2.5 * (bias[i, l] + response[i, l] * S[lanes.ACC, l])
         ax = abs(x)
         e = 0.0 if ax >= _TANH_SATURATED else exp_nonpositive(-2.0 * ax)
         t = (1.0 - e) / (1.0 + e)
-        buf[NODE_ROW + i, l] = t if x >= 0.0 else -t
+        S[lanes.NODES + i, l] = t if x >= 0.0 else -t
 
 
 @jit_inline
@@ -221,88 +257,59 @@ def _sign(x: float) -> float:
 
 
 @jit_inline
-def _weighted_sum(buf: np.ndarray, links: np.ndarray, row: int, weights: np.ndarray, first: int) -> None:
-    """Scratch row = sum over the slots j in links[row] of buf[slot j] * weights[first + j], per lane."""
-    w = buf.shape[1]
+def _weighted_sum(S: np.ndarray, links: np.ndarray, row: int, weights: np.ndarray, first: int) -> None:
+    """Scratch row = sum over the slots j in links[row] of (slot j) * weights[first + j], per lane."""
+    w = S.shape[1]
     for l in range(w):
-        buf[_ACC_ROW, l] = 0.0
+        S[lanes.ACC, l] = 0.0
     for k in range(links[row, 0]):
         j = links[row, 1 + k]
-        src = _row(j)
+        src = lanes.slot_row(j)
         for l in range(w):
-            buf[_ACC_ROW, l] += buf[src, l] * weights[first + j, l]
+            S[lanes.ACC, l] += S[src, l] * weights[first + j, l]
 
 
 @jit_inline
-def lane_forces(buf: np.ndarray, net: tuple, f_max: float) -> None:
-    """Active forces of every lane at the arm lengths in buf[0:3], into buf[FORCE_ROW:FORCE_ROW + 3].
+def lane_forces(S: np.ndarray, net: LanePolicies, f_max: float) -> None:
+    """Active forces of every lane at the arm lengths in rows L12..L23 of S, into rows F12..F23.
 
-    net is what `lane_policies` returns; buf has NODE_ROW + n rows or more.
+    net is what `lane_policies` returns; S has NODES + net.n rows or more.
     """
-    n, bias, response, weights, outputs, sign, links = net
-    w = buf.shape[1]
+    n, outputs, links, sign = net.n, net.outputs, net.links, net.sign
+    w = S.shape[1]
     first = 0
     for i in range(n):
-        _weighted_sum(buf, links, i, weights, first)
-        _neat_node_lanes(buf, bias, response, i)
+        _weighted_sum(S, links, i, net.weights, first)
+        _neat_node_lanes(S, net.bias, net.response, i)
         first += N_INPUTS + i
     for a in range(3):  # force = f_max * (the lane's output slot), picked by selects
         for l in range(w):
-            buf[_ACC_ROW, l] = 0.0
+            S[lanes.ACC, l] = 0.0
         for k in range(links[n + a, 0]):
             j = links[n + a, 1 + k]
-            src = _row(j)
+            src = lanes.slot_row(j)
             for l in range(w):
                 picked = outputs[a * (N_INPUTS + n) + j, l] != 0.0
-                buf[_ACC_ROW, l] = buf[src, l] if picked else buf[_ACC_ROW, l]
+                S[lanes.ACC, l] = S[src, l] if picked else S[lanes.ACC, l]
         for l in range(w):
-            buf[FORCE_ROW + a, l] = f_max * buf[_ACC_ROW, l]
+            S[lanes.F12 + a, l] = f_max * S[lanes.ACC, l]
     for l in range(w):
-        is_sign = sign[0, l] != 0.0
-        f_bf = -f_max * _sign(buf[2, l] - sign[3, l] * buf[0, l] - sign[1, l])
-        f_ff = f_max * _sign(buf[0, l] - sign[2, l])
-        buf[FORCE_ROW, l] = f_bf if is_sign else buf[FORCE_ROW, l]
-        buf[FORCE_ROW + 1, l] = f_bf if is_sign else buf[FORCE_ROW + 1, l]
-        buf[FORCE_ROW + 2, l] = f_ff if is_sign else buf[FORCE_ROW + 2, l]
-
-
-@dataclass(frozen=True, eq=False)
-class PackedPolicies:
-    """Many policies concatenated for the population kernel (policy p owns slices p of each)."""
-
-    kinds: np.ndarray
-    ints: np.ndarray
-    int_offsets: np.ndarray
-    floats: np.ndarray
-    float_offsets: np.ndarray
-
-
-def pack(policies: list[Policy]) -> PackedPolicies:
-    """Concatenate policies for one population call."""
-    if not policies:
-        raise ValueError("no policies to evaluate")
-    int_offsets = np.cumsum([0] + [len(p.ints) for p in policies]).astype(np.int64)
-    float_offsets = np.cumsum([0] + [len(p.floats) for p in policies]).astype(np.int64)
-    return PackedPolicies(
-        kinds=np.array([p.kind for p in policies], dtype=np.int64),
-        ints=np.concatenate([p.ints for p in policies]).astype(np.int64),
-        int_offsets=int_offsets,
-        floats=np.concatenate([p.floats for p in policies]).astype(float),
-        float_offsets=float_offsets,
-    )
+        is_sign = sign[IS_SIGN, l] != 0.0
+        f_bf = -f_max * _sign(S[lanes.L23, l] - sign[C_A, l] * S[lanes.L12, l] - sign[L_A, l])
+        f_ff = f_max * _sign(S[lanes.L12, l] - sign[L_B, l])
+        S[lanes.F12, l] = f_bf if is_sign else S[lanes.F12, l]
+        S[lanes.F13, l] = f_bf if is_sign else S[lanes.F13, l]
+        S[lanes.F23, l] = f_ff if is_sign else S[lanes.F23, l]
 
 
 @jit
-def _forces_kernel(
-    kinds: np.ndarray, ints: np.ndarray, int_off: np.ndarray, floats: np.ndarray, float_off: np.ndarray,
-    f_max: float, lengths: np.ndarray, out: np.ndarray,
-) -> None:
+def _forces_kernel(packed: PackedPolicies, f_max: float, lengths: np.ndarray, out: np.ndarray) -> None:
     w = lengths.shape[0]
-    net = lane_policies(kinds, ints, int_off, floats, float_off, np.zeros(w, dtype=np.int64))
-    buf = np.zeros((NODE_ROW + net[0], w))
-    buf[0:3] = lengths.T
-    lane_forces(buf, net, f_max)
-    out[:] = buf[FORCE_ROW : FORCE_ROW + 3].T
+    net = lane_policies(packed, np.zeros(w, dtype=np.int64))
+    S = np.zeros((lanes.NODES + net.n, w))
+    S[lanes.L12 : lanes.L23 + 1] = lengths.T
+    lane_forces(S, net, f_max)
+    out[:] = S[lanes.F12 : lanes.F23 + 1].T
 
 
 def forces_at(policy: Policy, f_max: float, lengths: np.ndarray) -> np.ndarray:
@@ -310,6 +317,5 @@ def forces_at(policy: Policy, f_max: float, lengths: np.ndarray) -> np.ndarray:
     lengths = np.asarray(lengths, dtype=float)
     flat = np.ascontiguousarray(lengths.reshape(-1, 3))
     out = np.empty_like(flat)
-    p = pack([policy])
-    _forces_kernel(p.kinds, p.ints, p.int_offsets, p.floats, p.float_offsets, f_max, flat, out)
+    _forces_kernel(pack([policy]), f_max, flat, out)
     return out.reshape(lengths.shape)

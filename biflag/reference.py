@@ -3,18 +3,22 @@
 `reference_simulate` is the time loop written the plain way: neat-python's own
 `FeedForwardNetwork.activate` (or the analytic sign policy) for the active forces,
 the full 3D numpy mobility matrix, and an Euler step. The tests compare the jitted
-kernel with it, and `biflag bench` times both.
+kernel with it, and `biflag bench` times both, on `evolved_genomes`: networks with
+hidden nodes and disabled and dangling links, the structure a compiler can get wrong.
 """
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable
 
+import neat
 import numpy as np
 
 from biflag.hydro import mobility_matrix
-from biflag.model import ARMS
 from biflag.params import Params
+from biflag.runfiles import load_config
+from biflag.trajectory import ARMS
 
 
 def sign_forces(l_a: float, l_b: float, c_a: float, f_max: float) -> Callable[[np.ndarray], np.ndarray]:
@@ -67,3 +71,18 @@ def reference_simulate(
         pos = pos + params.dt * v.reshape(3, 3)[:, :2]
         out.append(pos.copy())
     return np.array(out)
+
+
+def evolved_genomes(mode: str, generations: int = 40, seed: int = 7) -> tuple[list[neat.DefaultGenome], neat.Config]:
+    """Genomes after NEAT generations under random fitness: hidden nodes, disabled and dangling links."""
+    config = load_config(mode)
+    pop = neat.Population(config, seed=seed)
+    fit = random.Random(seed)
+
+    def assign(genomes, _config):
+        for _, g in genomes:
+            g.fitness = fit.random()
+
+    for _ in range(generations):
+        pop.run(assign, 1)
+    return list(pop.population.values()), config

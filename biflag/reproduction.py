@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from biflag import results, sweep
+from biflag import results, runfiles
 from biflag.analysis import circular, gaits, policy_maps, report
 from biflag.metrics import stroke_metrics
 from biflag.params import Params, Units
+from biflag.runfiles import RunSpec
 from biflag.storage import read_csv, read_json, write_atomic
-from biflag.training import RunSpec
 
 TARGET = results.DATA.parent / "REPRODUCTION.md"
 
@@ -41,7 +41,7 @@ def strokes(data: Path) -> list[dict]:
             optimised[rb] = policy_maps.optimise_analytic(params, start=(fit.l_a, fit.l_b, fit.c_a)).speed
         g = gaits.Gait.from_trajectory(traj)
         rows.append({
-            "rb": rb, "mode": mode, "seed": run.spec["seed"], **stroke_metrics(traj), **gaits.physical(g.metrics),
+            "rb": rb, "mode": mode, "seed": run.spec.seed, **stroke_metrics(traj), **gaits.physical(g.metrics),
             "fitted_speed": fit.fitted_speed, "optimised_speed": optimised[rb],
             "circular_speed": circular.compare(traj)["circular"]["speed"], "asymmetry": max(g.symmetry.values()),
         })
@@ -49,9 +49,9 @@ def strokes(data: Path) -> list[dict]:
 
 
 def convergence(data: Path) -> list[list[str]]:
-    """`sweep.convergence` of the shipped index, as table rows."""
+    """`runfiles.convergence` of the shipped index, as table rows."""
     return [[f"{c['rb']:g}", c["mode"], str(c["runs"]), f"{c['best_final']:.5f}", f"{c['median_final']:.5f}",
-             f"{c['within_5pc']} / {c['runs']}"] for c in sweep.convergence(read_csv(Path(data) / "index.csv"))]
+             f"{c['within_5pc']} / {c['runs']}"] for c in runfiles.convergence(read_csv(Path(data) / "index.csv"))]
 
 
 #: The paper's point values (Sec. 4.1), for the relative deviations below.
@@ -75,8 +75,8 @@ def deviations(rows: list[dict], claims: list[dict]) -> str:
     lines += [
         "",
         "Our reading: the paper gives these as rough values ('~', 'up to approximately') read off its fig. 2,"
-        " and leaves the NEAT hyper-parameters and the size of the initial noise unstated; ours are in"
-        " `biflag/configs/neat_S.ini` and `params.DEFAULT_NOISE`. The training fitness also rewards the"
+        " and leaves the NEAT hyper-parameters and the size of the initial jitter unstated; ours are in"
+        " `biflag/configs/neat_S.ini` and `params.DEFAULT_JITTER`. The training fitness also rewards the"
         f" initial transient (our strokes swim {min(slower):.0f} to {max(slower):.0f} % slower after it than"
         " their training fitness), so two trainings"
         " can settle on slightly different strokes of nearly equal fitness.",
@@ -103,7 +103,7 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
     `same` of whose runs reproduce the shipped ones."""
     wall: dict[str, list[float]] = {}
     for r in index:
-        wall.setdefault(r["biflag"], []).append(float(r["wall_time_s"]))  # sweep.run_summary fills it
+        wall.setdefault(r["biflag"], []).append(float(r["wall_time_s"]))  # runfiles.run_summary fills it
     by_version = "; ".join(
         f"{len(w)} with biflag {v}: median {np.median(w):.0f} s (fastest {min(w):.0f} s)"
         for v, w in sorted(wall.items(), key=lambda item: tuple(map(int, item[0].split("."))))
@@ -153,7 +153,7 @@ def render(data: Path = results.DATA) -> str:
         for r in rows
     ]
     claims = report.paper_comparison(rows, {r["rb"]: r["circular_speed"] for r in rows if r["mode"] == "S"},
-                                     sweep.convergence(index))
+                                     runfiles.convergence(index))
     return "\n".join([
         "# Reproduction report",
         "",

@@ -14,11 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
-from biflag.model import Trajectory, simulate
+from biflag.model import simulate
+from biflag.params import ANALYSIS_STEPS
 from biflag.policies import Policy, compile_genome
+from biflag.runfiles import (
+    HISTORY_COLUMNS,
+    INDEX_COLUMNS,
+    RunSpec,
+    generation_start,
+    is_finished,
+    load_config,
+    run_summary,
+)
 from biflag.storage import genome_from_dict, read_csv, read_json, write_atomic, write_csv
-from biflag.sweep import INDEX_COLUMNS, run_summary
-from biflag.training import HISTORY_COLUMNS, RunSpec, generation_start, is_finished, load_config
+from biflag.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 _ROUNDED = ("best", "mean", "std")
@@ -44,8 +53,13 @@ def ship(runs: Path, data: Path = DATA) -> list[dict]:
             for key in _ROUNDED:
                 row[key] = f"{float(row[key]):.7g}"
         write_csv(target / "history.csv", rows, HISTORY_COLUMNS)
+    return write_index(data)
+
+
+def write_index(data: Path = DATA) -> list[dict]:
+    """Rewrite data/index.csv from the run folders in data/runs/: one `run_summary` row per run."""
     index = [run_summary(f) for f in sorted((data / "runs").glob("rb*_seed*"))]
-    index.sort(key=lambda r: (r["rb"], r["mode"], r["seed"]))
+    index.sort(key=lambda r: (r["reward"], r["rb"], r["mode"], r["seed"]))
     write_csv(data / "index.csv", index, INDEX_COLUMNS)
     return index
 
@@ -57,8 +71,8 @@ class Run:
     folder: Path
 
     @property
-    def spec(self) -> dict:
-        return read_json(self.folder / "spec.json")
+    def spec(self) -> RunSpec:
+        return RunSpec.from_dict(read_json(self.folder / "spec.json"))
 
     @property
     def history(self) -> dict[str, np.ndarray]:
@@ -76,21 +90,21 @@ class Run:
 
     def policy(self) -> Policy:
         """The best genome of the run, compiled with the run's own NEAT config."""
-        mode = self.spec["mode"]
-        config = load_config(mode, self.spec["population"], self.folder / "config.ini")
+        mode = self.spec.mode
+        config = load_config(mode, self.spec.population, self.folder / "config.ini")
         return compile_genome(genome_from_dict(self.best_record), config, mode)
 
     def initial_positions(self) -> np.ndarray:
         """The initial conditions the best genome's fitness was measured in (its generation's)."""
-        return generation_start(RunSpec(**self.spec), self.best_record["generation"])
+        return generation_start(self.spec, self.best_record["generation"])
 
-    def trajectory(self, steps: int = 13_000) -> Trajectory:
+    def trajectory(self, steps: int = ANALYSIS_STEPS) -> Trajectory:
         """The best genome swimming from the initial conditions its fitness was measured in.
 
         The paper analyses the best policies "using the same conditions as in the RL
         training runs"; the first 10^4 steps reproduce the recorded fitness exactly.
         """
-        return simulate(self.policy(), RunSpec(**self.spec).params, steps, pos0=self.initial_positions())
+        return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions())
 
 
 def available(data: Path = DATA) -> list[tuple[float, str]]:
@@ -119,7 +133,7 @@ def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[
 def runs(rb: float, mode: str, data: Path = DATA) -> list[Run]:
     """All shipped runs of (R_b, mode), by seed; MissingResult if there are none."""
     found = sorted(
-        (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_seed*")), key=lambda r: r.spec["seed"]
+        (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_seed*")), key=lambda r: r.spec.seed
     )
     if not found:
         raise MissingResult(

@@ -14,27 +14,22 @@ variable DASK_SCHEDULER_ADDRESS) sends the same tasks to an existing cluster.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
 import subprocess
 import sys
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from dask.distributed import Client, Future, LocalCluster, as_completed
 from tqdm.auto import tqdm
 
 import biflag
-from biflag.storage import read_csv, read_json, write_json
-from biflag.training import RunSpec, train
-
-INDEX_COLUMNS = ["rb", "mode", "seed", "generations", "best_fitness", "final_best", "wall_time_s", "biflag"]
-
-#: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
-UNVERSIONED = "0.1.0"
+from biflag.runfiles import RunSpec, run_summary
+from biflag.storage import write_json
+from biflag.training import train
 
 
 def run_task(spec: dict[str, Any], out: str) -> dict[str, Any]:
@@ -42,19 +37,7 @@ def run_task(spec: dict[str, Any], out: str) -> dict[str, Any]:
     proc = subprocess.run([sys.executable, "-m", "biflag.sweep", json.dumps(spec), out], capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"run {spec} failed: {proc.stderr.strip().splitlines()[-1:]}")
-    return run_summary(Path(out) / RunSpec(**spec).name)
-
-
-def run_summary(folder: Path) -> dict[str, Any]:
-    """One row of the sweep index from a run folder's files."""
-    meta = read_json(folder / "metadata.json")
-    history = read_csv(folder / "history.csv")
-    spec = meta["spec"]
-    return {
-        "rb": spec["rb"], "mode": spec["mode"], "seed": spec["seed"], "generations": meta["generations_done"],
-        "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
-        "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
-    }
+    return run_summary(Path(out) / RunSpec.from_dict(spec).name)
 
 
 def sweep_specs(rbs: list[float], modes: list[str], seeds: int, **run: Any) -> list[RunSpec]:
@@ -62,11 +45,21 @@ def sweep_specs(rbs: list[float], modes: list[str], seeds: int, **run: Any) -> l
     return [RunSpec(rb=rb, mode=m, seed=s, **run) for rb in rbs for m in modes for s in range(seeds)]
 
 
+def task_key(spec: RunSpec, out: str) -> str:
+    """The Dask key of a run: its name and a hash of everything that determines its files and where they go.
+
+    Dask merges tasks with equal keys, so two sweeps on one scheduler share a task only
+    if they would write the same files into the same folder.
+    """
+    digest = hashlib.sha256(json.dumps([spec.to_dict(), out], sort_keys=True).encode()).hexdigest()[:16]
+    return f"biflag-{spec.name}-{digest}"
+
+
 def submit(client: Client, specs: list[RunSpec], out: Path, retries: int = 3) -> list[Future]:
     """Submit one task per run; each is retried if its worker dies."""
     out = str(Path(out).resolve())
     return [
-        client.submit(run_task, asdict(s), out, key=f"biflag-{s.name}-{s.generations}", retries=retries, pure=False)
+        client.submit(run_task, s.to_dict(), out, key=task_key(s, out), retries=retries, pure=False)
         for s in specs
     ]
 
@@ -103,31 +96,5 @@ def record_timing(path: Path, specs: list[RunSpec], rows: list[dict[str, Any]], 
     })
 
 
-def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (R_b, mode): runs, best and median final fitness (best of the last generation),
-    and how many runs end within 5 % of the best S run of that R_b (of the mode's own best
-    when there is no S run); the paper: S converges more reliably than N.
-    """
-    def finals(rb: float, mode: str) -> np.ndarray:
-        return np.array([float(r["final_best"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode])
-
-    out = []
-    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
-        final, s = finals(rb, mode), finals(rb, "S")
-        reference = (s if s.size else final).max()
-        out.append({"rb": rb, "mode": mode, "runs": len(final), "best_final": float(final.max()),
-                    "median_final": float(np.median(final)), "within_5pc": int((final >= 0.95 * reference).sum())})
-    return out
-
-
-def summary_table(rows: list[dict[str, Any]]) -> str:
-    """The sweep's `convergence`, as a text table."""
-    lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best final':>11} {'median':>10} {'within 5% of best S':>20}"]
-    lines += [f"{c['rb']:>5g} {c['mode']:>4} {c['runs']:>4} {c['best_final']:>11.6f} {c['median_final']:>10.6f} "
-              f"{c['within_5pc']:>20}" for c in convergence(rows)]
-    return "\n".join(lines)
-
-
-
 if __name__ == "__main__":  # the child process of run_task: one run, one numba thread
-    train(RunSpec(**json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, threads=1, progress=False)
+    train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, threads=1, progress=False)

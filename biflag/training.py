@@ -2,17 +2,14 @@
 
 neat-python does the evolution (Population, reproduction, speciation, stagnation);
 this module only evaluates a generation through the compiled population call and
-keeps the run's files. Protocol (paper Sec. 3): each generation draws fresh initial
-conditions (Gaussian noise on the paper's initial shape, one draw shared by the
-whole population so that genomes compete on equal terms) from numpy's generator
-seeded with (seed, generation); fitness is (x1(T_T) - x1(0))/T_T over `steps` Euler
-steps. Python's `random` (which neat-python uses) is seeded with `seed`.
-
-A run folder holds: spec.json (what was asked), config.ini (NEAT config used),
-history.csv (one row per generation), best_genome.json (best of the run),
-genomes/gen_NNNNN.json (best of selected generations), metadata.json, and
-checkpoint.pkl (private, never shared: the pickled neat-python state, removed when the
-run finishes).
+keeps the run's files (their schema: `biflag.runfiles`). Protocol (paper Sec. 3):
+each generation draws fresh initial conditions (Gaussian jitter on the paper's
+initial shape, one draw shared by the whole population so that genomes compete on
+equal terms) from numpy's generator seeded with (seed, generation); the fitness is
+the spec's reward (`biflag.rewards`; the paper's: (x1(T_T) - x1(0))/T_T) over
+`steps` Euler steps. Python's `random` (which neat-python uses) is seeded with `seed`.
+checkpoint.pkl is private, never shared (the pickled neat-python state), and removed
+when the run finishes.
 """
 
 from __future__ import annotations
@@ -29,7 +26,6 @@ import sys
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -38,77 +34,24 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import biflag
-from biflag.model import population_displacements
-from biflag.params import DEFAULT_NOISE, Params
-from biflag.policies import check_mode, compile_genome
+from biflag import rewards
+from biflag.model import population_integrals
+from biflag.policies import compile_genome
+from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_start, is_finished, load_config
 from biflag.storage import genome_to_dict, read_json, write_atomic, write_csv, write_json
-
-HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
 
 
 class RunError(Exception):
     """A run cannot start or continue (bad spec, foreign folder, corrupt checkpoint)."""
 
 
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything that determines a training run's result."""
-
-    rb: float
-    mode: str
-    seed: int
-    generations: int = 2000
-    population: int = 100
-    steps: int = 10_000
-    noise: float = DEFAULT_NOISE
-    snapshot_every: int = 100
-
-    def __post_init__(self) -> None:
-        check_mode(self.mode)
-        Params(R_b=self.rb)
-        for name in ("generations", "population", "steps", "snapshot_every"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
-        if self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed}")
-        if self.population < 2:
-            raise ValueError(f"population must be at least 2, got {self.population}")
-        if not np.isfinite(self.noise) or self.noise < 0:
-            raise ValueError(f"noise must be a finite non-negative number, got {self.noise}")
-
-    @property
-    def name(self) -> str:
-        return f"rb{self.rb:g}_{self.mode}_seed{self.seed}"
-
-    @property
-    def params(self) -> Params:
-        return Params(R_b=self.rb)
-
-
-def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
-    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set."""
-    path = path or files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
-    config = neat.Config(
-        neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
-    )
-    config.pop_size = population
-    return config
-
-
-def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
-    """Initial bead positions of a generation: a pure function of (seed, generation)."""
-    rng = np.random.default_rng([spec.seed, generation])
-    return spec.params.initial_positions(spec.noise, rng)
-
-
 def evaluate(
     genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None
 ) -> np.ndarray:
-    """Fitness of each genome in this generation's conditions, in one population call."""
-    params = spec.params
+    """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call."""
     policies = [compile_genome(g, config, spec.mode) for g in genomes]
-    disp = population_displacements(policies, params, generation_start(spec, generation), spec.steps, threads)
-    return disp / (spec.steps * params.dt)
+    integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads)
+    return rewards.fitness(spec.reward, integrals, spec.reward_args)
 
 
 # -- checkpoints ---------------------------------------------------------------
@@ -176,7 +119,7 @@ def _load_checkpoint(path: Path) -> _State:
 def _metadata(spec: RunSpec, state: _State, finished: bool) -> dict[str, Any]:
     versions = {pkg: importlib.metadata.version(pkg) for pkg in ("numpy", "numba", "neat-python")}
     return {
-        "spec": asdict(spec),
+        "spec": spec.to_dict(),
         "seeds": {"python_random": spec.seed, "numpy_initial_conditions": f"default_rng([{spec.seed}, generation])"},
         "params": asdict(spec.params),
         "dt": spec.params.dt,
@@ -199,12 +142,6 @@ def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -
     write_json(folder / "metadata.json", _metadata(spec, state, finished))
 
 
-def is_finished(folder: Path) -> bool:
-    """Whether the run's files were written for its last generation."""
-    meta = folder / "metadata.json"
-    return meta.exists() and bool(read_json(meta).get("finished"))
-
-
 def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
     """Check the run folder against the spec; return whether it holds this run already."""
     spec_file = folder / "spec.json"
@@ -212,9 +149,12 @@ def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
         if folder.exists() and any(folder.iterdir()):
             raise RunError(f"{folder} is not empty and holds no run spec; refusing to write into it")
         return False
-    on_disk = read_json(spec_file)
-    if on_disk != asdict(spec):
-        diff = {k: (on_disk.get(k), v) for k, v in asdict(spec).items() if on_disk.get(k) != v}
+    try:
+        on_disk = RunSpec.from_dict(read_json(spec_file)).to_dict()
+    except ValueError as exc:
+        raise RunError(f"{spec_file}: {exc}") from exc
+    if on_disk != spec.to_dict():
+        diff = {k: (on_disk.get(k), v) for k, v in spec.to_dict().items() if on_disk.get(k) != v}
         raise RunError(f"{folder} holds a run with different parameters {diff} (on disk, asked); refusing to overwrite")
     if not resume:
         raise RunError(f"{folder} already holds this run; pass --resume to continue or finish it")
@@ -271,7 +211,7 @@ def _train_locked(
     config = load_config(spec.mode, spec.population)
     if state is None:
         state = _State(neat.Population(config, seed=spec.seed))
-        write_json(folder / "spec.json", asdict(spec))
+        write_json(folder / "spec.json", spec.to_dict())
         config.save(str(folder / "config.ini"))
         shutil.rmtree(folder / "genomes", ignore_errors=True)  # snapshots of an earlier start (checkpoint lost)
     pop = state.population

@@ -17,11 +17,11 @@ from IPython.display import display
 
 from biflag import plotting, results
 from biflag.analysis import flows, gaits, policy_maps
-from biflag.model import Trajectory
-from biflag.params import DEFAULT_NOISE, Params, Units
+from biflag.params import DEFAULT_JITTER, Params, Units
 from biflag.policies import sign_policy
+from biflag.runfiles import load_config
 from biflag.storage import genome_from_dict
-from biflag.training import load_config
+from biflag.trajectory import Trajectory
 
 
 def _panel(draw, controls: list[w.Widget]) -> w.VBox:
@@ -53,7 +53,7 @@ def policy_explorer(rb: float = 5.0, l_a: float = -5.0, l_b: float = 8.0, c_a: f
         policy = sign_policy(l_a, l_b, c_a)
         fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
         try:
-            g = gaits.gait(policy, params, noise=DEFAULT_NOISE if start == "N" else 0.0)
+            g = gaits.gait(policy, params, jitter=DEFAULT_JITTER if start == "N" else 0.0)
         except ValueError as exc:  # no periodic stroke for these parameters
             a.set_title(str(exc)[:60])
             return fig
@@ -91,7 +91,7 @@ _FRAMES = 120
 @functools.lru_cache(maxsize=16)
 def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[np.ndarray, np.ndarray, gaits.Gait] | None:
     """A shipped run's network drawing (RGBA), best-fitness history and gait; None if absent."""
-    found = {r.spec["seed"]: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
+    found = {r.spec.seed: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
         data_dir) else {}
     if seed not in found:
         return None
@@ -129,7 +129,7 @@ def run_browser(data_dir: Path = results.DATA) -> w.VBox:
         shape = orbit[frame * (len(orbit) - 1) // _FRAMES]
         for k in (1, 2):
             c.plot(*orbit[:, k].T, color="tab:orange", lw=0.8)
-        for (x, y), r in zip(shape, (R_b, 1.0, 1.0)):
+        for (x, y), r in zip(shape, Params(R_b=R_b).radii):
             c.add_patch(plt.Circle((x, y), r, fc="gold", ec="k"))
         c.set_aspect("equal")
         c.set_xlabel("$x - x_1$")

@@ -7,7 +7,7 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.bench import evolved_genomes
+from biflag.reference import evolved_genomes
 
 matplotlib.use("Agg")
 

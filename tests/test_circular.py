@@ -16,9 +16,10 @@ from biflag.analysis.circular import (
     enclosed_area,
     mirrored,
 )
-from biflag.model import Trajectory, simulate
+from biflag.model import simulate
 from biflag.params import Params
 from biflag.policies import sign_policy
+from biflag.trajectory import Trajectory
 
 PARAMS = Params(R_b=5)
 RADIUS, CENTER, PERIOD = 3.0, (7.5, 5.5), 50.0

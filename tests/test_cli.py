@@ -31,13 +31,21 @@ def test_train_writes_a_genome_that_simulate_reads(tmp_path, capsys):
     assert json.loads(genome.read_text())["mode"] == "S"
 
 
+ROOT = results.DATA.parent
+
+
 @pytest.mark.skipif(not results.available(), reason="data/ holds no trained runs")
 def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
     run = results.Run(sorted((results.DATA / "runs").glob("rb*"))[0])
     assert main(["simulate", "--policy", "genome", "--genome", str(run.folder / "best_genome.json"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["rb"] == run.spec["rb"]  # read from the genome, not the --rb default
+    assert out["rb"] == run.spec.rb  # read from the genome, not the --rb default
     assert KEYS <= out.keys() and out["speed"] > 0
+    other = ["simulate", "--policy", "genome", "--genome", str(run.folder / "best_genome.json"), "--json",
+             "--rb", str(run.spec.rb + 1), "--any-rb"]
+    main(other)  # asked for explicitly: not refused (the genome may well not stroke there)
+    assert "trained at" not in capsys.readouterr().err
+    assert main(other[:-1]) == 2 and f"trained at R_b = {run.spec.rb:g}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -51,10 +59,15 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["train", "--rb", "5", "--mode", "Q", "--seed", "0"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "0"],
         ["simulate", "--bogus"],
+        ["simulate", "--policy", "genome", "--genome", "data/runs/rb5_S_seed0/best_genome.json", "--rb", "6"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "bogus"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--dipole-max", "1"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward-arg", "dipole_max"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--jitter", "-1"],
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv):
-    proc = subprocess.run([sys.executable, "-m", "biflag.cli", *argv], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "biflag.cli", *argv], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2
     assert proc.stderr.startswith("biflag: error:") and proc.stderr.count("\n") == 1
     assert "Traceback" not in proc.stderr

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from biflag import results
-from biflag.model import population_displacements
+from biflag import results, rewards
+from biflag.model import population_integrals
 from biflag.storage import read_csv
-from biflag.training import RunSpec
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
 
@@ -28,9 +27,9 @@ def test_index_lists_every_run():
 @pytest.mark.parametrize("folder", RUNS, ids=lambda p: p.name)
 def test_best_genome_reproduces_its_recorded_fitness(folder):
     run = results.Run(folder)
-    spec = RunSpec(**run.spec)
-    disp = population_displacements([run.policy()], spec.params, run.initial_positions(), spec.steps)
-    assert disp[0] / (spec.steps * spec.params.dt) == run.best_record["fitness"]  # bit for bit
+    spec = run.spec
+    integrals = population_integrals([run.policy()], spec.params, run.initial_positions(), spec.steps)
+    assert rewards.fitness(spec.reward, integrals, spec.reward_args)[0] == run.best_record["fitness"]  # bit for bit
     assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
 
 

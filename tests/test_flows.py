@@ -10,12 +10,12 @@ import pytest
 from biflag import metrics
 from biflag.analysis import flows
 from biflag.hydro import mobility_matrix
-from biflag.model import Trajectory, simulate
-from biflag.params import Params
+from biflag.model import simulate
+from biflag.params import TRANSIENT, Params
 from biflag.policies import sign_policy
+from biflag.trajectory import Trajectory
 
 ETA = 1.7  # not 1, so that a missing eta shows
-TRANSIENT = metrics.DEFAULT_TRANSIENT
 
 
 @pytest.fixture(scope="module")

@@ -85,7 +85,7 @@ def test_symmetric_strokes_measure_zero_and_a_lopsided_one_does_not(gaits):
 
 def test_a_tilted_start_is_symmetric_about_its_own_swimming_axis():
     """A noisy start turns the sign-policy swimmer off the lab x axis; its stroke stays mirror-symmetric."""
-    g = gait(sign_policy(*SIGN), PARAMS, noise=0.3, seed=4)
+    g = gait(sign_policy(*SIGN), PARAMS, jitter=0.3, seed=4)
     y2, y3 = g.positions[:, 1, 1], g.positions[:, 2, 1]
     assert np.sqrt(np.mean((y2 + y3) ** 2)) > 0.05  # in the lab frame the flagella are not mirror images
     assert max(g.symmetry.values()) < 1e-8

@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from biflag import metrics
-from biflag.model import Trajectory, simulate
+from biflag import metrics, params
+from biflag.model import simulate
 from biflag.params import Params
 from biflag.policies import sign_policy
+from biflag.trajectory import Trajectory
 
 PARAMS = Params()
 PERIOD = 30.7  # about 313 steps of dt = 0.098: not commensurate with the time step
@@ -166,11 +167,11 @@ def test_real_stroke_is_periodic_with_the_found_period(real: Trajectory) -> None
     2 % in one period's displacement); over n = 5 periods that is diluted five-fold.
     """
     m = metrics.stroke_metrics(real)
-    t0 = real.time[metrics.DEFAULT_TRANSIENT] + np.linspace(0, 5 * m["period"], 37)
+    t0 = real.time[params.TRANSIENT] + np.linspace(0, 5 * m["period"], 37)
     x0, x1 = np.interp([t0, t0 + 5 * m["period"]], real.time, real.positions[:, 0, 0])
     np.testing.assert_allclose((x1 - x0) / (5 * m["period"]), m["speed"], rtol=0.01)
     # and the power is the plain sample mean over those periods, to O(1/samples)
     vF = np.einsum("nbd,nbd->n", real.velocities, real.forces)
-    n0 = metrics.DEFAULT_TRANSIENT
+    n0 = params.TRANSIENT
     n_period = round(m["period"] / real.params.dt)
     assert m["power"] == pytest.approx(vF[n0 : n0 + 10 * n_period].mean(), rel=0.01)

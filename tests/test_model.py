@@ -2,10 +2,11 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.model import population_displacements, simulate
+from biflag.model import population_integrals, simulate
 from biflag.params import Params
 from biflag.policies import compile_genome, sign_policy
 from biflag.reference import network_forces, reference_simulate, sign_forces
+from biflag.rewards import Integrals
 
 OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max
 CLOSED = sign_policy(l_a=-1e9, l_b=1e9, c_a=0.0)  # every arm pulled closed with -f_max
@@ -25,7 +26,7 @@ def test_held_arms_settle_one_unit_beyond_their_limits(rb):
 
 def test_forces_are_force_and_torque_free(rng):
     p = Params(R_b=4.0)
-    traj = simulate(sign_policy(-5.0, 7.0, 1.5), p, 2000, noise=0.3, seed=1)
+    traj = simulate(sign_policy(-5.0, 7.0, 1.5), p, 2000, jitter=0.3, seed=1)
     F, r = traj.forces, traj.positions[:-1]
     assert np.abs(F.sum(axis=1)).max() < 1e-12
     torque = r[..., 0] * F[..., 1] - r[..., 1] * F[..., 0]
@@ -58,11 +59,30 @@ def test_population_call_equals_single_runs_and_is_thread_independent(evolved, r
     p = Params(R_b=5.0)
     policies = [compile_genome(g, config, "N") for g in genomes[:13]] + [sign_policy(-5.0, 8.0, 1.5)]
     pos0 = np.array([p.initial_positions(0.1, rng) for _ in policies])
-    one = population_displacements(policies, p, pos0, 500, threads=1)
-    two = population_displacements(policies, p, pos0, 500, threads=2)
-    assert np.array_equal(one, two)
+    one = population_integrals(policies, p, pos0, 500, threads=1)
+    two = population_integrals(policies, p, pos0, 500, threads=2)
+    for name in _INTEGRALS:
+        assert np.array_equal(getattr(one, name), getattr(two, name))
     single = [simulate(pol, p, 500, pos0=x).positions[-1, 0, 0] - x[0, 0] for pol, x in zip(policies, pos0)]
-    assert np.array_equal(one.view(np.int64), np.array(single).view(np.int64))  # bits, signs of zero included
+    assert np.array_equal(one.displacement.view(np.int64), np.array(single).view(np.int64))  # signs of zero too
+
+
+_INTEGRALS = ("displacement", "drift", "work", "dipole")
+
+
+def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
+    """Work and dipole summed in the lane loop = the same sums over the recorded steps (to rounding)."""
+    genomes, config = evolved["S"]
+    p = Params(R_b=4.5)
+    policies = [compile_genome(g, config, "S") for g in genomes[:5]] + [sign_policy(-4.0, 7.0, 1.5)]
+    pos0 = p.initial_positions(0.1, rng)
+    kernel = population_integrals(policies, p, pos0, 1500)
+    for i, policy in enumerate(policies):
+        recorded = Integrals.of_trajectory(simulate(policy, p, 1500, pos0=pos0), 1500)
+        assert kernel.displacement[i] == recorded.displacement[0]
+        for name in ("drift", "work", "dipole"):
+            np.testing.assert_allclose(getattr(kernel, name)[i], getattr(recorded, name)[0], rtol=1e-10, atol=1e-12)
+    assert kernel.work.min() > 0 and np.abs(kernel.dipole).max() > 1  # both really integrated
 
 
 def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, rng):
@@ -71,16 +91,17 @@ def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, 
     p = Params(R_b=6.0)
     policies = [compile_genome(g, config, "S") for g in genomes[:37]] + [sign_policy(-6.0, 9.0, 1.5)] * 3
     pos0 = np.array([p.initial_positions(0.1, rng) for _ in policies])
-    forward = population_displacements(policies, p, pos0, 300, threads=2)
+    forward = population_integrals(policies, p, pos0, 300, threads=2)
     perm = rng.permutation(len(policies))
-    shuffled = population_displacements([policies[i] for i in perm], p, pos0[perm], 300, threads=1)
-    assert np.array_equal(forward[perm], shuffled)
+    shuffled = population_integrals([policies[i] for i in perm], p, pos0[perm], 300, threads=1)
+    for name in _INTEGRALS:
+        assert np.array_equal(getattr(forward, name)[perm], getattr(shuffled, name))
 
 
 def test_sign_policy_swims_forward_and_is_reproducible():
     p = Params(R_b=5.0)
-    a = simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, noise=0.1, seed=3)
-    b = simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, noise=0.1, seed=3)
+    a = simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, jitter=0.1, seed=3)
+    b = simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, jitter=0.1, seed=3)
     assert np.array_equal(a.positions, b.positions)
     assert a.positions[-1, 0, 0] - a.positions[0, 0, 0] > 3  # ~0.0126 x 490 time units
 
@@ -106,4 +127,4 @@ def test_nan_during_integration_names_the_step(evolved):
     with pytest.raises(FloatingPointError, match="at step 0"):
         simulate(broken, p, 10)
     with pytest.raises(FloatingPointError, match="swimmer 1: .* at step 0"):
-        population_displacements([OPEN, broken], p, p.initial_positions(), 10)
+        population_integrals([OPEN, broken], p, p.initial_positions(), 10)

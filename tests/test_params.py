@@ -32,7 +32,7 @@ def test_bad_parameters_are_rejected_with_their_name(kwargs, message):
         Params(**kwargs)
 
 
-def test_initial_positions_match_the_paper_and_noise_is_seeded():
+def test_initial_positions_match_the_paper_and_jitter_is_seeded():
     p = Params(R_b=5.0)
     pos = p.initial_positions()
     l12 = np.linalg.norm(pos[1] - pos[0])

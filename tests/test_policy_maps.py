@@ -8,12 +8,11 @@ import pytest
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
-from biflag.analysis.gaits import DEFAULT_STEPS
 from biflag.analysis.policy_maps import MARGIN, best_thresholds, fit_analytic, optimise_analytic, policy_map
 from biflag.hydro import check_no_overlap
 from biflag.metrics import fitness, speed
 from biflag.model import simulate
-from biflag.params import Params
+from biflag.params import ANALYSIS_STEPS, Params
 from biflag.policies import compile_genome, compile_network, sign_policy
 
 PARAMS = Params(R_b=5)
@@ -67,7 +66,7 @@ def test_masked_points_are_the_shapes_no_swimmer_has():
 
 def test_the_default_map_covers_every_shape_of_a_stroke():
     m = policy_map(sign_policy(*SIGN), PARAMS)
-    arms = simulate(sign_policy(*SIGN), PARAMS, DEFAULT_STEPS).arm_lengths
+    arms = simulate(sign_policy(*SIGN), PARAMS, ANALYSIS_STEPS).arm_lengths
     assert m.l12[0] < arms[:, :2].min() and arms[:, :2].max() < m.l12[-1]
     assert m.l23[0] < arms[:, 2].min() and arms[:, 2].max() < m.l23[-1]
 
@@ -94,7 +93,7 @@ def test_fit_recovers_a_sign_policy_fitted_to_itself(truth):
     assert fit.l_b == pytest.approx(l_b, abs=0.02)
     assert fit.c_a == pytest.approx(c_a, abs=0.02)
     assert fit.l_a == pytest.approx(l_a, abs=0.25)
-    assert fit.speed == speed(simulate(sign_policy(*truth), PARAMS, DEFAULT_STEPS))
+    assert fit.speed == speed(simulate(sign_policy(*truth), PARAMS, ANALYSIS_STEPS))
     assert fit.fitted_speed == pytest.approx(fit.speed, rel=1e-3)
     assert (fit.policy.floats == [fit.l_a, fit.l_b, fit.c_a]).all()
 
@@ -125,5 +124,5 @@ def test_cma_optimisation_is_reproducible_and_never_worse_than_its_start():
     traj = simulate(sign_policy(*SIGN), PARAMS, 10_000)
     assert a.start_fitness == pytest.approx(fitness(traj), rel=1e-12)
     assert a.fitness == pytest.approx(fitness(simulate(a.policy, PARAMS, 10_000)), rel=1e-12)
-    assert a.speed == speed(simulate(a.policy, PARAMS, DEFAULT_STEPS))
-    assert a.start_speed == speed(simulate(sign_policy(*SIGN), PARAMS, DEFAULT_STEPS))
+    assert a.speed == speed(simulate(a.policy, PARAMS, ANALYSIS_STEPS))
+    assert a.start_speed == speed(simulate(sign_policy(*SIGN), PARAMS, ANALYSIS_STEPS))

@@ -6,8 +6,9 @@ import pytest
 
 from biflag import reproduction, results
 from biflag.analysis import report
+from biflag.runfiles import RunSpec
 from biflag.storage import read_csv
-from biflag.training import RunSpec, train
+from biflag.training import train
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +86,18 @@ def test_cost_gives_each_version_and_scales_the_timed_sweep():
 
 
 def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):
-    rows = [{"rb": 5.0, "mode": "S", "seed": run.spec["seed"], "best_fitness": run.best_record["fitness"],
+    rows = [{"rb": 5.0, "mode": "S", "seed": run.spec.seed, "best_fitness": run.best_record["fitness"],
              "final_best": run.final_record["fitness"]} for run in results.runs(5.0, "S", shipped)]
     assert reproduction.reproduced(rows, shipped) == 2
     rows[1]["final_best"] = math.nextafter(rows[1]["final_best"], 1.0)  # one ulp off
     assert reproduction.reproduced(rows, shipped) == 1
+
+
+def test_importing_results_does_not_load_dask_or_training():
+    import subprocess
+    import sys
+
+    code = "import sys, biflag.results; print(sorted(m for m in ('dask', 'distributed', 'biflag.training', " \
+           "'biflag.sweep') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

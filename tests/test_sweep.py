@@ -6,7 +6,8 @@ import pytest
 from dask.distributed import Client, LocalCluster, as_completed
 
 from biflag.cli import main
-from biflag.sweep import run_summary, run_sweep, submit, summary_table, sweep_specs
+from biflag.runfiles import run_summary, summary_table
+from biflag.sweep import run_sweep, submit, sweep_specs
 from biflag.training import train
 
 RUN = dict(generations=25, population=30, steps=3000)

@@ -10,10 +10,11 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from biflag.model import population_displacements
+from biflag.model import population_integrals
 from biflag.policies import compile_genome
+from biflag.runfiles import RunSpec, generation_start, load_config
 from biflag.storage import load_genome, read_csv
-from biflag.training import RunError, RunSpec, generation_start, load_config, train
+from biflag.training import RunError, train
 
 SMALL = dict(rb=5.0, generations=12, population=30, steps=400)
 
@@ -61,13 +62,13 @@ def test_recorded_best_fitness_is_reproduced_from_its_generation(tmp_path):
     folder = train(spec, tmp_path, progress=False)
     record = json.loads((folder / "best_genome.json").read_text())
     policy = compile_genome(load_genome(folder / "best_genome.json"), load_config("N"), "N")
-    disp = population_displacements([policy], spec.params, generation_start(spec, record["generation"]), spec.steps)
-    assert disp[0] / (spec.steps * spec.params.dt) == record["fitness"]
+    integrals = population_integrals([policy], spec.params, generation_start(spec, record["generation"]), spec.steps)
+    assert integrals.speed[0] == record["fitness"]
     assert record["mode"] == "N" and record["rb"] == 5.0
 
 
 _TRAIN = (
-    "import sys; from pathlib import Path; from biflag.training import RunSpec, train; "
+    "import sys; from pathlib import Path; from biflag.runfiles import RunSpec; from biflag.training import train; "
     "train(RunSpec(rb=5.0, mode='N', seed=3, generations=60, population=30, steps=4000), "
     "Path(sys.argv[1]), resume=True, progress=False, checkpoint_every=3)"
 )
@@ -116,16 +117,6 @@ def test_corrupt_checkpoint_is_reported_and_kept(tmp_path):
     with pytest.raises(RunError, match="corrupt"):
         train(spec, tmp_path, resume=True, progress=False)
     assert (folder / "checkpoint.pkl").read_bytes() == b"not a pickle"
-
-
-@pytest.mark.parametrize(
-    "kwargs, message",
-    [({"mode": "X"}, "unknown mode"), ({"population": 0}, "population"), ({"generations": -1}, "generations"),
-     ({"rb": 0.5}, "must exceed")],
-)
-def test_bad_specs(kwargs, message):
-    with pytest.raises(ValueError, match=message):
-        RunSpec(**{**dict(rb=5.0, mode="S", seed=0), **kwargs})
 
 
 def test_finished_run_without_checkpoint_is_not_retrained(tmp_path):

@@ -37,10 +37,10 @@ import math
 
 import numpy as np
 
-from biflag.metrics import DEFAULT_TRANSIENT, forward_backward, speed, stroke_crossings, stroke_distances, stroke_period
-from biflag.model import Trajectory
-from biflag.params import Params
+from biflag.metrics import forward_backward, speed, stroke_crossings, stroke_distances, stroke_period
+from biflag.params import TRANSIENT, Params
 from biflag.prescribed import DEFAULT_SAMPLES, PrescribedStroke
+from biflag.trajectory import Trajectory
 
 
 def enclosed_area(path: np.ndarray) -> float:
@@ -164,7 +164,7 @@ def circular_stroke(
     return _circular(Params(R_b=rb), float(radius), tuple(float(c) for c in center), float(period), samples)[0]
 
 
-def stroke_path(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tuple[np.ndarray, np.ndarray]:
+def stroke_path(traj: Trajectory, transient: int = TRANSIENT) -> tuple[np.ndarray, np.ndarray]:
     """Times (n,) and positions of beads 2, 3 relative to the body (n, 2, 2) over the first whole period.
 
     The period runs between the first two crossings of `metrics.stroke_crossings`, its
@@ -177,7 +177,7 @@ def stroke_path(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> tuple[n
     return times, np.column_stack([np.interp(times, t, col) for col in rel.T]).reshape(-1, 2, 2)
 
 
-def compare(traj: Trajectory, transient: int = DEFAULT_TRANSIENT, samples: int = DEFAULT_SAMPLES) -> dict:
+def compare(traj: Trajectory, transient: int = TRANSIENT, samples: int = DEFAULT_SAMPLES) -> dict:
     """The simulated (RL) stroke against its equivalent circular stroke, as in the paper's fig. cmp.
 
     Returns 'rl': the stroke's signed area A of bead 2's path, sense (sign of A), radius

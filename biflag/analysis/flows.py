@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.metrics import DEFAULT_TRANSIENT, force_dipole, stroke_crossings, window_weights
-from biflag.model import Trajectory
+from biflag.metrics import force_dipole, stroke_crossings, window_weights
+from biflag.params import TRANSIENT
+from biflag.trajectory import Trajectory
 
 #: Snapshots per stroke period: t_i = t0 + i T/6, i = 1..6 (fig. 5a).
 SNAPSHOTS = 6
@@ -78,7 +79,7 @@ def _cycle_weights(traj: Trajectory, transient: int) -> tuple[np.ndarray, np.nda
     return window_weights(traj, t0, t0 + period)
 
 
-def snapshot_steps(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> np.ndarray:
+def snapshot_steps(traj: Trajectory, transient: int = TRANSIENT) -> np.ndarray:
     """The steps nearest t_i = t0 + i T/6, i = 1..6, over the first period after the transient."""
     t0, period = _cycle(traj, transient)
     times = t0 + period * np.arange(1, SNAPSHOTS + 1) / SNAPSHOTS
@@ -100,7 +101,7 @@ class FlowSnapshot:
     flow: np.ndarray
 
 
-def flow_snapshots(traj: Trajectory, points: np.ndarray, transient: int = DEFAULT_TRANSIENT) -> list[FlowSnapshot]:
+def flow_snapshots(traj: Trajectory, points: np.ndarray, transient: int = TRANSIENT) -> list[FlowSnapshot]:
     """The six snapshots of fig. 5a: shape, bead forces and flow at t_i = t0 + i T/6."""
     t0, _ = _cycle(traj, transient)
     return [
@@ -114,7 +115,7 @@ def flow_snapshots(traj: Trajectory, points: np.ndarray, transient: int = DEFAUL
     ]
 
 
-def averaged_flow(traj: Trajectory, points: np.ndarray, transient: int = DEFAULT_TRANSIENT) -> np.ndarray:
+def averaged_flow(traj: Trajectory, points: np.ndarray, transient: int = TRANSIENT) -> np.ndarray:
     """Stroke-averaged flow of fig. 5b at offsets `points` (..., 2) from the body.
 
     The period average, at fixed body-relative points r_1(t) + offset, of the lab-frame
@@ -147,7 +148,7 @@ class DipoleCycle:
     mark_p: np.ndarray
 
 
-def dipole_cycle(traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> DipoleCycle:
+def dipole_cycle(traj: Trajectory, transient: int = TRANSIENT) -> DipoleCycle:
     """p(t) = F_1 . (r_1 - (r_2 + r_3)/2) over the first period after the transient, and its mean."""
     t0, _ = _cycle(traj, transient)
     steps, weights = _cycle_weights(traj, transient)

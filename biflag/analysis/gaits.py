@@ -14,13 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.metrics import DEFAULT_TRANSIENT, stroke_crossings, stroke_metrics
-from biflag.model import ARMS, Trajectory, simulate
-from biflag.params import Params, Units
+from biflag.metrics import stroke_crossings, stroke_metrics
+from biflag.model import simulate
+from biflag.params import ANALYSIS_STEPS, TRANSIENT, Params, Units
 from biflag.policies import Policy
-
-#: Steps of a gait simulation: the transient plus the training length N_t = 10^4.
-DEFAULT_STEPS = DEFAULT_TRANSIENT + 10_000
+from biflag.trajectory import ARMS, Trajectory
 
 
 def _rms(x: np.ndarray) -> float:
@@ -65,7 +63,7 @@ class Gait:
     metrics: dict[str, float]
 
     @classmethod
-    def from_trajectory(cls, traj: Trajectory, transient: int = DEFAULT_TRANSIENT) -> Gait:
+    def from_trajectory(cls, traj: Trajectory, transient: int = TRANSIENT) -> Gait:
         """Cut a trajectory to its whole periods after `transient` steps."""
         crossings = stroke_crossings(traj, transient)
         t = traj.time
@@ -124,11 +122,11 @@ class Gait:
 
 
 def gait(
-    policy: Policy, params: Params, steps: int = DEFAULT_STEPS, transient: int = DEFAULT_TRANSIENT,
-    pos0: np.ndarray | None = None, noise: float = 0.0, seed: int = 0,
+    policy: Policy, params: Params, steps: int = ANALYSIS_STEPS, transient: int = TRANSIENT,
+    pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
 ) -> Gait:
     """Simulate a policy (arguments as `model.simulate`) and cut its stroke to whole periods."""
-    return Gait.from_trajectory(simulate(policy, params, steps, pos0, noise, seed), transient)
+    return Gait.from_trajectory(simulate(policy, params, steps, pos0, jitter, seed), transient)
 
 
 def physical(metrics: dict[str, float], units: Units = Units()) -> dict[str, float]:

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import cma
 import numpy as np
 
-from biflag.analysis.gaits import DEFAULT_STEPS
-from biflag.metrics import DEFAULT_TRANSIENT, speed, stroke_crossings
-from biflag.model import population_displacements, simulate
-from biflag.params import Params
+from biflag import rewards
+from biflag.metrics import speed, stroke_crossings
+from biflag.model import population_integrals, simulate
+from biflag.params import ANALYSIS_STEPS, TRAINING_STEPS, TRANSIENT, Params
 from biflag.policies import Policy, forces_at, sign_policy
 
 #: How far the map reaches beyond the arms' free ranges. An arm held at +-f_max by its own
@@ -105,8 +105,8 @@ C_A_GRID = np.linspace(-3.0, 3.0, 601)
 
 
 def fit_analytic(
-    policy: Policy, params: Params, steps: int = DEFAULT_STEPS, transient: int = DEFAULT_TRANSIENT,
-    c_a: np.ndarray = C_A_GRID, pos0: np.ndarray | None = None, noise: float = 0.0, seed: int = 0,
+    policy: Policy, params: Params, steps: int = ANALYSIS_STEPS, transient: int = TRANSIENT,
+    c_a: np.ndarray = C_A_GRID, pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
 ) -> AnalyticFit:
     """Fit l_b to sign(f23) and (l_a, c_a) to sign(f12) along the policy's own stroke.
 
@@ -117,7 +117,7 @@ def fit_analytic(
     slope c_a of the grid the exact best l_a is a threshold of l23 - c_a l12, and the
     best slope wins. The fitted policy then swims from the same initial shape.
     """
-    traj = simulate(policy, params, steps, pos0, noise, seed)
+    traj = simulate(policy, params, steps, pos0, jitter, seed)
     crossings = stroke_crossings(traj, transient)
     t = traj.time[:-1]
     inside = (t >= crossings[0]) & (t < crossings[-1])
@@ -139,14 +139,14 @@ def fit_analytic(
 
 @dataclass(frozen=True)
 class OptimisedAnalytic:
-    """The analytic policy with parameters optimised for the training fitness (x1(T_T) - x1(0))/T_T."""
+    """The analytic policy with parameters optimised for a training fitness (default the paper's speed)."""
 
     l_a: float
     l_b: float
     c_a: float
     fitness: float
     start_fitness: float
-    speed: float  # stroke-averaged speed of the optimum (DEFAULT_STEPS from the same initial shape)
+    speed: float  # stroke-averaged speed of the optimum (ANALYSIS_STEPS from the same initial shape)
     start_speed: float
     evaluations: int
 
@@ -158,12 +158,13 @@ class OptimisedAnalytic:
 def optimise_analytic(
     params: Params, start: tuple[float, float, float] = (-5.0, 8.0, 1.5), evaluations: int = 480,
     popsize: int = 16, sigma: float = 1.0, scales: tuple[float, float, float] = (1.0, 1.0, 0.1),
-    steps: int = 10_000, pos0: np.ndarray | None = None, seed: int = 0, threads: int | None = None,
+    steps: int = TRAINING_STEPS, pos0: np.ndarray | None = None, seed: int = 0, threads: int | None = None,
+    reward: str = "speed", reward_args: dict[str, float] | None = None,
 ) -> OptimisedAnalytic:
-    """Maximise the training fitness of sign_policy(l_a, l_b, c_a) with CMA-ES, from `start`.
+    """Maximise the training fitness (a reward, default the paper's speed) of sign_policy(l_a, l_b, c_a) with CMA-ES.
 
     Every candidate swims `steps` Euler steps from the same initial shape (default the
-    paper's, without noise), a whole CMA population in one parallel call. Step sizes
+    paper's, without jitter), a whole CMA population in one parallel call. Step sizes
     are sigma * scales: a slope change of 0.1 moves the l12-l23 boundary by ~1 R_f at
     l12 ~ 10, as much as a threshold change of 1. CMA draws from numpy's generator
     seeded with `seed`, so the result is reproducible. The start is evaluated too and
@@ -174,7 +175,7 @@ def optimise_analytic(
 
     def fitness(x: np.ndarray) -> np.ndarray:
         policies = [sign_policy(*p) for p in x]
-        return population_displacements(policies, params, pos0, steps, threads) / (steps * params.dt)
+        return rewards.fitness(reward, population_integrals(policies, params, pos0, steps, threads), reward_args)
 
     es = cma.CMAEvolutionStrategy(list(start), sigma, {
         "popsize": popsize, "CMA_stds": list(scales), "maxfevals": evaluations, "verbose": -9,
@@ -190,7 +191,7 @@ def optimise_analytic(
             best_x, best_f = x[f.argmax()], float(f.max())
 
     def stroke_speed(x: tuple[float, float, float]) -> float:
-        return _stroke_speed(sign_policy(*x), params, DEFAULT_STEPS, pos0, DEFAULT_TRANSIENT)
+        return _stroke_speed(sign_policy(*x), params, ANALYSIS_STEPS, pos0, TRANSIENT)
 
     best = tuple(map(float, best_x))
     return OptimisedAnalytic(

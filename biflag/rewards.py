@@ -1,0 +1,137 @@
+"""Rewards: the training fitness of a swimmer, from what the kernel integrates over the window.
+
+The population kernel (`model.population_integrals`) returns per swimmer the
+`Integrals` of one training window of T_T = steps * dt: the body's displacement, the
+work done on the fluid and the time integral of the force dipole. A reward is one
+function of them, registered under a name that `RunSpec.reward` and
+`biflag train --reward NAME` use:
+
+    @reward("my-reward")
+    def my_reward(w: Integrals, some_parameter: float) -> np.ndarray:
+        \"\"\"What it rewards, and why.\"\"\"
+        return w.speed - some_parameter * w.mean_power
+
+Keyword parameters (floats) come from `RunSpec.reward_args` (`--reward-arg
+some_parameter=0.5`); they are checked when the run is specified.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from biflag.params import Params
+from biflag.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Integrals:
+    """Per-swimmer integrals over one window of `steps` Euler steps (arrays of shape (swimmers,))."""
+
+    params: Params
+    steps: int
+    displacement: np.ndarray  # x1(T_T) - x1(0)
+    drift: np.ndarray  # y1(T_T) - y1(0)
+    work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
+    dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
+
+    @property
+    def duration(self) -> float:
+        """T_T = steps * dt."""
+        return self.steps * self.params.dt
+
+    @property
+    def speed(self) -> np.ndarray:
+        """(x1(T_T) - x1(0)) / T_T, the paper's training fitness."""
+        return self.displacement / self.duration
+
+    @property
+    def mean_power(self) -> np.ndarray:
+        return self.work / self.duration
+
+    @property
+    def mean_dipole(self) -> np.ndarray:
+        return self.dipole / self.duration
+
+    @classmethod
+    def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
+        """The same integrals from a recorded trajectory's first `steps` steps (one swimmer)."""
+        r, F, v = traj.positions, traj.forces[:steps], traj.velocities[:steps]
+        power = np.einsum("nbd,nbd->n", F, v)
+        dipole = np.einsum("nd,nd->n", F[:, 0], r[:steps, 0] - (r[:steps, 1] + r[:steps, 2]) / 2)
+        dt = traj.params.dt
+        return cls(traj.params, steps, np.array([r[steps, 0, 0] - r[0, 0, 0]]), np.array([r[steps, 0, 1] - r[0, 0, 1]]),
+                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]))
+
+
+Reward = Callable[..., np.ndarray]
+
+#: Every reward by name; `reward` adds to it.
+REWARDS: dict[str, Reward] = {}
+
+
+def reward(name: str) -> Callable[[Reward], Reward]:
+    """Register a reward function under `name`."""
+    def register(fn: Reward) -> Reward:
+        REWARDS[name] = fn
+        return fn
+    return register
+
+
+@reward("speed")
+def speed(w: Integrals) -> np.ndarray:
+    """The paper's fitness: the body's mean speed along x over the window."""
+    return w.speed
+
+
+@reward("efficiency")
+def efficiency(w: Integrals) -> np.ndarray:
+    """Lighthill efficiency 6 pi eta v |v| sum_i R_i / P over the window (the formula of `metrics.efficiency`).
+
+    v = x1 displacement / T_T and P the mean power. v |v| instead of v^2, so that
+    swimming backwards is not rewarded as efficient.
+    """
+    p = w.params
+    v = w.speed
+    return 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum()) / w.mean_power
+
+
+@reward("speed-dipole")
+def speed_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.ndarray:
+    """The speed, minus penalty * (p_bar - dipole_max) where the mean force dipole p_bar exceeds dipole_max.
+
+    A hard constraint (any p_bar > dipole_max rejected) would rank every stroke of a
+    population of pushers equally, leaving NEAT nothing to climb; a penalty linear in
+    the excess ranks a less pushing stroke higher, so the population can find its way
+    to p_bar <= dipole_max, where the reward is the plain speed. The default 0.01
+    (speed per unit of dipole) makes one unit of excess cost about two thirds of the
+    best trained speed (~0.015): leaving the constraint never pays.
+    """
+    return w.speed - penalty * np.maximum(w.mean_dipole - dipole_max, 0.0)
+
+
+def check_reward(name: str, args: dict[str, float]) -> None:
+    """Raise ValueError unless `name` is a reward and `args` are exactly its (finite) parameters."""
+    if name not in REWARDS:
+        raise ValueError(f"unknown reward {name!r}: choose from {', '.join(sorted(REWARDS))}")
+    params = list(inspect.signature(REWARDS[name]).parameters.values())[1:]
+    names = {p.name for p in params}
+    required = {p.name for p in params if p.default is inspect.Parameter.empty}
+    if set(args) - names:
+        raise ValueError(f"reward {name!r} takes {sorted(names) or 'no parameters'}, got {sorted(args)}")
+    if required - set(args):
+        raise ValueError(f"reward {name!r} needs {', '.join(sorted(required - set(args)))}")
+    for key, value in args.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"reward parameter {key} must be a finite number, got {value!r}")
+
+
+def fitness(name: str, integrals: Integrals, args: dict[str, float] | None = None) -> np.ndarray:
+    """The reward `name` (with its parameters `args`) of every swimmer."""
+    args = args or {}
+    check_reward(name, args)
+    return np.asarray(REWARDS[name](integrals, **args), dtype=float)

@@ -1,0 +1,150 @@
+"""The run-file schema: what specifies a training run, and the tables its files and the index hold.
+
+Below training, the sweep and results, so that each of them (and every notebook)
+reads run folders without loading the others. A run folder holds: spec.json (the
+`RunSpec`), config.ini (NEAT config used), history.csv (`HISTORY_COLUMNS`, one row per
+generation), best_genome.json, genomes/gen_NNNNN.json, metadata.json, and, while it
+runs, checkpoint.pkl. data/index.csv has one `run_summary` row (`INDEX_COLUMNS`) per run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+import neat
+import numpy as np
+
+from biflag.params import DEFAULT_JITTER, TRAINING_STEPS, Params
+from biflag.policies import check_mode
+from biflag.rewards import check_reward
+from biflag.storage import read_csv, read_json
+
+HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
+INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "generations", "best_fitness", "final_best", "wall_time_s", "biflag"]
+
+#: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
+UNVERSIONED = "0.1.0"
+
+#: Old spellings of RunSpec fields, accepted when reading spec.json files written before the rename.
+_OLD_NAMES = {"noise": "jitter"}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines a training run's result."""
+
+    rb: float
+    mode: str
+    seed: int
+    generations: int = 2000
+    population: int = 100
+    steps: int = TRAINING_STEPS
+    jitter: float = DEFAULT_JITTER  # std of the start-position jitter, units of R_f
+    snapshot_every: int = 100
+    reward: str = "speed"  # a name in rewards.REWARDS
+    reward_args: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_mode(self.mode)
+        Params(R_b=self.rb)
+        for name in ("generations", "population", "steps", "snapshot_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed}")
+        if self.population < 2:
+            raise ValueError(f"population must be at least 2, got {self.population}")
+        if not np.isfinite(self.jitter) or self.jitter < 0:
+            raise ValueError(f"jitter must be a finite non-negative number, got {self.jitter}")
+        check_reward(self.reward, self.reward_args)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunSpec:
+        """A spec from spec.json (old files: renamed fields accepted, new fields at their defaults)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"not a run spec: {data!r}")
+        data = {_OLD_NAMES.get(k, k): v for k, v in data.items()}
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"not a run spec: unknown fields {sorted(unknown)}")
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise ValueError(f"not a run spec: {exc}") from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def name(self) -> str:
+        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]]_seed{seed} (the reward only if not speed)."""
+        reward = "" if self.reward == "speed" and not self.reward_args else f"_{self.reward}" + "".join(
+            f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()))
+        return f"rb{self.rb:g}_{self.mode}{reward}_seed{self.seed}"
+
+    @property
+    def params(self) -> Params:
+        return Params(R_b=self.rb)
+
+
+def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
+    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set."""
+    path = path or files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
+    config = neat.Config(
+        neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
+    )
+    config.pop_size = population
+    return config
+
+
+def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
+    """Initial bead positions of a generation: a pure function of (seed, generation)."""
+    rng = np.random.default_rng([spec.seed, generation])
+    return spec.params.initial_positions(spec.jitter, rng)
+
+
+def is_finished(folder: Path) -> bool:
+    """Whether the run's files were written for its last generation."""
+    meta = folder / "metadata.json"
+    return meta.exists() and bool(read_json(meta).get("finished"))
+
+
+def run_summary(folder: Path) -> dict[str, Any]:
+    """One row of the index (`INDEX_COLUMNS`) from a run folder's files."""
+    meta = read_json(folder / "metadata.json")
+    history = read_csv(folder / "history.csv")
+    spec = RunSpec.from_dict(meta["spec"])
+    return {
+        "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward,
+        "generations": meta["generations_done"],
+        "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
+        "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
+    }
+
+
+def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (R_b, mode): runs, best and median final fitness (best of the last generation),
+    and how many runs end within 5 % of the best S run of that R_b (of the mode's own best
+    when there is no S run); the paper: S converges more reliably than N.
+    """
+    def finals(rb: float, mode: str) -> np.ndarray:
+        return np.array([float(r["final_best"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode])
+
+    out = []
+    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
+        final, s = finals(rb, mode), finals(rb, "S")
+        reference = (s if s.size else final).max()
+        out.append({"rb": rb, "mode": mode, "runs": len(final), "best_final": float(final.max()),
+                    "median_final": float(np.median(final)), "within_5pc": int((final >= 0.95 * reference).sum())})
+    return out
+
+
+def summary_table(rows: list[dict[str, Any]]) -> str:
+    """The sweep's `convergence`, as a text table."""
+    lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best final':>11} {'median':>10} {'within 5% of best S':>20}"]
+    lines += [f"{c['rb']:>5g} {c['mode']:>4} {c['runs']:>4} {c['best_final']:>11.6f} {c['median_final']:>10.6f} "
+              f"{c['within_5pc']:>20}" for c in convergence(rows)]
+    return "\n".join(lines)

@@ -1,0 +1,84 @@
+"""Rewards from the kernel's integrals: the paper's speed bit for bit, efficiency and the dipole penalty."""
+
+import math
+
+import numpy as np
+import pytest
+
+from biflag import metrics, rewards
+from biflag.model import population_integrals, simulate
+from biflag.params import TRANSIENT, Params
+from biflag.policies import sign_policy
+from biflag.rewards import Integrals
+from biflag.trajectory import Trajectory
+
+P = Params(R_b=5.0)
+
+
+def _integrals(**values):
+    base = dict(displacement=np.array([1.0]), drift=np.array([0.0]), work=np.array([1.0]), dipole=np.array([0.0]))
+    return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**base, **values}.items()})
+
+
+def test_speed_is_the_papers_fitness_bit_for_bit():
+    pos0 = P.initial_positions(0.1, np.random.default_rng(1))
+    w = population_integrals([sign_policy(-5.0, 8.0, 1.5)], P, pos0, 4000)
+    traj = simulate(sign_policy(-5.0, 8.0, 1.5), P, 4000, pos0=pos0)
+    assert rewards.fitness("speed", w)[0] == (traj.positions[-1, 0, 0] - pos0[0, 0]) / (4000 * P.dt)
+    assert metrics.fitness(traj, 4000) == rewards.fitness("speed", w)[0]
+
+
+def test_efficiency_is_the_lighthill_formula_and_punishes_swimming_backwards():
+    w = _integrals(displacement=[2.0, -2.0], work=[3.0, 3.0], dipole=[0.0, 0.0], drift=[0.0, 0.0])
+    v, power = 2.0 / w.duration, 3.0 / w.duration
+    expected = 6 * math.pi * P.eta * v**2 * P.radii.sum() / power
+    np.testing.assert_allclose(rewards.fitness("efficiency", w), [expected, -expected], rtol=1e-14)
+
+
+def test_window_efficiency_of_a_periodic_stroke_is_the_stroke_metric():
+    """After the transient, the training window's efficiency tends to the stroke metric's.
+
+    The window is not a whole number of periods. Its displacement is off by at most the
+    body's forward excursion within a period (d_power) at either end, so its speed by
+    2 d_power / (v T_T) relatively and v^2 by twice that; the mean power is off by at
+    most one period's worth, 1 / periods.
+    """
+    full = simulate(sign_policy(-5.0, 8.0, 1.5), P, TRANSIENT + 30_000)
+    m = metrics.stroke_metrics(full)
+    n0 = TRANSIENT
+    settled = Trajectory(P, full.positions[n0:], full.velocities[n0:], full.forces[n0:], full.active[n0:])
+    window = metrics.fitness(settled, 30_000, reward="efficiency")
+    tolerance = 4 * m["d_power"] / (m["speed"] * 30_000 * P.dt) + 1 / m["periods"]
+    assert tolerance < 0.25  # a test that can still fail
+    assert window == pytest.approx(m["efficiency"], rel=tolerance)
+    assert metrics.fitness(settled, 30_000, reward="efficiency") != metrics.fitness(settled, 30_000)
+
+
+def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():
+    T = _integrals().duration
+    w = _integrals(displacement=[T, T, T], dipole=[1.0 * T, 3.0 * T, 5.0 * T], work=[1, 1, 1], drift=[0, 0, 0])
+    f = rewards.fitness("speed-dipole", w, {"dipole_max": 1.0, "penalty": 0.5})
+    np.testing.assert_allclose(f, [1.0, 0.0, -1.0])
+
+
+@pytest.mark.parametrize("name, args, message", [
+    ("nope", {}, "unknown reward"), ("speed", {"x": 1.0}, "takes no parameters"),
+    ("speed-dipole", {}, "needs dipole_max"), ("speed-dipole", {"dipole_max": float("inf")}, "finite"),
+    ("speed-dipole", {"dipole_max": 1.0, "bogus": 2.0}, "takes"),
+])
+def test_bad_rewards_are_named(name, args, message):
+    with pytest.raises(ValueError, match=message):
+        rewards.fitness(name, _integrals(), args)
+
+
+def test_a_new_reward_is_one_registered_function():
+    @rewards.reward("test-lazy")
+    def lazy(w: Integrals, cost: float) -> np.ndarray:
+        return w.speed - cost * w.mean_power
+
+    try:
+        w = _integrals()
+        assert rewards.fitness("test-lazy", w, {"cost": 0.0})[0] == rewards.fitness("speed", w)[0]
+        assert rewards.fitness("test-lazy", w, {"cost": 1.0})[0] < rewards.fitness("speed", w)[0]
+    finally:
+        del rewards.REWARDS["test-lazy"]

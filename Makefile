@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test paper bench train sweep sweep-shipped sweep-timing lab strip clean
+.PHONY: test paper bench train sweep sweep-shipped sweep-timing sweep-rewards lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -57,6 +57,15 @@ sweep-shipped: sweep
 sweep-timing: $(STAMP)
 	rm -rf runs/timing
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 2 --out runs/timing --record data/sweep_timing.json
+
+## make sweep-rewards: the runs of notebook 09 (efficiency; speed under a dipole bound), into runs/rewards
+## (SWEEP_ARGS="--scheduler tcp://HOST:8786" sends them to a running Dask cluster)
+DIPOLE_BOUNDS := 3 1.5 0 -1 -2
+sweep-rewards: $(STAMP)
+	$(BIN)/biflag sweep --rb 5 3 4 6 7 8 --mode S --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
+	$(BIN)/biflag sweep --rb 5 --mode N --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
+	for x in $(DIPOLE_BOUNDS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 5 --reward speed-dipole \
+	  --dipole-max $$x --out runs/rewards $(SWEEP_ARGS) || exit 1; done
 
 clean:
 	rm -rf $(VENV) build

@@ -93,11 +93,14 @@ def efficiency(w: Integrals) -> np.ndarray:
     """Lighthill efficiency 6 pi eta v |v| sum_i R_i / P over the window (the formula of `metrics.efficiency`).
 
     v = x1 displacement / T_T and P the mean power. v |v| instead of v^2, so that
-    swimming backwards is not rewarded as efficient.
+    swimming backwards is not rewarded as efficient. A swimmer that spends no power
+    (no force on any bead) does not move: its efficiency is 0, not 0/0.
     """
     p = w.params
-    v = w.speed
-    return 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum()) / w.mean_power
+    v, power = w.speed, w.mean_power
+    spent = power > 0
+    lighthill = 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum())
+    return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0)
 
 
 @reward("speed-dipole")

@@ -33,6 +33,8 @@ def test_efficiency_is_the_lighthill_formula_and_punishes_swimming_backwards():
     v, power = 2.0 / w.duration, 3.0 / w.duration
     expected = 6 * math.pi * P.eta * v**2 * P.radii.sum() / power
     np.testing.assert_allclose(rewards.fitness("efficiency", w), [expected, -expected], rtol=1e-14)
+    idle = _integrals(displacement=[0.0], work=[0.0])
+    assert rewards.fitness("efficiency", idle)[0] == 0.0  # not NaN, which would break NEAT's ranking
 
 
 def test_window_efficiency_of_a_periodic_stroke_is_the_stroke_metric():

@@ -1,6 +1,7 @@
 """`biflag bench`: the compiled kernel against the plain reference, timed in one run.
 
-(a) kernel: the population call on one thread, ns per swimmer-step; (b) reference:
+(a) kernel: the population call on one thread, ns per swimmer-step, without and with
+thermal noise (at room temperature; its cost does not depend on kT); (b) reference:
 neat-python's FeedForwardNetwork.activate driving the numpy Euler loop
 (`reference.reference_simulate`), on the same genomes and initial shape. Also the time
 of one generation's evaluation (population 100, 10^4 steps) on all cores, of one
@@ -19,6 +20,7 @@ from __future__ import annotations
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +30,7 @@ import numpy as np
 
 from biflag._jit import set_threads
 from biflag.model import population_integrals
-from biflag.params import TRAINING_STEPS, Params
+from biflag.params import ROOM_KT, TRAINING_STEPS, Params, thermal_kicks
 from biflag.policies import compile_genome, sign_policy
 from biflag.reference import evolved_genomes, network_forces, reference_simulate
 from biflag.runfiles import RunSpec, load_config
@@ -44,9 +46,10 @@ def _best_of(fn, repeats: int) -> float:
 
 
 def _ns_per_step(policies: list, params: Params, pos0: np.ndarray, steps: int, repeats: int) -> float:
-    """Single-thread population-call time per swimmer-step."""
-    population_integrals(policies[:2], params, pos0, 10, threads=1)  # compile outside the timing
-    seconds = _best_of(lambda: population_integrals(policies, params, pos0, steps, threads=1), repeats)
+    """Single-thread population-call time per swimmer-step (with params.kT > 0: one shared thermal realization)."""
+    kicks = thermal_kicks([0], steps) if params.kT else None
+    population_integrals(policies[:2], params, pos0, 10, threads=1, kicks=kicks)  # compile outside the timing
+    seconds = _best_of(lambda: population_integrals(policies, params, pos0, steps, threads=1, kicks=kicks), repeats)
     return seconds / (len(policies) * steps) * 1e9
 
 
@@ -83,12 +86,13 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     trained = trained_genomes()
     if trained:
         sample = [(g, c, m) for g, c, m, rb in trained if rb == 5.0] or [(g, c, m) for g, c, m, _ in trained]
-        kernel_ns = _ns_per_step([compile_genome(g, c, m) for g, c, m in sample] * 4, params, pos0, kernel_steps,
-                                 repeats)
+        headline = [compile_genome(g, c, m) for g, c, m in sample] * 4
         ref = sample[:5]
     else:
-        kernel_ns = random_ns
+        headline = policies
         ref = [(g, config, "N") for g in genomes[:5]]
+    kernel_ns = _ns_per_step(headline, params, pos0, kernel_steps, repeats)
+    thermal_ns = _ns_per_step(headline, replace(params, kT=ROOM_KT), pos0, kernel_steps, repeats)
     nets = [(neat.nn.FeedForwardNetwork.create(g, c), m) for g, c, m in ref]
     reference = _best_of(
         lambda: [reference_simulate(network_forces(net, m, params.f_max), params, pos0, reference_steps)
@@ -111,6 +115,8 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     return {
         "kernel_ns_per_step": kernel_ns,
         "kernel_networks": "trained (data/)" if trained else "randomly evolved",
+        "thermal_ns_per_step": thermal_ns,
+        "thermal_ratio": thermal_ns / kernel_ns,
         "random_network_ns_per_step": random_ns,
         "sign_policy_ns_per_step": sign_ns,
         "reference_ns_per_step": reference_ns,
@@ -143,6 +149,8 @@ def format_report(r: dict[str, Any]) -> str:
         [
             f"compiled kernel, 1 thread : {r['kernel_ns_per_step']:8.1f} ns per swimmer-step "
             f"({r['kernel_networks']} networks)",
+            f"  with thermal noise      : {r['thermal_ns_per_step']:8.1f} ns per swimmer-step "
+            f"({r['thermal_ratio']:.2f} x the noise-free step, same networks, kT = room temperature)",
             f"  randomly evolved nets   : {r['random_network_ns_per_step']:8.1f} ns per swimmer-step "
             f"(mean {r['mean_hidden_nodes_random']:.2f} hidden nodes, unsaturated)",
             f"  analytic sign policy    : {r['sign_policy_ns_per_step']:8.1f} ns per swimmer-step",

@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
 from biflag.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
+
+KT_HELP = "thermal energy kT / (f_max R_f) (default 0: no thermal noise; 300 K is about 4.1e-4)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,15 +54,18 @@ def _simulate(args: argparse.Namespace) -> None:
     from biflag.model import simulate
 
     policy = _policy_from_args(args)
-    params = Params(R_b=5.0 if args.rb is None else args.rb)
+    params = Params(R_b=5.0 if args.rb is None else args.rb, kT=args.kT)
+    if not (args.jitter >= 0 and math.isfinite(args.jitter)):
+        raise ValueError(f"--jitter must be a finite non-negative number, got {args.jitter}")
     traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
     m = stroke_metrics(traj)
     if args.json:
-        print(json.dumps(m))
+        print(json.dumps({**m, "kT": params.kT, "seed": args.seed}))
         return
     u = Units()
     rows = [
         ("R_b / R_f", f"{m['rb']:g}"),
+        ("kT / (f_max R_f)", f"{params.kT:g}  ({u.kelvin(params.kT):.4g} K), seed {args.seed}"),
         ("steps x dt", f"{m['steps']} x {m['dt']:.5g}"),
         ("stroke period T", f"{m['period']:.4g}  ({u.seconds(m['period']) * 1e3:.3g} ms)"),
         ("stroke frequency", f"{m['frequency']:.4g}  ({u.hertz(m['frequency']):.3g} 1/s)"),
@@ -100,7 +106,7 @@ def _run_fields(args: argparse.Namespace) -> dict:
     if args.dipole_max is not None:
         reward_args["dipole_max"] = args.dipole_max
     return dict(generations=args.generations, population=args.population, steps=args.steps, jitter=args.jitter,
-                reward=args.reward, reward_args=reward_args)
+                reward=args.reward, reward_args=reward_args, kT=args.kT)
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -151,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--any-rb", action="store_true", help="allow --rb to differ from the genome's own R_b")
     sim.add_argument("--steps", type=int, default=ANALYSIS_STEPS)
     sim.add_argument("--jitter", type=float, default=0.0, help="std of start-position jitter, units of R_f")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=int, default=0, help="seed of the start jitter and of the thermal noise")
+    sim.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
     sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
     sim.set_defaults(run=_simulate)
 
@@ -175,6 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="a parameter of the reward (repeatable)")
     run_args.add_argument("--dipole-max", type=float, default=None,
                           help="speed-dipole reward: the largest mean force dipole without penalty")
+    run_args.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 
     tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")

@@ -1,10 +1,12 @@
-"""Hydrodynamics: Rotne-Prager mobility (paper eq. M) and the flow a bead's force creates.
+"""Hydrodynamics: Rotne-Prager mobility (paper eq. M), its in-plane divergence, overlap checks.
 
 Two implementations of the mobility, checked against each other in the tests:
 `mobility_matrix` is the plain 3D numpy tensor for any number of beads (the obvious
 reference); `pair_mobility` is the jitted in-plane block of one pair that the time loop
-(`model._mechanics`) builds v = M F from. With all positions and forces in the x-y plane,
-the 3D tensor's x-y block is all that acts, so the kernel works in 2D exactly.
+(`model._velocities`) builds v = M F from. With all positions and forces in the x-y
+plane, the 3D tensor's x-y block is all that acts, so the kernel works in 2D exactly.
+`in_plane_divergence` is the thermal drift of beads confined to the plane (the tests
+check it against finite differences of `mobility_matrix`).
 """
 
 from __future__ import annotations
@@ -41,6 +43,24 @@ def mobility_matrix(pos: np.ndarray, radii: np.ndarray, eta: float = 1.0) -> np.
             a2 = (radii[i] ** 2 + radii[j] ** 2) / d**2
             M[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] = (eye + rr + a2 * (eye / 3 - rr)) / (8 * np.pi * eta * d)
     return M
+
+
+def in_plane_divergence(pos: np.ndarray, radii: np.ndarray, eta: float = 1.0) -> np.ndarray:
+    """sum_j d M_ij / d r_j over in-plane derivatives only, per bead (N, 2): the Ito drift / kT of planar beads.
+
+    The 3D Rotne-Prager tensor is divergence-free, but for beads confined to a plane
+    the z derivatives are missing: each pair (i, j) contributes
+    (1 - (R_i^2 + R_j^2) / r^2) / (8 pi eta r^2) r_hat_ij to bead i, pushing the pair apart.
+    """
+    pos = np.asarray(pos, dtype=float)
+    out = np.zeros_like(pos)
+    for i in range(len(pos)):
+        for j in range(len(pos)):
+            if i != j:
+                r = pos[i] - pos[j]
+                d = np.linalg.norm(r)
+                out[i] += (1 - (radii[i] ** 2 + radii[j] ** 2) / d**2) / (8 * np.pi * eta * d**2) * r / d
+    return out
 
 
 @jit_inline

@@ -10,6 +10,8 @@ module alone knows which row holds what:
     F12, F13, F23            active arm forces: the policy's outputs
     ACC                      scratch row of the network's weighted sums
     POWER, DIPOLE            running sums over the steps of sum_i F_i . v_i and of the force dipole p
+    KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
+    MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
     NODES, NODES + 1, ...    the network's nodes, as many rows as the group's largest network
 
 Everything is one array: with several, LLVM would need more run-time aliasing checks
@@ -28,7 +30,9 @@ L12, L13, L23 = 7, 8, 9
 F12, F13, F23 = 10, 11, 12
 ACC = 13
 POWER, DIPOLE = 14, 15
-NODES = 16
+KICK = 16
+MOBILITY = 22
+NODES = 43
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
 _INPUT_SLOTS = 3
@@ -38,6 +42,12 @@ _INPUT_SLOTS = 3
 def slot_row(slot: int) -> int:
     """Row of a network slot: the inputs are the arm-length rows, node i is row NODES + i."""
     return L12 + slot if slot < _INPUT_SLOTS else NODES + slot - _INPUT_SLOTS
+
+
+@jit_inline
+def tri(i: int, j: int) -> int:
+    """Row of entry (i, j), j <= i, of the lower triangle of a 6 x 6 matrix stored from row MOBILITY."""
+    return MOBILITY + i * (i + 1) // 2 + j
 
 
 @jit_inline

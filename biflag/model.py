@@ -24,7 +24,7 @@ import numpy as np
 from biflag import lanes
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
 from biflag.hydro import check_no_overlap, pair_mobility
-from biflag.params import Params
+from biflag.params import Params, thermal_kicks
 from biflag.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
 from biflag.rewards import Integrals
 from biflag.trajectory import Trajectory
@@ -49,6 +49,8 @@ class Mechanics(NamedTuple):
     mu1: float  # self mobility 1/(6 pi eta R_1)
     mu2: float
     mu3: float
+    kT: float  # thermal energy, simulation units (0: no thermal noise)
+    kick: float  # sqrt(2 kT dt), the scale of a step's thermal displacement
 
 
 def mechanics(params: Params) -> Mechanics:
@@ -59,6 +61,7 @@ def mechanics(params: Params) -> Mechanics:
         eta, params.f_max, params.k, params.dt, *lim.ravel(),
         r1 * r1 + r2 * r2, r1 * r1 + r3 * r3, r2 * r2 + r3 * r3,
         1.0 / (6.0 * math.pi * eta * r1), 1.0 / (6.0 * math.pi * eta * r2), 1.0 / (6.0 * math.pi * eta * r3),
+        params.thermal_energy, math.sqrt(2.0 * params.thermal_energy * params.dt),
     )
 
 
@@ -131,17 +134,77 @@ def _lane_mechanics(S: np.ndarray, l: int, m: Mechanics) -> tuple:
     return _velocities(x1, y1, x2, y2, x3, y3, l12, l13, l23, F, m), F
 
 
+@jit_inline
+def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
+    """This step's thermal displacement of every lane, into rows KICK..KICK + 5.
+
+    Euler-Maruyama for overdamped Langevin dynamics in the plane:
+    dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M the in-plane 6 x 6
+    Rotne-Prager mobility of the current shape, L L^T = M (Cholesky; M is positive
+    definite for non-overlapping beads) and xi six standard normals (shared by the
+    lanes of a group: one realization). The 3D Rotne-Prager tensor is divergence-free,
+    but beads confined to the plane feel only its in-plane derivatives, and
+    sum_b d M_ab(r) / d r_b = -(1 - a2 / r^2) / (8 pi eta r^2) r_hat (a2 = R_i^2 + R_j^2):
+    the Ito drift kT div M pushes the beads of each pair apart along r_hat_ij (tested
+    against finite differences of the numpy mobility). Without it the stationary
+    distribution would not be Boltzmann's. M F dt is added by the caller.
+    """
+    w = S.shape[1]
+    for l in range(w):
+        x1, y1, x2, y2, x3, y3 = S[lanes.X1, l], S[lanes.Y1, l], S[lanes.X2, l], S[lanes.Y2, l], S[lanes.X3, l], S[
+            lanes.Y3, l]
+        i12, i13, i23 = 1.0 / S[lanes.L12, l], 1.0 / S[lanes.L13, l], 1.0 / S[lanes.L23, l]
+        axx, axy, ayy = pair_mobility(x1 - x2, y1 - y2, i12, m.a2_12, m.eta)
+        bxx, bxy, byy = pair_mobility(x1 - x3, y1 - y3, i13, m.a2_13, m.eta)
+        cxx, cxy, cyy = pair_mobility(x2 - x3, y2 - y3, i23, m.a2_23, m.eta)
+        blocks = (m.mu1, 0.0, m.mu1, axx, axy, m.mu2, axy, ayy, 0.0, m.mu2,
+                  bxx, bxy, cxx, cxy, m.mu3, bxy, byy, cxy, cyy, 0.0, m.mu3)
+        for r in range(21):
+            S[lanes.MOBILITY + r, l] = blocks[r]
+        # drift kT div M, times dt: each pair pushed apart along its r_hat (the r_hat / r^2 = r / r^3)
+        c = m.kT * m.dt / (8.0 * math.pi * m.eta)
+        d12 = c * (1.0 - m.a2_12 * i12 * i12) * i12 * i12 * i12
+        d13 = c * (1.0 - m.a2_13 * i13 * i13) * i13 * i13 * i13
+        d23 = c * (1.0 - m.a2_23 * i23 * i23) * i23 * i23 * i23
+        S[lanes.KICK, l] = d12 * (x1 - x2) + d13 * (x1 - x3)
+        S[lanes.KICK + 1, l] = d12 * (y1 - y2) + d13 * (y1 - y3)
+        S[lanes.KICK + 2, l] = -d12 * (x1 - x2) + d23 * (x2 - x3)
+        S[lanes.KICK + 3, l] = -d12 * (y1 - y2) + d23 * (y2 - y3)
+        S[lanes.KICK + 4, l] = -d13 * (x1 - x3) - d23 * (x2 - x3)
+        S[lanes.KICK + 5, l] = -d13 * (y1 - y3) - d23 * (y2 - y3)
+    for j in range(6):  # Cholesky in place, column by column, every lane at once
+        for k in range(j):
+            for l in range(w):
+                S[lanes.tri(j, j), l] -= S[lanes.tri(j, k), l] * S[lanes.tri(j, k), l]
+        for l in range(w):
+            S[lanes.tri(j, j), l] = math.sqrt(S[lanes.tri(j, j), l])  # NaN if M is not positive definite
+        for i in range(j + 1, 6):
+            for k in range(j):
+                for l in range(w):
+                    S[lanes.tri(i, j), l] -= S[lanes.tri(i, k), l] * S[lanes.tri(j, k), l]
+            for l in range(w):
+                S[lanes.tri(i, j), l] /= S[lanes.tri(j, j), l]
+    for i in range(6):
+        for k in range(i + 1):
+            scaled = m.kick * xi[k]
+            for l in range(w):
+                S[lanes.KICK + i, l] += S[lanes.tri(i, k), l] * scaled
+
+
 @jit
 def _advance(
-    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int,
+    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> None:
     """Advance the swimmer of every lane of S (policies net) nsteps Euler steps.
 
     Per step: arm lengths, active forces from the policy, `_lane_mechanics`, the sums
     of the power sum_i F_i . v_i and the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
-    (same definitions as `metrics`), then x += dt v. A lane whose velocities are not
-    finite records the step in row FAILED and stops moving. If the rec_ arrays have
+    (same definitions as `metrics`), then x += dt v. With kT > 0 the thermal
+    displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
+    computed at the step's start and added after it; with kT = 0 this is skipped and
+    the step is the paper's, operation for operation. A lane whose velocities (or
+    thermal displacements) are not finite records the step in row FAILED and stops moving. If the rec_ arrays have
     rows, lane 0 is recorded at every step (and the loop ends when it fails); its
     mechanics are then computed a second time for the record, because the vectorized
     loop keeps nothing but the lane state. Written as loops over lanes on scalars:
@@ -149,6 +212,7 @@ def _advance(
     """
     w = S.shape[1]
     record = rec_vel.shape[0] > 0
+    thermal = m.kT > 0.0
     dt = m.dt
     for step in range(nsteps):
         failed_now = float(step)
@@ -168,6 +232,8 @@ def _advance(
                 rec_force[step, i // 2, i % 2] = F[i]
             for a in range(3):
                 rec_active[step, a] = S[lanes.F12 + a, 0]
+        if thermal:
+            _thermal_step(S, m, kicks[step])
         for l in range(w):
             v, F = _lane_mechanics(S, l, m)
             v1x, v1y, v2x, v2y, v3x, v3y = v
@@ -187,6 +253,17 @@ def _advance(
             S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
             S[lanes.X3, l] = S[lanes.X3, l] + dt * v3x if alive else S[lanes.X3, l]
             S[lanes.Y3, l] = S[lanes.Y3, l] + dt * v3y if alive else S[lanes.Y3, l]
+        if thermal:
+            for l in range(w):
+                failed = S[lanes.FAILED, l]
+                total = 0.0
+                for i in range(6):
+                    total += S[lanes.KICK + i, l]
+                failed = failed if abs(total) < math.inf else (failed_now if failed < 0.0 else failed)
+                S[lanes.FAILED, l] = failed
+                for i in range(6):
+                    S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
+                        lanes.X1 + i, l]
         if record and S[lanes.FAILED, 0] >= 0.0:
             return
     if record:
@@ -196,7 +273,7 @@ def _advance(
 
 @jit
 def _record_run(
-    pos: np.ndarray, packed: PackedPolicies, m: Mechanics,
+    pos: np.ndarray, packed: PackedPolicies, m: Mechanics, kicks: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> int:
     """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps in one lane, recording everything.
@@ -206,19 +283,20 @@ def _record_run(
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
     S = lanes.new_state(pos, members, net.n)
-    _advance(S, net, m, rec_vel.shape[0], rec_pos, rec_vel, rec_force, rec_active)
+    _advance(S, net, m, rec_vel.shape[0], kicks, rec_pos, rec_vel, rec_force, rec_active)
     return int(S[lanes.FAILED, 0])
 
 
 @jit_parallel
 def _population_run(
-    pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, m: Mechanics, nsteps: int,
-    sums: np.ndarray, failed: np.ndarray,
+    pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
+    kicks: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
 ) -> None:
     """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
 
     Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
-    multiple of _SIMD lanes by repeating its last swimmer. sums[p] gets swimmer p's
+    multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
+    realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's
     sums of the power and the dipole over the steps; failed[p] is -1, or the step at
     which its velocities stopped being finite.
     """
@@ -231,7 +309,7 @@ def _population_run(
             members[l] = order[min(lo + l, hi - 1)]
         net = lane_policies(packed, members)
         S = lanes.new_state(pos, members, net.n)
-        _advance(S, net, m, nsteps, no_record, no_record, no_record, np.empty((0, 3)))
+        _advance(S, net, m, nsteps, kicks[realization[g]], no_record, no_record, no_record, np.empty((0, 3)))
         for l in range(hi - lo):
             p = members[l]
             lanes.store_positions(S, l, pos, p)
@@ -248,25 +326,71 @@ _SIMD = 4
 _MAX_LANES = 16
 
 
-def _lane_groups(policies: list[Policy], threads: int) -> tuple[np.ndarray, np.ndarray]:
-    """Swimmer order and group starts for `_population_run`.
+@jit
+def _thermal_displacements(pos: np.ndarray, m: Mechanics, xi: np.ndarray, out: np.ndarray) -> None:
+    S = lanes.new_state(pos[None], np.zeros(1, dtype=np.int64), 0)
+    S[lanes.L12, 0] = math.sqrt((pos[0, 0] - pos[1, 0]) ** 2 + (pos[0, 1] - pos[1, 1]) ** 2)
+    S[lanes.L13, 0] = math.sqrt((pos[0, 0] - pos[2, 0]) ** 2 + (pos[0, 1] - pos[2, 1]) ** 2)
+    S[lanes.L23, 0] = math.sqrt((pos[1, 0] - pos[2, 0]) ** 2 + (pos[1, 1] - pos[2, 1]) ** 2)
+    for n in range(xi.shape[0]):
+        _thermal_step(S, m, xi[n])
+        for i in range(6):
+            out[n, i] = S[lanes.KICK + i, 0]
 
-    Swimmers sorted by network size are dealt to the threads in turn, so every thread
-    gets an equal share of small and large networks (numba gives each thread an
-    equal, contiguous range of groups); each share is cut into as few groups of at
-    most _MAX_LANES as it takes, of near-equal sizes in whole _SIMD units, so a group
-    holds networks of similar size and pads few lanes.
+
+def thermal_displacements(pos: np.ndarray, params: Params, xi: np.ndarray) -> np.ndarray:
+    """The thermal part of one Euler-Maruyama step from the frozen shape pos (3, 2), for each row of xi (n, 6).
+
+    Exactly what the time loop adds to M F dt (`_thermal_step`): the tests check its
+    covariance (2 kT M dt) and its mean (the drift kT div M dt) against the numpy mobility.
     """
-    by_size = np.argsort([p.n_nodes for p in policies], kind="stable")
-    order, starts = [], [0]
-    for t in range(min(threads, len(policies))):
-        share = by_size[t::threads]
-        units = math.ceil(len(share) / _SIMD)
-        groups = math.ceil(units * _SIMD / _MAX_LANES)
-        for g in range(groups):
-            order.extend(share[_SIMD * (units * g // groups) : _SIMD * (units * (g + 1) // groups)])
-            starts.append(len(order))
-    return np.array(order, dtype=np.int64), np.array(starts, dtype=np.int64)
+    pos = np.asarray(pos, dtype=float)
+    check_no_overlap(pos, params.radii)
+    xi = np.ascontiguousarray(xi, dtype=float)
+    out = np.empty((len(xi), 6))
+    _thermal_displacements(pos, mechanics(params), xi, out)
+    return out
+
+
+def _lane_groups(
+    policies: list[Policy], realization: np.ndarray, threads: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Swimmer order, group starts and each group's thermal realization, for `_population_run`.
+
+    The swimmers of each realization, sorted by network size, are dealt to the threads
+    in turn, so every thread gets an equal share of small and large networks (numba
+    gives each thread an equal, contiguous range of groups); each share is cut into as
+    few groups of at most _MAX_LANES as it takes, of near-equal sizes in whole _SIMD
+    units, so a group holds networks of similar size and pads few lanes.
+    """
+    sizes = np.array([p.n_nodes for p in policies])
+    order, starts, group_realization = [], [0], []
+    for r in np.unique(realization):
+        members = np.flatnonzero(realization == r)
+        by_size = members[np.argsort(sizes[members], kind="stable")]
+        for t in range(min(threads, len(members))):
+            share = by_size[t::threads]
+            units = math.ceil(len(share) / _SIMD)
+            groups = math.ceil(units * _SIMD / _MAX_LANES)
+            for g in range(groups):
+                order.extend(share[_SIMD * (units * g // groups) : _SIMD * (units * (g + 1) // groups)])
+                starts.append(len(order))
+                group_realization.append(r)
+    return (np.array(order, dtype=np.int64), np.array(starts, dtype=np.int64),
+            np.array(group_realization, dtype=np.int64))
+
+
+def _kicks(params: Params, kicks: np.ndarray | None, steps: int, seed: int) -> np.ndarray:
+    """The thermal realizations (R, >= steps, 6) to use: none at kT = 0, else `kicks` or one drawn from `seed`."""
+    if params.kT == 0:
+        return np.zeros((1, 0, 6))
+    if kicks is None:
+        kicks = thermal_kicks([seed], steps)
+    kicks = np.asarray(kicks, dtype=float)
+    kicks = kicks[None] if kicks.ndim == 2 else kicks
+    if kicks.ndim != 3 or kicks.shape[1] < steps or kicks.shape[2] != 6:
+        raise ValueError(f"thermal kicks must have shape ([realizations,] >= {steps}, 6), got {kicks.shape}")
+    return kicks
 
 
 def _start(params: Params, pos0: np.ndarray | None, jitter: float, seed: int) -> np.ndarray:
@@ -285,38 +409,45 @@ def _check_steps(steps: int) -> None:
 
 
 def simulate(
-    policy: Policy, params: Params, steps: int, pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0
+    policy: Policy, params: Params, steps: int, pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
+    kicks: np.ndarray | None = None,
 ) -> Trajectory:
     """Simulate one swimmer and record its whole trajectory.
 
     Args:
         policy: the active-force policy.
-        params: swimmer parameters.
+        params: swimmer parameters (params.kT > 0: with thermal noise).
         steps: number of Euler steps.
         pos0: initial positions (3, 2); default the paper's initial shape.
         jitter: std of Gaussian jitter added to pos0's default (ignored if pos0 is given).
-        seed: seed of that jitter.
+        seed: seed of that jitter and, unless `kicks` is given, of the thermal noise.
+        kicks: the thermal realization, standard normals (>= steps, 6) (default `thermal_kicks([seed], steps)`).
     """
     _check_steps(steps)
     pos = _start(params, pos0, jitter, seed)[None]
     rec = np.empty((steps + 1, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3))
-    failed = _record_run(pos, pack([policy]), mechanics(params), *rec)
+    failed = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
     if failed >= 0:
         raise FloatingPointError(f"bead velocities became NaN or infinite at step {failed}")
     return Trajectory(params, *rec)
 
 
 def population_integrals(
-    policies: list[Policy], params: Params, pos0: np.ndarray, steps: int, threads: int | None = None
+    policies: list[Policy], params: Params, pos0: np.ndarray, steps: int, threads: int | None = None,
+    kicks: np.ndarray | None = None, realization: np.ndarray | None = None,
 ) -> Integrals:
     """What every swimmer, each driven by its own policy, integrates over `steps` steps, in one parallel call.
 
     Args:
         policies: one policy per swimmer.
-        params: swimmer parameters (shared).
+        params: swimmer parameters (shared; params.kT > 0: with thermal noise).
         pos0: initial positions, (3, 2) shared by all swimmers or (len(policies), 3, 2).
         steps: Euler steps per swimmer.
         threads: numba threads (None: leave the current setting).
+        kicks: with kT > 0, the thermal realizations: standard normals (>= steps, 6), shared by
+            every swimmer, or (R, >= steps, 6) with `realization` (default all 0) picking each
+            swimmer's (default: `thermal_kicks([0], steps)` for all).
+        realization: per swimmer, the index of its realization in kicks.
     """
     _check_steps(steps)
     pos0 = np.asarray(pos0, dtype=float)
@@ -327,8 +458,13 @@ def population_integrals(
     failed = np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
-    order, starts = _lane_groups(policies, numba.get_num_threads())
-    _population_run(pos, pack(policies), order, starts, mechanics(params), steps, sums, failed)
+    kicks = _kicks(params, kicks, steps, 0)
+    realization = np.zeros(len(policies), dtype=np.int64) if realization is None else np.asarray(realization)
+    if realization.shape != (len(policies),) or not np.all((0 <= realization) & (realization < len(kicks))):
+        raise ValueError(f"realization must give each of the {len(policies)} swimmers one of {len(kicks)} kicks")
+    order, starts, group_realization = _lane_groups(policies, realization, numba.get_num_threads())
+    _population_run(pos, pack(policies), order, starts, group_realization, kicks, mechanics(params), steps, sums,
+                    failed)
     bad = np.flatnonzero(failed >= 0)
     if bad.size:
         raise FloatingPointError(f"swimmer {bad[0]}: bead velocities became NaN or infinite at step {failed[bad[0]]}")

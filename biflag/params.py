@@ -25,6 +25,8 @@ class Params:
         f_max: bound on every active arm force, |f^a| <= f_max.
         k: spring constant of the restoring forces.
         dt_over_tau: Euler time step in units of tau.
+        kT: thermal energy in units of f_max R_f (0: no thermal noise, the paper's model;
+            room temperature is about 4.1e-4 with the paper's units, see `Units.kT`).
     """
 
     R_b: float = 5.0
@@ -33,14 +35,16 @@ class Params:
     f_max: float = 10.0
     k: float = 10.0
     dt_over_tau: float = 0.026
+    kT: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise ValueError(f"parameter {f.name} must be a finite number, got {value!r}")
-            if value <= 0:
-                raise ValueError(f"parameter {f.name} must be positive, got {value!r}")
+            if value < 0 or (value == 0 and f.name != "kT"):
+                raise ValueError(f"parameter {f.name} must be {'non-negative' if f.name == 'kT' else 'positive'}, "
+                                 f"got {value!r}")
         if self.R_b <= self.R_f:
             raise ValueError(f"body radius R_b={self.R_b} must exceed flagellum radius R_f={self.R_f}")
 
@@ -53,6 +57,11 @@ class Params:
     @property
     def dt(self) -> float:
         return self.dt_over_tau * self.tau
+
+    @property
+    def thermal_energy(self) -> float:
+        """kT in simulation units of energy."""
+        return self.kT * self.f_max * self.R_f
 
     @property
     def v0(self) -> float:
@@ -133,6 +142,22 @@ ANALYSIS_STEPS = TRANSIENT + TRAINING_STEPS
 DEFAULT_JITTER = 0.1
 
 
+def thermal_kicks(entropy: list[int], steps: int) -> np.ndarray:
+    """Standard normals (steps, 6) of one thermal realization, a pure function of `entropy` and `steps`.
+
+    Drawn from Philox, numpy's counter-based generator, keyed by
+    SeedSequence([THERMAL_STREAM, *entropy]): the same entropy gives the same bits on
+    any machine, whatever else is drawn, and the tag keeps these numbers apart from the
+    start-position jitter drawn from the same seeds.
+    """
+    return np.random.Generator(np.random.Philox(np.random.SeedSequence([THERMAL_STREAM, *entropy]))).standard_normal(
+        (steps, 6))
+
+
+#: Tag of the thermal random streams ("thermal" in ASCII).
+THERMAL_STREAM = 0x7468_6572_6D61_6C
+
+
 @dataclass(frozen=True)
 class Units:
     """The paper's mapping of simulation units to SI (Sec. 4.1).
@@ -161,3 +186,18 @@ class Units:
 
     def um_per_s(self, v: float) -> float:
         return v * self.length_m / self.time_s * 1e6
+
+    def kT(self, kelvin: float, f_max: float = 10.0) -> float:
+        """Thermal energy k_B T at this temperature in units of f_max R_f (`Params.kT`); 300 K: ~4.1e-4."""
+        return BOLTZMANN_J_PER_K * kelvin / (f_max * self.force_N * self.length_m)
+
+    def kelvin(self, kT: float, f_max: float = 10.0) -> float:
+        """The temperature whose k_B T is kT f_max R_f (the inverse of `kT`)."""
+        return kT * f_max * self.force_N * self.length_m / BOLTZMANN_J_PER_K
+
+
+#: Boltzmann's constant (exact in the SI since 2019).
+BOLTZMANN_J_PER_K = 1.380649e-23
+
+#: Room temperature, 300 K, as `Params.kT` with the paper's units.
+ROOM_KT = Units().kT(300.0)

@@ -21,6 +21,7 @@ from biflag.runfiles import (
     HISTORY_COLUMNS,
     INDEX_COLUMNS,
     RunSpec,
+    generation_kicks,
     generation_start,
     is_finished,
     load_config,
@@ -98,13 +99,17 @@ class Run:
         """The initial conditions the best genome's fitness was measured in (its generation's)."""
         return generation_start(self.spec, self.best_record["generation"])
 
+    def kicks(self, steps: int) -> np.ndarray | None:
+        """The thermal realization of the best genome's generation, `steps` long (None at kT = 0)."""
+        return generation_kicks(self.spec, self.best_record["generation"], steps)
+
     def trajectory(self, steps: int = ANALYSIS_STEPS) -> Trajectory:
         """The best genome swimming from the initial conditions its fitness was measured in.
 
         The paper analyses the best policies "using the same conditions as in the RL
         training runs"; the first 10^4 steps reproduce the recorded fitness exactly.
         """
-        return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions())
+        return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions(), kicks=self.kicks(steps))
 
 
 def available(data: Path = DATA) -> list[tuple[float, str]]:

@@ -17,7 +17,7 @@ from typing import Any
 import neat
 import numpy as np
 
-from biflag.params import DEFAULT_JITTER, TRAINING_STEPS, Params
+from biflag.params import DEFAULT_JITTER, TRAINING_STEPS, Params, thermal_kicks
 from biflag.policies import check_mode
 from biflag.rewards import check_reward
 from biflag.storage import read_csv, read_json
@@ -46,10 +46,11 @@ class RunSpec:
     snapshot_every: int = 100
     reward: str = "speed"  # a name in rewards.REWARDS
     reward_args: dict[str, float] = field(default_factory=dict)
+    kT: float = 0.0  # thermal energy in units of f_max R_f (Params.kT); 0: the paper's noise-free model
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
-        Params(R_b=self.rb)
+        Params(R_b=self.rb, kT=self.kT)  # raises on a bad R_b or kT
         for name in ("generations", "population", "steps", "snapshot_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
@@ -80,14 +81,19 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]]_seed{seed} (the reward only if not speed)."""
+        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_kT{kT}]_seed{seed}.
+
+        The reward only if it is not the paper's speed, kT only if it is not 0: the
+        shipped runs of the paper keep their names.
+        """
         reward = "" if self.reward == "speed" and not self.reward_args else f"_{self.reward}" + "".join(
             f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()))
-        return f"rb{self.rb:g}_{self.mode}{reward}_seed{self.seed}"
+        thermal = f"_kT{self.kT:g}" if self.kT else ""
+        return f"rb{self.rb:g}_{self.mode}{reward}{thermal}_seed{self.seed}"
 
     @property
     def params(self) -> Params:
-        return Params(R_b=self.rb)
+        return Params(R_b=self.rb, kT=self.kT)
 
 
 def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
@@ -104,6 +110,15 @@ def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
     """Initial bead positions of a generation: a pure function of (seed, generation)."""
     rng = np.random.default_rng([spec.seed, generation])
     return spec.params.initial_positions(spec.jitter, rng)
+
+
+def generation_kicks(spec: RunSpec, generation: int, steps: int | None = None) -> np.ndarray | None:
+    """The thermal realization a generation shares: (steps, 6) standard normals from (seed, generation).
+
+    None at kT = 0. `steps` defaults to the training window; Philox is counter-based,
+    so a longer draw begins with the training one.
+    """
+    return thermal_kicks([spec.seed, generation], steps or spec.steps) if spec.kT else None
 
 
 def is_finished(folder: Path) -> bool:

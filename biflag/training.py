@@ -37,7 +37,7 @@ import biflag
 from biflag import rewards
 from biflag.model import population_integrals
 from biflag.policies import compile_genome
-from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_start, is_finished, load_config
+from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_kicks, generation_start, is_finished, load_config
 from biflag.storage import genome_to_dict, read_json, write_atomic, write_csv, write_json
 
 
@@ -48,9 +48,14 @@ class RunError(Exception):
 def evaluate(
     genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None
 ) -> np.ndarray:
-    """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call."""
+    """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call.
+
+    The conditions: the start positions and, with kT > 0, one thermal realization, both
+    drawn from (seed, generation) and shared by the whole population.
+    """
     policies = [compile_genome(g, config, spec.mode) for g in genomes]
-    integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads)
+    integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads,
+                                     kicks=generation_kicks(spec, generation))
     return rewards.fitness(spec.reward, integrals, spec.reward_args)
 
 

@@ -8,7 +8,7 @@ from biflag import results
 from biflag.cli import main
 
 KEYS = {"rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
-        "dipole_mean", "d_power", "d_recov"}
+        "dipole_mean", "d_power", "d_recov", "kT", "seed"}
 
 
 def test_simulate_json_has_the_promised_keys(capsys):
@@ -22,6 +22,21 @@ def test_simulate_table_gives_physical_units(capsys):
     assert main(["simulate", "--rb", "5", "--steps", "8000"]) == 0
     table = capsys.readouterr().out
     assert "1/s" in table and "um/s" in table
+
+
+def test_simulate_with_thermal_noise_is_seeded(capsys):
+    runs = []
+    for seed in (1, 1, 2):
+        assert main(["simulate", "--rb", "5", "--kT", "0.001", "--seed", str(seed), "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0] == runs[1] != runs[2]
+    assert runs[0]["kT"] == 0.001 and runs[0]["seed"] == 1 and runs[0]["speed"] > 0
+
+
+def test_train_with_thermal_noise_names_its_run_by_kT(tmp_path, capsys):
+    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "10",
+                 "--steps", "300", "--kT", "0.01", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "rb5_S_kT0.01_seed0" / "spec.json").read_text())["kT"] == 0.01
 
 
 def test_train_writes_a_genome_that_simulate_reads(tmp_path, capsys):
@@ -64,6 +79,12 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--dipole-max", "1"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward-arg", "dipole_max"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--jitter", "-1"],
+        ["simulate", "--jitter", "nan"],
+        ["simulate", "--kT", "-1e-3"],
+        ["simulate", "--kT", "nan"],
+        ["simulate", "--kT", "inf"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--kT", "-1"],
+        ["sweep", "--rb", "5", "--mode", "S", "--seeds", "1", "--kT", "nan"],
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from biflag.hydro import check_no_overlap, mobility_matrix, pair_mobility
+from biflag.hydro import check_no_overlap, in_plane_divergence, mobility_matrix, pair_mobility
 
 
 def _random_config(rng, radii):
@@ -65,3 +65,35 @@ def test_overlap_and_nan_are_named():
         check_no_overlap(np.array([[0, 0], [5.5, 0], [0, 20]]), radii)
     with pytest.raises(ValueError, match="NaN"):
         check_no_overlap(np.array([[0, np.nan], [8, 0], [0, 20]]), radii)
+
+
+def _numeric_divergence(pos: np.ndarray, radii: np.ndarray, dims: int, h: float = 1e-5) -> np.ndarray:
+    """sum_j d M_ij / d r_j by central differences of the numpy mobility, over the first `dims` coordinates."""
+    n = len(pos)
+    pos3 = np.column_stack([pos, np.zeros(n)])
+    out = np.zeros((n, 3))
+    for j in range(n):
+        for b in range(dims):
+            up, down = pos3.copy(), pos3.copy()
+            up[j, b] += h
+            down[j, b] -= h
+            dM = (mobility_matrix(up, radii) - mobility_matrix(down, radii)) / (2 * h)
+            out += dM[:, 3 * j + b].reshape(n, 3)
+    return out
+
+
+def test_rotne_prager_is_divergence_free_in_3d_but_not_in_the_plane(rng):
+    """The 3D tensor has zero divergence; confined to the plane, the drift is `in_plane_divergence`."""
+    radii = np.array([5.0, 1.0, 1.0])
+    checked = 0
+    while checked < 5:
+        pos = rng.uniform(-12, 12, size=(3, 2))
+        if min(np.linalg.norm(pos[i] - pos[j]) - radii[i] - radii[j] for i, j in ((0, 1), (0, 2), (1, 2))) < 0.5:
+            continue
+        checked += 1
+        full = _numeric_divergence(pos, radii, dims=3)
+        planar = _numeric_divergence(pos, radii, dims=2)
+        scale = np.abs(planar).max()
+        assert scale > 1e-5  # the planar drift is really there
+        np.testing.assert_allclose(full, 0.0, atol=1e-6 * scale)  # central differences: error O(h^2)
+        np.testing.assert_allclose(planar[:, :2], in_plane_divergence(pos, radii), rtol=1e-6, atol=1e-6 * scale)

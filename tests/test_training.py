@@ -10,9 +10,10 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
+from biflag import metrics, results
 from biflag.model import population_integrals
 from biflag.policies import compile_genome
-from biflag.runfiles import RunSpec, generation_start, load_config
+from biflag.runfiles import RunSpec, generation_kicks, generation_start, load_config
 from biflag.storage import load_genome, read_csv
 from biflag.training import RunError, train
 
@@ -65,6 +66,20 @@ def test_recorded_best_fitness_is_reproduced_from_its_generation(tmp_path):
     integrals = population_integrals([policy], spec.params, generation_start(spec, record["generation"]), spec.steps)
     assert integrals.speed[0] == record["fitness"]
     assert record["mode"] == "N" and record["rb"] == 5.0
+
+
+def test_noisy_run_shares_one_realization_per_generation_and_reproduces_its_fitness(tmp_path):
+    """Under kT > 0 every genome of a generation swims in the same thermal realization, drawn from (seed, gen)."""
+    spec = RunSpec(mode="S", seed=2, kT=0.01, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    run = results.Run(folder)
+    gen = run.best_record["generation"]
+    integrals = population_integrals([run.policy()], spec.params, generation_start(spec, gen), spec.steps,
+                                     kicks=generation_kicks(spec, gen))
+    assert integrals.speed[0] == run.best_record["fitness"]
+    assert metrics.fitness(run.trajectory(spec.steps), spec.steps) == run.best_record["fitness"]
+    quiet = population_integrals([run.policy()], replace(spec, kT=0.0).params, generation_start(spec, gen), spec.steps)
+    assert quiet.speed[0] != run.best_record["fitness"]
 
 
 _TRAIN = (

@@ -1,0 +1,153 @@
+"""Thermal noise in the time loop: statistical tests (seeded, tolerances from the sampling error, stated).
+
+kT = 0 is the paper's model and keeps its bits (tests/test_data.py re-simulates every
+shipped run exactly); here kT > 0.
+"""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from biflag.hydro import in_plane_divergence, mobility_matrix
+from biflag.model import population_integrals, simulate, thermal_displacements
+from biflag.params import ROOM_KT, Params, Units, thermal_kicks
+from biflag.policies import compile_genome, passive, sign_policy
+
+HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
+
+
+def _in_plane(M: np.ndarray) -> np.ndarray:
+    keep = [3 * b + d for b in range(3) for d in range(2)]
+    return M[np.ix_(keep, keep)]
+
+
+def test_units_map_room_temperature():
+    u = Units()
+    assert ROOM_KT == pytest.approx(4.14e-4, rel=1e-3)  # k_B 300 K / (10 pN * 1 um)
+    assert u.kelvin(u.kT(310.0)) == pytest.approx(310.0, rel=1e-12)
+    with pytest.raises(ValueError, match="kT must be non-negative"):
+        Params(kT=-1e-3)
+    with pytest.raises(ValueError, match="finite"):
+        Params(kT=float("nan"))
+
+
+def test_fluctuation_dissipation_at_a_frozen_shape(rng):
+    """Covariance of the thermal displacements = 2 kT M dt, every entry within 4.5 sampling errors.
+
+    For N samples of a Gaussian vector the sample covariance c_ij has standard error
+    sqrt((C_ii C_jj + C_ij^2) / N). 21 independent entries at 4.5 sigma: the chance that
+    any fails for a correct kernel is below 1e-4 (and the seed is fixed).
+    """
+    p = Params(R_b=5.0, kT=0.05)
+    pos = p.initial_positions(0.3, rng)
+    n = 200_000
+    d = thermal_displacements(pos, p, rng.standard_normal((n, 6)))
+    C = 2 * p.thermal_energy * p.dt * _in_plane(mobility_matrix(pos, p.radii, p.eta))
+    found = np.cov(d, rowvar=False)
+    se = np.sqrt((np.outer(np.diag(C), np.diag(C)) + C**2) / n)
+    assert np.all(np.abs(found - C) < 4.5 * se), np.max(np.abs(found - C) / se)
+    assert np.abs(C).min() < 1e-12 < np.abs(C[2, 0])  # zeros (x-y of one bead) and couplings both present
+
+
+def test_the_mean_step_is_the_drift_kT_div_M():
+    """With xi = 0 the thermal step is the Ito drift kT (div M) dt exactly (to rounding)."""
+    p = Params(R_b=4.0, kT=0.2)
+    pos = p.initial_positions(0.4, np.random.default_rng(5))
+    drift = thermal_displacements(pos, p, np.zeros((1, 6)))[0]
+    expected = p.thermal_energy * p.dt * in_plane_divergence(pos, p.radii, p.eta).ravel()
+    np.testing.assert_allclose(drift, expected, rtol=1e-12, atol=1e-18)
+    assert np.abs(expected).max() > 0
+
+
+def test_overlapping_shape_is_refused_before_the_cholesky():
+    p = Params(R_b=5.0, kT=0.1)
+    with pytest.raises(ValueError, match="overlap"):
+        thermal_displacements(np.array([[0.0, 0.0], [5.5, 0.0], [5.5, 1.0]]), p, np.zeros((1, 6)))
+
+
+def _rigid_mobility(pos: np.ndarray, p: Params) -> tuple[np.ndarray, np.ndarray]:
+    """Center of mobility (2,) and translational mobility there (2, 2) of the rigid bead cluster."""
+    M = _in_plane(mobility_matrix(pos, p.radii, p.eta))
+    K = np.zeros((6, 3))
+    for b in range(3):
+        K[2 * b : 2 * b + 2, :2] = np.eye(2)
+        K[2 * b, 2], K[2 * b + 1, 2] = -pos[b, 1], pos[b, 0]  # Omega z x r about the origin
+    mob = np.linalg.inv(K.T @ np.linalg.solve(M, K))
+    A, B, C = mob[:2, :2], mob[:2, 2], mob[2, 2]
+    return np.array([-B[1], B[0]]) / C, A - np.outer(B, B) / C
+
+
+def test_a_held_swimmer_diffuses_as_its_rigid_body_mobility_predicts():
+    """MSD of the center of mobility of the (nearly rigid) held-open triangle = 2 kT tr(A) t in the plane.
+
+    Every arm is held at l_max + f_max/k by its spring (stiffness k, so the shape
+    fluctuates by sqrt(kT/k) ~ 0.03 R_f: rigid to 0.2 %). The center of mobility is
+    followed through its barycentric coordinates in the triangle. 64 realizations x 8
+    non-overlapping windows: the mean of |dr|^2 (a chi^2 with 2 degrees of freedom) has a
+    relative standard error 1/sqrt(512) = 4.4 %; tolerance 4 sigma = 18 %.
+    """
+    p = Params(R_b=5.0, kT=1e-3)
+    start = simulate(HELD_OPEN, p, 3000).positions[-1]  # settled shape
+    center, A = _rigid_mobility(start, p)
+    T = np.vstack([start.T, np.ones(3)])
+    weights = np.linalg.solve(T, np.append(center, 1.0))  # barycentric coordinates of the center
+    windows, lag = 8, 2500
+    sq = []
+    for seed in range(64):
+        traj = simulate(HELD_OPEN, p, windows * lag, pos0=start, seed=seed)
+        c = np.einsum("b,nbd->nd", weights, traj.positions[::lag])
+        sq.extend(np.sum(np.diff(c, axis=0) ** 2, axis=1))
+    expected = 2 * 2 * p.thermal_energy * np.trace(A) / 2 * lag * p.dt  # 2 d D t, D = kT tr(A) / d, d = 2
+    assert np.mean(sq) == pytest.approx(expected, rel=4 / math.sqrt(len(sq)))
+
+
+def test_held_arm_lengths_have_the_boltzmann_variance_kT_over_k():
+    """Var(l) = kT / k for each arm held against its spring (harmonic well of stiffness k).
+
+    A smaller time step (dt / 10) keeps the Euler-Maruyama bias of the variance,
+    ~ k mu dt / 2 for a relaxation rate k mu, below 0.5 %. The arm relaxes in about
+    1 / (k mu dt) ~ 200 steps: 64 realizations x 60000 steps give ~ 2 x 10^4 independent
+    samples per arm, a relative standard error of sqrt(2 / 2e4) = 1 %; tolerance 4 sigma
+    plus the bias: 5 %.
+    """
+    p = Params(R_b=5.0, kT=1e-3, dt_over_tau=0.0026)
+    start = simulate(HELD_OPEN, replace(p, kT=0.0), 30_000).positions[-1]
+    var = []
+    for seed in range(64):
+        arms = simulate(HELD_OPEN, p, 60_000, pos0=start, seed=seed).arm_lengths[5000:]
+        var.append(arms.var(axis=0))
+    np.testing.assert_allclose(np.mean(var, axis=0), p.thermal_energy / p.k, rtol=0.05)
+
+
+def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, rng):
+    """Each swimmer gets its own realization's bits, whatever its lane group, thread count or neighbours."""
+    genomes, config = evolved["N"]
+    p = Params(R_b=5.0, kT=0.01)
+    policies = [compile_genome(g, config, "N") for g in genomes[:11]] + [sign_policy(-5.0, 8.0, 1.5), passive()]
+    kicks = np.stack([thermal_kicks([s], 400) for s in range(3)])
+    realization = rng.integers(0, 3, len(policies))
+    pos0 = np.array([p.initial_positions(0.1, rng) for _ in policies])
+    one = population_integrals(policies, p, pos0, 400, threads=1, kicks=kicks, realization=realization)
+    two = population_integrals(policies, p, pos0, 400, threads=2, kicks=kicks, realization=realization)
+    perm = rng.permutation(len(policies))
+    shuffled = population_integrals([policies[i] for i in perm], p, pos0[perm], 400, kicks=kicks,
+                                    realization=realization[perm])
+    for name in ("displacement", "drift", "work", "dipole"):
+        assert np.array_equal(getattr(one, name), getattr(two, name))
+        assert np.array_equal(getattr(one, name)[perm], getattr(shuffled, name))
+    single = [simulate(pol, p, 400, pos0=x, kicks=kicks[r]).positions[-1, 0, 0] - x[0, 0]
+              for pol, x, r in zip(policies, pos0, realization)]
+    assert np.array_equal(one.displacement, np.array(single))
+    quiet = population_integrals(policies, replace(p, kT=0.0), pos0, 400)
+    assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
+
+
+def test_same_seed_same_noise_and_different_seeds_differ():
+    p = Params(R_b=5.0, kT=0.01)
+    a, b, c = (simulate(sign_policy(-5.0, 8.0, 1.5), p, 2000, seed=s).positions for s in (1, 1, 2))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.array_equal(thermal_kicks([3, 7], 100), thermal_kicks([3, 7], 200)[:100])  # counter-based: a prefix
+    with pytest.raises(ValueError, match="kicks"):
+        simulate(passive(), p, 100, kicks=np.zeros((50, 6)))

@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test paper bench train sweep sweep-shipped sweep-timing sweep-rewards lab strip clean
+.PHONY: test paper bench train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -66,6 +66,15 @@ sweep-rewards: $(STAMP)
 	$(BIN)/biflag sweep --rb 5 --mode N --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
 	for x in $(DIPOLE_BOUNDS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 5 --reward speed-dipole \
 	  --dipole-max $$x --out runs/rewards $(SWEEP_ARGS) || exit 1; done
+
+## make sweep-noise: the runs of notebook 08 (trained under thermal noise), into runs/noise
+## kT / (f_max R_f): room temperature; where the noise-free policies lose ~10 % of their speed; >= 30 %
+NOISE_LEVELS := 0.04 0.4 0.000414
+sweep-noise: $(STAMP)
+	for kT in $(NOISE_LEVELS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 10 --kT $$kT --out runs/noise \
+	  $(SWEEP_ARGS) || exit 1; done
+	for kT in $(NOISE_LEVELS); do $(BIN)/biflag sweep --rb 5 8 --mode N --seeds 10 --kT $$kT --out runs/noise \
+	  $(SWEEP_ARGS) || exit 1; done
 
 clean:
 	rm -rf $(VENV) build

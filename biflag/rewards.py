@@ -89,18 +89,24 @@ def speed(w: Integrals) -> np.ndarray:
 
 
 @reward("efficiency")
-def efficiency(w: Integrals) -> np.ndarray:
-    """Lighthill efficiency 6 pi eta v |v| sum_i R_i / P over the window (the formula of `metrics.efficiency`).
+def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -> np.ndarray:
+    """Lighthill efficiency 6 pi eta v |v| sum_i R_i / P, minus penalty * (min_speed - v) below min_speed.
 
-    v = x1 displacement / T_T and P the mean power. v |v| instead of v^2, so that
-    swimming backwards is not rewarded as efficient. A swimmer that spends no power
-    (no force on any bead) does not move: its efficiency is 0, not 0/0.
+    v = x1 displacement / T_T and P the mean power, as in `metrics.efficiency`; v |v|
+    instead of v^2, so that swimming backwards is never efficient. Efficiency alone is
+    won by not swimming: tiny constant forces drift the swimmer through one slow shape
+    change (a one-shot, non-reciprocal motion: about 1 R_f in the whole window, v ~
+    0.001) with an "efficiency" of ~5 %, which NEAT found at once. A stroke's efficiency
+    does not depend on its rate (v ~ 1/T, P ~ 1/T^2), so a floor on the speed does not
+    bias the geometry of the optimal stroke; min_speed = 0.003, a quarter of the paper's
+    speeds and 3 times the one-shot drift, rules the drift out, and penalty = 100 makes
+    it score below zero. A swimmer that spends no power does not move: 0, not 0/0.
     """
     p = w.params
     v, power = w.speed, w.mean_power
     spent = power > 0
     lighthill = 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum())
-    return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0)
+    return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0) - penalty * np.maximum(min_speed - v, 0.0)
 
 
 @reward("speed-dipole")
@@ -117,8 +123,20 @@ def speed_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.n
     return w.speed - penalty * np.maximum(w.mean_dipole - dipole_max, 0.0)
 
 
+def reward_defaults(name: str) -> dict[str, float]:
+    """The parameters of reward `name` that have defaults, with them."""
+    return {p.name: p.default for p in list(inspect.signature(REWARDS[name]).parameters.values())[1:]
+            if p.default is not inspect.Parameter.empty}
+
+
+def reward_arguments(name: str, args: dict[str, float]) -> dict[str, float]:
+    """The reward's parameters: `args` completed with the defaults (ValueError on a bad name or argument)."""
+    check_reward(name, args)
+    return {**reward_defaults(name), **{k: float(v) for k, v in args.items()}}
+
+
 def check_reward(name: str, args: dict[str, float]) -> None:
-    """Raise ValueError unless `name` is a reward and `args` are exactly its (finite) parameters."""
+    """Raise ValueError unless `name` is a reward and `args` are its (finite) parameters, the required ones included."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}: choose from {', '.join(sorted(REWARDS))}")
     params = list(inspect.signature(REWARDS[name]).parameters.values())[1:]

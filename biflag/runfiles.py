@@ -19,7 +19,7 @@ import numpy as np
 
 from biflag.params import DEFAULT_JITTER, TRAINING_STEPS, Params, thermal_kicks
 from biflag.policies import check_mode
-from biflag.rewards import check_reward
+from biflag.rewards import reward_arguments, reward_defaults
 from biflag.storage import read_csv, read_json
 
 HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
@@ -60,7 +60,8 @@ class RunSpec:
             raise ValueError(f"population must be at least 2, got {self.population}")
         if not np.isfinite(self.jitter) or self.jitter < 0:
             raise ValueError(f"jitter must be a finite non-negative number, got {self.jitter}")
-        check_reward(self.reward, self.reward_args)
+        # completed with the reward's defaults, so that a later change of a default cannot pass for this run
+        object.__setattr__(self, "reward_args", reward_arguments(self.reward, self.reward_args))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
@@ -83,11 +84,12 @@ class RunSpec:
     def name(self) -> str:
         """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_kT{kT}]_seed{seed}.
 
-        The reward only if it is not the paper's speed, kT only if it is not 0: the
-        shipped runs of the paper keep their names.
+        The reward only if it is not the paper's speed (with its parameters that differ
+        from their defaults), kT only if it is not 0: the paper's runs keep their names.
         """
-        reward = "" if self.reward == "speed" and not self.reward_args else f"_{self.reward}" + "".join(
-            f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()))
+        defaults = reward_defaults(self.reward)
+        reward = "" if self.reward == "speed" else f"_{self.reward}" + "".join(
+            f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()) if defaults.get(k) != v)
         thermal = f"_kT{self.kT:g}" if self.kT else ""
         return f"rb{self.rb:g}_{self.mode}{reward}{thermal}_seed{self.seed}"
 

@@ -29,12 +29,25 @@ def test_speed_is_the_papers_fitness_bit_for_bit():
 
 
 def test_efficiency_is_the_lighthill_formula_and_punishes_swimming_backwards():
-    w = _integrals(displacement=[2.0, -2.0], work=[3.0, 3.0], dipole=[0.0, 0.0], drift=[0.0, 0.0])
-    v, power = 2.0 / w.duration, 3.0 / w.duration
+    w = _integrals(displacement=[20.0, -20.0], work=[3.0, 3.0], dipole=[0.0, 0.0], drift=[0.0, 0.0])
+    v, power = 20.0 / w.duration, 3.0 / w.duration
+    assert v > 0.003  # above the speed floor: the plain formula
     expected = 6 * math.pi * P.eta * v**2 * P.radii.sum() / power
-    np.testing.assert_allclose(rewards.fitness("efficiency", w), [expected, -expected], rtol=1e-14)
+    found = rewards.fitness("efficiency", w)
+    assert found[0] == pytest.approx(expected, rel=1e-14)
+    assert found[1] < -expected  # backwards: negative, and below the floor too
     idle = _integrals(displacement=[0.0], work=[0.0])
-    assert rewards.fitness("efficiency", idle)[0] == 0.0  # not NaN, which would break NEAT's ranking
+    assert rewards.fitness("efficiency", idle, {"min_speed": 0.0})[0] == 0.0  # not NaN, which would break NEAT
+
+
+def test_efficiency_below_the_speed_floor_is_penalized_linearly():
+    """The one-shot drift (v ~ 0.001, high 'efficiency' from tiny forces) must score below any real stroke."""
+    T = _integrals().duration
+    drift = _integrals(displacement=[0.001 * T], work=[2.6e-3 * T])  # ~5 % "efficient", but hardly moving
+    plain = rewards.fitness("efficiency", drift, {"min_speed": 0.0})[0]
+    assert plain > 0.01
+    penalized = rewards.fitness("efficiency", drift)[0]
+    assert penalized == pytest.approx(plain - 100.0 * (0.003 - 0.001), rel=1e-12) and penalized < 0
 
 
 def test_window_efficiency_of_a_periodic_stroke_is_the_stroke_metric():

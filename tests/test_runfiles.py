@@ -27,6 +27,15 @@ def test_name_shows_the_reward_only_when_it_is_not_the_papers():
     assert two == {"rb8_S_speed-dipole_dipole_max-2_seed0", "rb8_S_speed-dipole_dipole_max1_seed0"}
 
 
+def test_reward_arguments_are_completed_with_their_defaults():
+    spec = RunSpec(rb=5.0, mode="S", seed=0, reward="speed-dipole", reward_args={"dipole_max": 1})
+    assert spec.reward_args == {"dipole_max": 1.0, "penalty": 0.01}
+    assert spec.name == "rb5_S_speed-dipole_dipole_max1_seed0"  # defaults stay out of the name
+    assert RunSpec.from_dict({**spec.to_dict(), "reward_args": {"dipole_max": 1}}) == spec
+    other = RunSpec(rb=5.0, mode="S", seed=0, reward="efficiency", reward_args={"min_speed": 0.005})
+    assert other.name == "rb5_S_efficiency_min_speed0.005_seed0"
+
+
 def test_old_spec_files_read_with_their_old_names_and_new_defaults():
     old = {"rb": 5.0, "mode": "N", "seed": 2, "generations": 2000, "population": 100, "steps": 10000, "noise": 0.1,
            "snapshot_every": 100}

@@ -68,8 +68,8 @@ sweep-rewards: $(STAMP)
 	  --dipole-max $$x --out runs/rewards $(SWEEP_ARGS) || exit 1; done
 
 ## make sweep-noise: the runs of notebook 08 (trained under thermal noise), into runs/noise
-## kT / (f_max R_f): room temperature; where the noise-free policies lose ~10 % of their speed; >= 30 %
-NOISE_LEVELS := 0.04 0.4 0.000414
+## kT / (f_max R_f): >= 30 % speed loss of the noise-free policies (their beads collide), ~10 %, room temperature
+NOISE_LEVELS := 0.01 0.003 0.000414
 sweep-noise: $(STAMP)
 	for kT in $(NOISE_LEVELS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 10 --kT $$kT --out runs/noise \
 	  $(SWEEP_ARGS) || exit 1; done

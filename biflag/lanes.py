@@ -5,7 +5,8 @@ array, and every loop runs over lanes innermost so that LLVM vectorizes it. This
 module alone knows which row holds what:
 
     X1, Y1, X2, Y2, X3, Y3   bead positions (bead 1 is the body, as in the paper)
-    FAILED                   step at which the lane's velocities stopped being finite; -1 while alive
+    FAILED                   step at which the lane stopped (velocities not finite, or beads collided); -1 while alive
+    COLLIDED                 step at which two beads touched under thermal noise; -1 if never
     L12, L13, L23            arm lengths: the policy's inputs
     F12, F13, F23            active arm forces: the policy's outputs
     ACC                      scratch row of the network's weighted sums
@@ -32,7 +33,8 @@ ACC = 13
 POWER, DIPOLE = 14, 15
 KICK = 16
 MOBILITY = 22
-NODES = 43
+COLLIDED = 43
+NODES = 44
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
 _INPUT_SLOTS = 3
@@ -59,6 +61,7 @@ def new_state(pos: np.ndarray, members: np.ndarray, n_nodes: int) -> np.ndarray:
             S[X1 + 2 * b, l] = pos[members[l], b, 0]
             S[Y1 + 2 * b, l] = pos[members[l], b, 1]
         S[FAILED, l] = -1.0
+        S[COLLIDED, l] = -1.0
     return S
 
 

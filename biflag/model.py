@@ -51,6 +51,9 @@ class Mechanics(NamedTuple):
     mu3: float
     kT: float  # thermal energy, simulation units (0: no thermal noise)
     kick: float  # sqrt(2 kT dt), the scale of a step's thermal displacement
+    contact12: float  # (R_1 + R_2)^2: beads 1 and 2 touch below this squared distance
+    contact13: float
+    contact23: float
 
 
 def mechanics(params: Params) -> Mechanics:
@@ -62,6 +65,7 @@ def mechanics(params: Params) -> Mechanics:
         r1 * r1 + r2 * r2, r1 * r1 + r3 * r3, r2 * r2 + r3 * r3,
         1.0 / (6.0 * math.pi * eta * r1), 1.0 / (6.0 * math.pi * eta * r2), 1.0 / (6.0 * math.pi * eta * r3),
         params.thermal_energy, math.sqrt(2.0 * params.thermal_energy * params.dt),
+        (r1 + r2) ** 2, (r1 + r3) ** 2, (r2 + r3) ** 2,
     )
 
 
@@ -264,6 +268,15 @@ def _advance(
                 for i in range(6):
                     S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
                         lanes.X1 + i, l]
+                # Beads that touch end the swimmer: the arms' restoring forces (stiffness k) cannot stop a
+                # strong enough kick, and Rotne-Prager does not describe overlapping beads.
+                d12 = (S[lanes.X1, l] - S[lanes.X2, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y2, l]) ** 2
+                d13 = (S[lanes.X1, l] - S[lanes.X3, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y3, l]) ** 2
+                d23 = (S[lanes.X2, l] - S[lanes.X3, l]) ** 2 + (S[lanes.Y2, l] - S[lanes.Y3, l]) ** 2
+                touch = (d12 < m.contact12) | (d13 < m.contact13) | (d23 < m.contact23)
+                collided = touch & (S[lanes.FAILED, l] < 0.0)
+                S[lanes.COLLIDED, l] = failed_now if collided else S[lanes.COLLIDED, l]
+                S[lanes.FAILED, l] = failed_now if collided else S[lanes.FAILED, l]
         if record and S[lanes.FAILED, 0] >= 0.0:
             return
     if record:
@@ -278,19 +291,19 @@ def _record_run(
 ) -> int:
     """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps in one lane, recording everything.
 
-    Returns -1, or the first step whose velocities are not finite.
+    Returns (the step at which it stopped, the step at which its beads touched), each -1 if never.
     """
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
     S = lanes.new_state(pos, members, net.n)
     _advance(S, net, m, rec_vel.shape[0], kicks, rec_pos, rec_vel, rec_force, rec_active)
-    return int(S[lanes.FAILED, 0])
+    return int(S[lanes.FAILED, 0]), int(S[lanes.COLLIDED, 0])
 
 
 @jit_parallel
 def _population_run(
     pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
-    kicks: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
+    kicks: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray, collided: np.ndarray,
 ) -> None:
     """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
 
@@ -298,7 +311,7 @@ def _population_run(
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's
     sums of the power and the dipole over the steps; failed[p] is -1, or the step at
-    which its velocities stopped being finite.
+    which it stopped; collided[p] is -1, or the step at which its beads touched.
     """
     no_record = np.empty((0, 3, 2))
     for g in prange(starts.shape[0] - 1):
@@ -316,6 +329,7 @@ def _population_run(
             sums[p, 0] = S[lanes.POWER, l]
             sums[p, 1] = S[lanes.DIPOLE, l]
             failed[p] = int(S[lanes.FAILED, l])
+            collided[p] = int(S[lanes.COLLIDED, l])
 
 
 #: A group's lanes are padded to a multiple of the SIMD width LLVM uses for doubles
@@ -403,6 +417,14 @@ def _start(params: Params, pos0: np.ndarray | None, jitter: float, seed: int) ->
     return pos0
 
 
+class Collision(FloatingPointError):
+    """Two beads touched under thermal noise: the swimmer stopped there (the model does not hold beyond)."""
+
+    def __init__(self, message: str, step: int) -> None:
+        super().__init__(message)
+        self.step = step
+
+
 def _check_steps(steps: int) -> None:
     if steps < 1:
         raise ValueError(f"number of steps must be positive, got {steps}")
@@ -426,7 +448,9 @@ def simulate(
     _check_steps(steps)
     pos = _start(params, pos0, jitter, seed)[None]
     rec = np.empty((steps + 1, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3))
-    failed = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
+    failed, collided = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
+    if collided >= 0:
+        raise Collision(f"two beads touched at step {collided} (thermal noise at kT = {params.kT:g})", collided)
     if failed >= 0:
         raise FloatingPointError(f"bead velocities became NaN or infinite at step {failed}")
     return Trajectory(params, *rec)
@@ -455,7 +479,7 @@ def population_integrals(
     for p in pos0.reshape(-1, 3, 2):
         check_no_overlap(p, params.radii)
     sums = np.zeros((len(policies), 2))
-    failed = np.empty(len(policies), dtype=np.int64)
+    failed, collided = np.empty(len(policies), dtype=np.int64), np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
     kicks = _kicks(params, kicks, steps, 0)
@@ -464,12 +488,12 @@ def population_integrals(
         raise ValueError(f"realization must give each of the {len(policies)} swimmers one of {len(kicks)} kicks")
     order, starts, group_realization = _lane_groups(policies, realization, numba.get_num_threads())
     _population_run(pos, pack(policies), order, starts, group_realization, kicks, mechanics(params), steps, sums,
-                    failed)
-    bad = np.flatnonzero(failed >= 0)
+                    failed, collided)
+    bad = np.flatnonzero((failed >= 0) & (collided < 0))
     if bad.size:
         raise FloatingPointError(f"swimmer {bad[0]}: bead velocities became NaN or infinite at step {failed[bad[0]]}")
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
-        work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt,
+        work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt, collided=collided,
     )

@@ -17,6 +17,7 @@ import numpy as np
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS
 from biflag.policies import Policy, compile_genome
+from biflag.rewards import reward_arguments
 from biflag.runfiles import (
     HISTORY_COLUMNS,
     INDEX_COLUMNS,
@@ -135,31 +136,39 @@ def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[
     return [key for key in wanted if key in present]
 
 
-def runs(rb: float, mode: str, data: Path = DATA) -> list[Run]:
-    """All shipped runs of (R_b, mode), by seed; MissingResult if there are none."""
+def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
+    """All shipped runs of (R_b, mode), by seed, whose RunSpec matches `spec` (default: the paper's, speed
+    without noise; e.g. kT=0.04, or reward="speed-dipole", reward_args={...}); MissingResult if there are none."""
+    wanted = {"reward": "speed", "kT": 0.0, **spec}
+    if "reward_args" in wanted:  # as RunSpec keeps them: with their defaults
+        wanted["reward_args"] = reward_arguments(str(wanted["reward"]), wanted["reward_args"])
     found = sorted(
-        (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_seed*")), key=lambda r: r.spec.seed
+        (r for r in (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_*seed*"))
+         if all(getattr(r.spec, k) == v for k, v in wanted.items())),
+        key=lambda r: r.spec.seed,
     )
     if not found:
+        extra = "".join(f" --{k.replace('_', '-')} {v}" for k, v in spec.items() if k != "reward_args")
         raise MissingResult(
-            f"{data}/runs has no trained runs for R_b = {rb:g}, mode {mode}: train them with "
-            f"`biflag sweep --rb {rb:g} --mode {mode} --seeds 5 --out runs` (or `make sweep`), "
-            f"then ship them with `python -m biflag.results runs`"
+            f"{data}/runs has no trained runs for R_b = {rb:g}, mode {mode}{extra}: train them with "
+            f"`biflag sweep --rb {rb:g} --mode {mode}{extra} --seeds 5 --out runs` (or `make sweep`, "
+            f"`make sweep-noise`, `make sweep-rewards`), then ship them with `python -m biflag.results runs {data}`"
         )
     return found
 
 
-def best_run(rb: float, mode: str, data: Path = DATA) -> Run:
-    """The run whose best genome (the one analysed) has the highest recorded fitness.
+def best_run(rb: float, mode: str, data: Path = DATA, **spec: object) -> Run:
+    """The run (of `runs`) whose best genome (the one analysed) has the highest recorded fitness.
 
     The paper analyses the best run; ranking runs by the fitness of the very genome that
     is then analysed keeps the choice and the analysis consistent.
     """
-    return max(runs(rb, mode, data), key=lambda r: r.best_record["fitness"])
+    return max(runs(rb, mode, data, **spec), key=lambda r: r.best_record["fitness"])
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # python -m biflag.results RUNS [DATA]: ship the finished runs under RUNS into DATA
     import sys
 
-    rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"))
-    print(f"shipped {len(rows)} runs into {DATA}")
+    target = Path(sys.argv[2]) if len(sys.argv) > 2 else DATA
+    rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"), target)
+    print(f"shipped {len(rows)} runs into {target}")

@@ -38,6 +38,8 @@ class Integrals:
     drift: np.ndarray  # y1(T_T) - y1(0)
     work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
     dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
+    collided: np.ndarray | None = None  # under thermal noise: the step at which two beads touched (and the
+    # swimmer stopped, keeping what it had integrated), or -1
 
     @property
     def duration(self) -> float:

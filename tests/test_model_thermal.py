@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from biflag.hydro import in_plane_divergence, mobility_matrix
-from biflag.model import population_integrals, simulate, thermal_displacements
+from biflag.model import Collision, population_integrals, simulate, thermal_displacements
 from biflag.params import ROOM_KT, Params, Units, thermal_kicks
 from biflag.policies import compile_genome, passive, sign_policy
 
@@ -144,8 +144,21 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
 
 
+def test_beads_that_touch_stop_the_swimmer_and_are_reported():
+    """The trained strokes squeeze the flagella to within ~0.1 R_f of the body: strong noise makes beads touch."""
+    p = Params(R_b=5.0, kT=0.05)
+    with pytest.raises(Collision, match="touched at step") as caught:
+        simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, seed=1)
+    w = population_integrals([sign_policy(-5.0, 8.0, 1.5), HELD_OPEN], p, p.initial_positions(), 5000,
+                             kicks=thermal_kicks([1], 5000))
+    assert w.collided[0] == caught.value.step and w.collided[1] == -1  # the held-open triangle keeps its distance
+    frozen = population_integrals([sign_policy(-5.0, 8.0, 1.5)], p, p.initial_positions(), caught.value.step + 1,
+                                  kicks=thermal_kicks([1], 5000))
+    assert frozen.displacement[0] == w.displacement[0]  # nothing moves after the collision
+
+
 def test_same_seed_same_noise_and_different_seeds_differ():
-    p = Params(R_b=5.0, kT=0.01)
+    p = Params(R_b=5.0, kT=0.001)
     a, b, c = (simulate(sign_policy(-5.0, 8.0, 1.5), p, 2000, seed=s).positions for s in (1, 1, 2))
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     assert np.array_equal(thermal_kicks([3, 7], 100), thermal_kicks([3, 7], 200)[:100])  # counter-based: a prefix

@@ -1,0 +1,226 @@
+"""Thermal noise (notebook 08): how learned strokes fare under noise, and whether the flagella stay in sync.
+
+* `flagellum_phases`: a phase for each flagellum bead from its loop in the swimmer's
+  own frame (bead 3 mirrored, so that synchronous, mirror-symmetric beating gives equal
+  phases), advancing 2 pi per stroke.
+* `synchrony`: stroke frequency from the phases, the phase-locking index
+  |<exp(i (phi2 - phi3))>| and the rate of phase slips (the difference moving by a
+  whole turn, counted with hysteresis so that jitter about a half turn is no slip).
+* `robustness`: a policy under thermal noise at several kT, over many realizations:
+  fitness, stroke-averaged speed, frequency and synchrony, mean and standard error.
+* `head_to_head`: several policies in the same realizations (paired), e.g. one trained
+  under noise against the noise-free one.
+
+The realizations used here come from `thermal_kicks([EVALUATION, r])`, a stream of
+their own, so that a policy is never evaluated in the noise it was trained in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from biflag import results, rewards
+from biflag.analysis.policy_maps import fit_analytic
+from biflag.metrics import fitness
+from biflag.model import Collision, population_integrals, simulate
+from biflag.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
+from biflag.policies import Policy
+from biflag.results import DATA
+from biflag.storage import read_csv
+from biflag.trajectory import Trajectory
+
+#: Entropy tag of the evaluation realizations (not a training seed).
+EVALUATION = 0xE7A1
+
+#: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced
+#: by half decades up to 0.4, where the paper's strokes lose about a third of their speed.
+KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 2):.3g}") for k in range(7))
+
+#: A phase slip: the phase difference reaches the next whole turn by more than this (turns).
+SLIP_HYSTERESIS = 0.75
+
+
+def evaluation_kicks(realizations: int, steps: int) -> np.ndarray:
+    """The evaluation realizations (realizations, steps, 6)."""
+    return np.stack([thermal_kicks([EVALUATION, r], steps) for r in range(realizations)])
+
+
+def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred running mean along axis 0 over `window` samples (shorter at the ends)."""
+    c = np.cumsum(np.concatenate([np.zeros((1, *x.shape[1:])), x]), axis=0)
+    n = len(x)
+    lo = np.clip(np.arange(n) - window // 2, 0, n)
+    hi = np.clip(np.arange(n) + window // 2 + 1, 0, n)
+    return (c[hi] - c[lo]) / (hi - lo)[:, None]
+
+
+def flagellum_phases(traj: Trajectory, period_steps: int, transient: int = TRANSIENT) -> tuple[np.ndarray, np.ndarray]:
+    """Unwrapped phases (steps - transient + 1,) of flagellum beads 2 and 3 after the transient.
+
+    The swimmer's frame: x along the direction from the body to the flagella's
+    midpoint, averaged over one stroke period (`period_steps`) so that the frame turns
+    with the swimmer, not with its stroke. Each bead's position relative to the body
+    (bead 3 mirrored) traces a loop per stroke; its phase is the angle about the loop's
+    centre, each coordinate scaled by its spread.
+    """
+    r = traj.positions[transient:]
+    axis = _running_mean((r[:, 1] + r[:, 2]) / 2 - r[:, 0], period_steps)
+    e = axis / np.linalg.norm(axis, axis=1)[:, None]
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1)
+    phases = []
+    for bead, mirror in ((1, 1.0), (2, -1.0)):
+        rel = r[:, bead] - r[:, 0]
+        a, p = np.einsum("nd,nd->n", rel, e), mirror * np.einsum("nd,nd->n", rel, n)
+        phases.append(np.unwrap(np.arctan2((p - p.mean()) / p.std(), (a - a.mean()) / a.std())))
+    return phases[0], phases[1]
+
+
+def count_slips(difference: np.ndarray) -> int:
+    """Phase slips in a phase difference (radians): whole turns gained or lost, with hysteresis."""
+    turns, level, slips = difference / (2 * np.pi), round(difference[0] / (2 * np.pi)), 0
+    for t in turns:
+        if t > level + SLIP_HYSTERESIS:
+            level, slips = level + 1, slips + 1
+        elif t < level - SLIP_HYSTERESIS:
+            level, slips = level - 1, slips + 1
+    return slips
+
+
+def synchrony(traj: Trajectory, period_steps: int, transient: int = TRANSIENT) -> dict[str, float]:
+    """Frequency, phase-locking index, slips per stroke and the phase differences of a noisy stroke."""
+    phi2, phi3 = flagellum_phases(traj, period_steps, transient)
+    duration = (traj.steps - transient) * traj.params.dt
+    strokes = (phi2[-1] - phi2[0] + phi3[-1] - phi3[0]) / (4 * np.pi)
+    difference = phi2 - phi3
+    slips = count_slips(difference)
+    return {
+        "frequency": strokes / duration,
+        "locking": float(np.abs(np.mean(np.exp(1j * difference)))),
+        "slips_per_stroke": slips / max(strokes, 1.0),
+        "difference": np.angle(np.exp(1j * difference)),
+    }
+
+
+def _mean_se(values: list[float]) -> tuple[float, float]:
+    x = np.asarray(values, dtype=float)
+    return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
+
+
+def robustness(
+    policy: Policy, params: Params, pos0: np.ndarray, kTs: tuple[float, ...] = (0.0, *KT_LEVELS),
+    realizations: int = 32, steps: int = ANALYSIS_STEPS, transient: int = TRANSIENT,
+) -> list[dict]:
+    """The policy from pos0 under each kT: one row per kT with means and standard errors over realizations.
+
+    fitness: the training fitness over the first 10^4 steps; speed: x1's mean velocity
+    after the transient; frequency, locking and slips_per_stroke from `synchrony`
+    (the stroke period for the frame comes from the noise-free stroke); differences:
+    the phase differences of all realizations pooled (for histograms); collisions: the
+    realizations in which two beads touched (`model.Collision`), left out of the means.
+    """
+    quiet = simulate(policy, replace(params, kT=0.0), steps, pos0)
+    period_steps = max(int(round(1 / synchrony(quiet, 200, transient)["frequency"] / params.dt)), 1)
+    kicks = evaluation_kicks(realizations, steps)
+    rows = []
+    for kT in kTs:
+        noisy = replace(params, kT=kT)
+        samples = {"fitness": [], "speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
+        differences, collisions = [], 0
+        for r in range(realizations if kT else 1):
+            try:
+                traj = simulate(policy, noisy, steps, pos0, kicks=kicks[r] if kT else None)
+            except Collision:
+                collisions += 1
+                continue
+            s = synchrony(traj, period_steps, transient)
+            x = traj.positions[:, 0, 0]
+            samples["fitness"].append(fitness(traj))
+            samples["speed"].append((x[-1] - x[transient]) / ((steps - transient) * params.dt))
+            for key in ("frequency", "locking", "slips_per_stroke"):
+                samples[key].append(s[key])
+            differences.append(s["difference"])
+        row = {"kT": kT, "realizations": len(samples["speed"]), "collisions": collisions,
+               "differences": np.concatenate(differences)}
+        for key, values in samples.items():
+            row[key], row[f"{key}_se"] = _mean_se(values)
+        rows.append(row)
+    return rows
+
+
+def sync_lost(rows: list[dict], max_slips: float = 0.01, min_locking: float = 0.5) -> float | None:
+    """The lowest kT at which synchrony is lost (more than max_slips slips per stroke, or locking below
+    min_locking); None if it holds at every level."""
+    lost = [r["kT"] for r in rows if r["slips_per_stroke"] > max_slips or r["locking"] < min_locking]
+    return min(lost) if lost else None
+
+
+def head_to_head(
+    contenders: dict[str, tuple[Policy, np.ndarray]], params: Params, realizations: int = 32,
+    steps: int = TRAINING_STEPS,
+) -> dict[str, np.ndarray]:
+    """Training fitness of each contender (policy, start positions) in the same realizations at params.kT.
+
+    Common random numbers: contender c's r-th swimmer meets realization r, as every
+    other contender's does, so differences between contenders are paired. Returns
+    each contender's fitness per realization, shape (realizations,).
+    """
+    kicks = evaluation_kicks(realizations, steps) if params.kT else None
+    names = list(contenders)
+    policies = [contenders[n][0] for n in names for _ in range(realizations)]
+    pos0 = np.array([contenders[n][1] for n in names for _ in range(realizations)])
+    realization = np.tile(np.arange(realizations), len(names)) if params.kT else None
+    fit = rewards.fitness("speed", population_integrals(policies, params, pos0, steps, kicks=kicks,
+                                                        realization=realization))
+    return {n: fit[i * realizations:(i + 1) * realizations] for i, n in enumerate(names)}
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Mean and standard error of a - b over paired realizations."""
+    return _mean_se(list(a - b))
+
+
+def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
+    """The kT > 0 that runs of (R_b, mode) in data/ were trained at."""
+    index = Path(data) / "index.csv"
+    rows = read_csv(index) if index.exists() else []
+    return sorted({float(r["kT"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode and float(r["kT"]) > 0})
+
+
+def noise_training(
+    noise_data: Path, rbs: Sequence[float], modes: Sequence[str], realizations: int = 32, quiet_data: Path = DATA,
+) -> list[dict]:
+    """Per (R_b, mode, kT trained at): the best noise-trained policy against the best noise-free one, under that kT.
+
+    Of the noise-trained runs, the one whose best genome does best in the evaluation
+    realizations is taken (a recorded fitness under noise is one lucky draw). Both
+    policies then meet the same realizations (`head_to_head`); gain is their paired
+    difference. The analytic policy (l_a, l_b, c_a) is fitted to each along its
+    noise-free stroke, to show how the learned policy moves with kT.
+    """
+    out = []
+    for rb in rbs:
+        for mode in modes:
+            quiet = results.best_run(rb, mode, quiet_data)
+            quiet_fit = fit_analytic(quiet.policy(), Params(R_b=rb), pos0=quiet.initial_positions())
+            for kT in trained_levels(noise_data, rb, mode):
+                params = Params(R_b=rb, kT=kT)
+                candidates = {r.spec.seed: (r.policy(), r.initial_positions())
+                              for r in results.runs(rb, mode, noise_data, kT=kT)}
+                scores = head_to_head(candidates, params, realizations)
+                seed = max(scores, key=lambda s: scores[s].mean())
+                fits = head_to_head({"trained": candidates[seed], "quiet": (quiet.policy(), quiet.initial_positions())},
+                                    params, realizations)
+                fit = fit_analytic(candidates[seed][0], Params(R_b=rb), pos0=candidates[seed][1])
+                row = {"rb": rb, "mode": mode, "kT": kT, "seed": seed, "runs": len(candidates),
+                       "realizations": realizations}
+                for name, values in fits.items():
+                    row[name], row[f"{name}_se"] = _mean_se(list(values))
+                row["gain"], row["gain_se"] = paired_difference(fits["trained"], fits["quiet"])
+                for key in ("l_a", "l_b", "c_a"):
+                    row[f"fit_{key}"], row[f"quiet_fit_{key}"] = getattr(fit, key), getattr(quiet_fit, key)
+                out.append(row)
+    return out

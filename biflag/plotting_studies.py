@@ -1,0 +1,116 @@
+"""Figures of the studies beyond the paper (notebooks 08 and 09), from analysis results (no physics here).
+
+Same conventions as `plotting`: every function returns a Figure, S swimmers orange, N blue.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from biflag.params import ROOM_KT
+from biflag.plotting import MODE_COLOURS
+
+Rows = Sequence[Mapping[str, float]]
+
+
+def _room(ax) -> None:
+    ax.axvline(ROOM_KT, color="0.5", ls=":", lw=1)
+    ax.annotate("300 K", (ROOM_KT, 1), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                textcoords="offset points", fontsize=8, color="0.4")
+
+
+def _noisy(rows: Rows) -> Rows:
+    return [r for r in rows if r["kT"] > 0]
+
+
+def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
+    """Stroke-averaged speed under noise relative to the noise-free stroke, against kT: one panel per mode."""
+    modes = sorted({m for _, m in robust}, reverse=True)
+    fig, axes = plt.subplots(1, len(modes), figsize=(5 * len(modes), 3.8), sharey=True, squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    rbs = sorted({rb for rb, _ in robust})
+    for ax, mode in zip(axes[0], modes):
+        for i, rb in enumerate(rbs):
+            if (rb, mode) not in robust:
+                continue
+            rows = robust[(rb, mode)]
+            v0 = next(r["speed"] for r in rows if r["kT"] == 0)
+            noisy = _noisy(rows)
+            ax.errorbar([r["kT"] for r in noisy], [r["speed"] / v0 for r in noisy],
+                        [r["speed_se"] / v0 for r in noisy], marker="o", ms=3, capsize=2,
+                        color=cmap(i / max(len(rbs) - 1, 1)), label=f"$R_b = {rb:g}$")
+        ax.set_xscale("log")
+        ax.axhline(1, color="k", lw=0.6)
+        _room(ax)
+        ax.set_xlabel("$k_BT / (f_{max} R_f)$")
+        ax.set_title(f"best {mode} policy (trained without noise)")
+    axes[0, 0].set_ylabel("speed / noise-free speed")
+    axes[0, -1].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Sequence[float]) -> Figure:
+    """Phase locking and slips per stroke against kT (all R_b), and the phase difference's distribution at rb."""
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(15, 3.8))
+    for (r_b, mode), rows in sorted(robust.items()):
+        noisy = _noisy(rows)
+        kT = [r["kT"] for r in noisy]
+        style = dict(color=MODE_COLOURS[mode], alpha=0.35 + 0.65 * (r_b == rb), lw=1.5 if r_b == rb else 0.8,
+                     marker="o", ms=2.5, label=f"{mode}, $R_b = {r_b:g}$" if r_b == rb else None)
+        a.plot(kT, [r["locking"] for r in noisy], **style)
+        b.plot(kT, [max(r["slips_per_stroke"], 1e-4) for r in noisy], **style)
+    for ax, label in ((a, "phase locking $|\\langle e^{i\\Delta\\phi}\\rangle|$"), (b, "phase slips per stroke")):
+        ax.set_xscale("log")
+        ax.set_xlabel("$k_BT / (f_{max} R_f)$")
+        ax.set_ylabel(label)
+        _room(ax)
+    b.set_yscale("log")
+    b.annotate("(none: plotted at $10^{-4}$)", (0.02, 0.02), xycoords="axes fraction", fontsize=7, color="0.4")
+    a.legend(fontsize=8)
+    bins = np.linspace(-np.pi, np.pi, 49)
+    for mode, ls in (("N", "-"), ("S", "--")):
+        for kT, shade in zip(shown, np.linspace(0.35, 1.0, len(shown))):
+            row = next((r for r in robust.get((rb, mode), []) if r["kT"] == kT), None)
+            if row is not None:
+                c.hist(row["differences"], bins, density=True, histtype="step", ls=ls,
+                       color=plt.get_cmap("magma")(1 - shade), label=f"{mode}, kT = {kT:.3g}")
+    c.set_xlabel("$\\Delta\\phi = \\phi_2 - \\phi_3$ (mirrored)")
+    c.set_ylabel("probability density")
+    c.set_title(f"$R_b = {rb:g}$")
+    c.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig_noise_training(comparisons: Rows) -> Figure:
+    """Fitness under noise of the noise-trained against the noise-free policy (same realizations), and the
+    analytic policy fitted to each, against the kT it was trained at: one column per (R_b, mode)."""
+    keys = sorted({(r["rb"], r["mode"]) for r in comparisons})
+    fig, axes = plt.subplots(2, len(keys), figsize=(4 * len(keys), 6.5), squeeze=False)
+    for col, (rb, mode) in enumerate(keys):
+        rows = sorted((r for r in comparisons if (r["rb"], r["mode"]) == (rb, mode)), key=lambda r: r["kT"])
+        kT = [r["kT"] for r in rows]
+        top, bottom = axes[0, col], axes[1, col]
+        for key, label, ls in (("trained", "trained under noise", "-"), ("quiet", "trained without noise", "--")):
+            top.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], ls=ls, marker="o", ms=3,
+                         capsize=2, color=MODE_COLOURS[mode], label=label)
+        top.set_title(f"$R_b = {rb:g}$, {mode}")
+        for key, marker in (("l_a", "o"), ("l_b", "s"), ("c_a", "^")):
+            bottom.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=MODE_COLOURS[mode],
+                        label=f"${key[0]}_{key[2]}$ (noise-trained)")
+            bottom.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none",
+                        color="k", label=f"${key[0]}_{key[2]}$ (noise-free policy)")
+        for ax in (top, bottom):
+            ax.set_xscale("log")
+            ax.set_xlabel("$k_BT / (f_{max} R_f)$ of training and evaluation")
+        top.set_ylabel("fitness under noise")
+        bottom.set_ylabel("fitted analytic parameter")
+    axes[0, 0].legend(fontsize=8)
+    axes[1, 0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig

@@ -24,13 +24,20 @@ ARM_LABELS = ("$l_{12}$", "$l_{13}$", "$l_{23}$")
 FORCE_LABELS = ("$f^a_{12}$", "$f^a_{13}$", "$f^a_{23}$")
 
 
+#: File metadata that would change on every run (matplotlib's version tag, the PDF's dates).
+_NO_STAMPS = {"png": {"Software": None}, "pdf": {"Creator": None, "Producer": None, "CreationDate": None}}
+
+
 def save(fig: Figure, folder: Path, name: str) -> list[Path]:
-    """Write fig as folder/name.png and folder/name.pdf; return the paths."""
+    """Write fig as folder/name.png and folder/name.pdf; return the paths.
+
+    Without time stamps and version tags, so an unchanged figure is written byte for byte again.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / f"{name}.{ext}" for ext in ("png", "pdf")]
     for path in paths:
-        fig.savefig(path, dpi=150, bbox_inches="tight")
+        fig.savefig(path, dpi=150, bbox_inches="tight", metadata=_NO_STAMPS[path.suffix[1:]])
     return paths
 
 
@@ -100,8 +107,11 @@ def _layers(config: neat.Config, genome: neat.DefaultGenome) -> dict[int, int]:
     return depth
 
 
-def fig_network(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Figure:
-    """The expressed network: inputs left, outputs right, edge colour by sign, width by |weight|."""
+def draw_network(ax, genome: neat.DefaultGenome, config: neat.Config, mode: str) -> None:
+    """The expressed network on ax: inputs left, outputs right, edge colour by sign, width by |weight|.
+
+    The axes fit the tallest column, so every node stays a readable circle.
+    """
     depth = _layers(config, genome)
     names = {-1: "$l_{12}$", -2: "$l_{13}$", -3: "$l_{23}$"}
     outputs = ("$f^a_{12}$", "$f^a_{13}$", "$f^a_{23}$") if mode == "N" else ("$f^a_{bf}$", "$f^a_{23}$")
@@ -110,7 +120,6 @@ def fig_network(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> F
     for node in sorted(depth):
         columns.setdefault(depth[node], []).append(node)
     xy = {n: (d, i - (len(ns) - 1) / 2) for d, ns in columns.items() for i, n in enumerate(sorted(ns, key=abs))}
-    fig, ax = plt.subplots(figsize=(5, 3.5))
     weights = [abs(c.weight) for c in genome.connections.values() if c.enabled] or [1.0]
     for (i, o), c in genome.connections.items():
         if c.enabled and i in xy and o in xy:
@@ -119,13 +128,21 @@ def fig_network(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> F
                 lw=0.5 + 3 * abs(c.weight) / max(weights), shrinkA=12, shrinkB=12))
     for node, (x, y) in xy.items():
         colour = "lightgrey" if node < 0 else ("gold" if node in names else "white")
-        ax.add_patch(Circle((x, y), 0.18, fc=colour, ec="k", zorder=3))
-        ax.annotate(names.get(node, str(node)), (x, y), ha="center", va="center", fontsize=8, zorder=4)
+        ax.add_patch(Circle((x, y), 0.22, fc=colour, ec="k", zorder=3))
+        ax.annotate(names.get(node, ""), (x, y), ha="center", va="center", fontsize=9, zorder=4)
+    tallest = max(len(ns) for ns in columns.values())
     ax.set_xlim(-0.5, max(depth.values()) + 0.5)
-    ax.set_ylim(-2, 2)
+    ax.set_ylim(-tallest / 2, tallest / 2)
     ax.set_aspect("equal")
     ax.axis("off")
-    ax.set_title("inputs (grey) to outputs (yellow); green > 0, blue < 0")
+    ax.set_title(f"network: {len(xy) - len(names)} hidden nodes; inputs grey, outputs yellow;"
+                 " edges green > 0, blue < 0", fontsize=9)
+
+
+def fig_network(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Figure:
+    """The expressed network (`draw_network`) in a figure of its own (fig. B e)."""
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    draw_network(ax, genome, config, mode)
     return fig
 
 

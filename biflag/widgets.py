@@ -1,177 +1,435 @@
 """ipywidgets explorers for JupyterLab: the analytic policy, trained runs, the flow over a stroke.
 
-Each function returns a widget box whose figure is drawn once at creation, so a
-headless papermill run still gets a static figure; sliders re-simulate live in a
-running kernel.
+Each explorer owns one `matplotlib.figure.Figure`, kept out of pyplot's global state, and
+shows it as a PNG in an `ipywidgets.Image`. JupyterLab (>= 4.4) runs widget callbacks on a
+kernel subshell thread while pyplot's hooks run on the main thread, so a pyplot figure can
+be drawn by both at once and come out blank or half-drawn (jupyterlab/jupyterlab#19719);
+a Figure of our own, redrawn under its own lock, cannot. A move changes the figure's
+artists in place (`set_data` and the like) and redraws it; the flow viewer's frames are
+all drawn at creation, so playing only swaps images. The figure is drawn once at
+creation, so a headless run still gets a static picture.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
+import textwrap
+import threading
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 import ipywidgets as w
-import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import display
+import PIL.Image
+from matplotlib.artist import Artist
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from biflag import plotting, results
 from biflag.analysis import flows, gaits, policy_maps
 from biflag.params import DEFAULT_JITTER, Params, Units
 from biflag.policies import sign_policy
 from biflag.runfiles import load_config
-from biflag.storage import genome_from_dict
+from biflag.storage import genome_from_dict, read_csv
 from biflag.trajectory import Trajectory
 
+#: Pixels per inch of the explorers' pictures: small PNGs travel and encode fast.
+DPI = 80
 
-def _panel(draw, controls: list[w.Widget]) -> w.VBox:
-    """Controls above an output area that `draw(**values)` fills; drawn once now.
+#: An orbit whose arm lengths swing less than this (R_f) over its last period is a
+#: swimmer stuck in a fixed shape, whose numerical jitter `gaits` would read as a stroke.
+MIN_SWING = 0.1
 
-    The output widget keeps the last figure drawn as `.figure` (to save it, or test it).
+#: The body sizes of the policy explorer's slider (the paper's, and the halves between).
+RB_STEPS = tuple(np.arange(3.0, 8.01, 0.5).round(1))
+
+START_HELP = ("start: S = the paper's mirror-symmetric initial shape; N = that shape jittered by "
+              f"{DEFAULT_JITTER:g} R_f per coordinate (as in training), which lets the flagella beat out of step.")
+
+
+class _Canvas:
+    """A Figure on its own Agg canvas, rendered to PNG by blitting the artists that move.
+
+    The figure without its `moving` artists is drawn once per `layout` (anything that sets
+    axes limits or ticks, such as the body size) and kept; a render restores that
+    background and draws only the moving artists over it, which is what makes a move cheap.
     """
-    out = w.Output()
 
-    def update(**values):
-        with out:
-            out.clear_output()
-            out.figure = draw(**values)
-            display(out.figure)
-            plt.close(out.figure)
+    def __init__(self, figure: Figure):
+        self.figure, self.canvas = figure, FigureCanvasAgg(figure)
+        self._backgrounds: dict = {}
 
-    w.interactive_output(update, {c.description.split(" ")[0]: c for c in controls})
-    return w.VBox([w.HBox(controls[:3]), w.HBox(controls[3:]), out])
+    def render(self, layout: Hashable, moving: Sequence[Artist]) -> bytes:
+        for artist in moving:
+            artist.set_animated(True)
+        if layout not in self._backgrounds:
+            self.canvas.draw()
+            self._backgrounds[layout] = self.canvas.copy_from_bbox(self.figure.bbox)
+        self.canvas.restore_region(self._backgrounds[layout])
+        for artist in moving:
+            if artist.axes is not None:
+                artist.axes.apply_aspect()
+            self.figure.draw_artist(artist)
+        buffer = io.BytesIO()
+        PIL.Image.fromarray(np.asarray(self.canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
+        return buffer.getvalue()
 
 
-def policy_explorer(rb: float = 5.0, l_a: float = -5.0, l_b: float = 8.0, c_a: float = 1.5) -> w.VBox:
-    """Sliders for R_b, l_a, l_b, c_a and the start (S: mirror-symmetric, N: noisy) of the analytic policy.
+class _Panel:
+    """Rows of controls, a status line and a picture; `update(panel)` returns the status and the PNG to show.
 
-    Shows the stroke of the flagella in the body frame, the (l12, l23) orbit over the
-    policy's f12 map, and the speed and frequency in physical units.
+    Moves are handled one at a time (a lock), and values set by `update` itself inside
+    `quiet()` do not trigger another update.
     """
-    def draw(R_b: float, l_a: float, l_b: float, c_a: float, start: str) -> plt.Figure:
-        params = Params(R_b=R_b)
-        policy = sign_policy(l_a, l_b, c_a)
-        fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+
+    def __init__(self, rows: Sequence[Sequence[w.Widget]], update: Callable[[_Panel], tuple[str, bytes]],
+                 figure: Figure | None = None, footer: Sequence[w.Widget] = ()):
+        self.figure, self._update = figure, update
+        self.image = w.Image(format="png")
+        self.status = w.HTML()
+        self._lock, self._quiet = threading.Lock(), False
+        for row in rows:
+            for control in row:
+                if isinstance(control, w.ValueWidget) and not isinstance(control, w.Play):
+                    control.observe(self._changed, names="value")
+        self.box = w.VBox([*(w.HBox(list(row)) for row in rows), self.status, self.image, *footer])
+        self.box.figure, self.box.status, self.box.image = figure, self.status, self.image  # to save or test
+        self.redraw()
+
+    @contextlib.contextmanager
+    def quiet(self) -> Iterator[None]:
+        self._quiet = True
         try:
-            g = gaits.gait(policy, params, jitter=DEFAULT_JITTER if start == "N" else 0.0)
-        except ValueError as exc:  # no periodic stroke for these parameters
-            a.set_title(str(exc)[:60])
-            return fig
-        orbit = g.body_frame[g.period()]
-        for k in (1, 2):
-            a.plot(*orbit[:, k].T, color="tab:orange")
-        a.add_patch(plt.Circle((0, 0), R_b, fill=False, ls="--"))
-        a.set_aspect("equal")
-        a.set_xlabel("$x - x_1$")
-        a.set_ylabel("$y - y_1$")
-        u = Units()
-        a.set_title(f"v = {u.um_per_s(g.metrics['speed']):.1f} um/s, f = {u.hertz(g.metrics['frequency']):.1f} 1/s")
+            yield
+        finally:
+            self._quiet = False
+
+    def _changed(self, _change: dict) -> None:
+        if not self._quiet:
+            self.redraw()
+
+    def redraw(self) -> None:
+        with self._lock:
+            status, picture = self._update(self)
+            self.status.value, self.image.value = status, picture
+
+
+def _slider(value: float, low: float, high: float, step: float, name: str, unit: str) -> w.FloatSlider:
+    """A float slider whose label names the quantity and its unit, e.g. 'l_a [R_f]'."""
+    return w.FloatSlider(value, min=low, max=high, step=step, description=f"{name} [{unit}]" if unit else name,
+                         style={"description_width": "initial"}, continuous_update=True)
+
+
+def _stroke(policy, params: Params, jitter: float) -> tuple[gaits.Gait | None, str]:
+    """The gait of a policy and '' or, when there is no stroke, None and why."""
+    try:
+        g = gaits.gait(policy, params, jitter=jitter)
+    except ValueError as exc:
+        return None, str(exc)
+    swing = float(np.ptp(g.arm_orbit, axis=0).max())
+    if swing < MIN_SWING:
+        return None, (f"the swimmer settles into a fixed shape (arm lengths swing by {swing:.1g} R_f over a period, "
+                      f"less than {MIN_SWING:g} R_f): it does not swim")
+    return g, ""
+
+
+def _metrics_html(g: gaits.Gait) -> str:
+    u, m = Units(), g.metrics
+    return (f"v = <b>{u.um_per_s(m['speed']):.1f} µm/s</b> ({m['speed']:.5f} R_f/τ), "
+            f"f = <b>{u.hertz(m['frequency']):.1f} 1/s</b>, P/P0 = {m['power_ratio']:.2f}, "
+            f"efficiency {100 * m['efficiency']:.3f} %")
+
+
+def analytic_optima(rbs: Sequence[float] = RB_STEPS, evaluations: int = 160) -> dict[float, tuple[float, float, float]]:
+    """(l_a, l_b, c_a) of the analytic policy optimised for speed (CMA-ES, from the paper's values) per R_b.
+
+    The paper's l_a = -5, l_b = 8, c_a = 1.5 stroke only for R_b ~ 3.5-5; the optimum of each
+    body size is a stroke to start exploring from.
+    """
+    optima = {}
+    for rb in rbs:
+        o = policy_maps.optimise_analytic(Params(R_b=float(rb)), evaluations=evaluations)
+        optima[float(rb)] = (o.l_a, o.l_b, o.c_a)
+    return optima
+
+
+def _body_frame_limits(ax, params: Params) -> None:
+    """Fixed limits for body-frame pictures of a body size: the body and the flagella's reach."""
+    reach = params.l_bf_max + 2
+    ax.set_xlim(-params.R_b - 1, reach)
+    ax.set_ylim(-0.6 * (reach + params.R_b + 1), 0.6 * (reach + params.R_b + 1))
+
+
+def policy_explorer(rb: float = 5.0, starts: Mapping[float, tuple[float, float, float]] | None = None) -> w.VBox:
+    """Sliders for R_b, l_a, l_b, c_a and the start shape of the analytic policy.
+
+    Moving R_b sets l_a, l_b, c_a to that body size's `starts` (default: `analytic_optima`;
+    given ones, e.g. the fits of notebook 6, take precedence). Shows the flagella's paths in
+    the body frame, the (l12, l23) orbit over the policy's f12 map with the f23 switch
+    l12 = l_b, and the stroke's speed and frequency in physical units, or why there is no stroke.
+    """
+    starts = {**analytic_optima([r for r in RB_STEPS if r not in (starts or {})]), **(starts or {})}
+    rb = min(RB_STEPS, key=lambda r: abs(r - rb))
+    l_a, l_b, c_a = starts[rb]
+    controls = {
+        "R_b": w.SelectionSlider(options=[(f"{r:g}", r) for r in RB_STEPS], value=rb, description="R_b [R_f]",
+                                 style={"description_width": "initial"}),
+        "l_a": _slider(l_a, -15.0, 10.0, 0.25, "l_a", "R_f"),
+        "l_b": _slider(l_b, 4.0, 16.0, 0.25, "l_b", "R_f"),
+        "c_a": _slider(c_a, 0.0, 3.0, 0.05, "c_a", ""),
+        "start": w.ToggleButtons(options=["S", "N"], description="start",
+                                 tooltips=["mirror-symmetric initial shape", "jittered initial shape"]),
+    }
+    fig = Figure(figsize=(10, 4.2), facecolor="white", dpi=DPI)
+    fig.subplots_adjust(left=0.07, right=0.9, bottom=0.13, top=0.86, wspace=0.3)
+    canvas = _Canvas(fig)
+    paths, ax_map = fig.subplots(1, 2)
+    lines = [paths.plot([], [], color="tab:orange")[0] for _ in (1, 2)]
+    body = paths.add_patch(Circle((0, 0), rb, fill=False, ls="--"))
+    notice = paths.text(0.5, 0.5, "", transform=paths.transAxes, ha="center", va="center", fontsize=10,
+                        bbox={"fc": "white", "ec": "tab:red"})
+    title = fig.text(0.5, 0.95, "", ha="center", fontsize=11)
+    paths.set_aspect("equal")
+    paths.set_xlabel("$x - x_1$ [$R_f$]")
+    paths.set_ylabel("$y - y_1$ [$R_f$]")
+    paths.set_title("flagella paths over a period, body frame", fontsize=10)
+    mesh = ax_map.imshow(np.zeros((2, 2)), origin="lower", cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+    fig.colorbar(mesh, ax=ax_map, label="$f^a_{12} / f_{max}$ (red: extension)")
+    orbit = ax_map.plot([], [], "k")[0]
+    switch = ax_map.axvline(l_b, color="k", ls=":", lw=1)
+    ax_map.set_xlabel("$l_{12} = l_{13}$ [$R_f$]")
+    ax_map.set_ylabel("$l_{23}$ [$R_f$]")
+    ax_map.set_title("$f^a_{12}$ map, the orbit, and $l_{12} = l_b$ (dotted)", fontsize=10)
+    last_rb = [rb]
+
+    def set_layout(params: Params) -> None:
+        (bf_min, bf_max), _, (ff_min, ff_max) = params.arm_limits
+        ax_map.set_xlim(bf_min - policy_maps.MARGIN, bf_max + policy_maps.MARGIN)  # as policy_map's default grid
+        ax_map.set_ylim(ff_min - policy_maps.MARGIN, ff_max + policy_maps.MARGIN)
+        _body_frame_limits(paths, params)
+
+    moving = [mesh, orbit, switch, *lines, body, notice, title]
+    for r in RB_STEPS:  # draw every body size's background now, so that no move waits for one
+        set_layout(Params(R_b=r))
+        canvas.render(r, moving)
+
+    def update(panel: _Panel) -> tuple[str, bytes]:
+        if last_rb[0] != controls["R_b"].value:  # a new body size: start from its own parameters
+            last_rb[0] = controls["R_b"].value
+            with panel.quiet():
+                for name, value in zip(("l_a", "l_b", "c_a"), starts[controls["R_b"].value]):
+                    controls[name].value = value
+        values = {name: c.value for name, c in controls.items()}
+        params = Params(R_b=values["R_b"])
+        policy = sign_policy(values["l_a"], values["l_b"], values["c_a"])
+        g, why = _stroke(policy, params, DEFAULT_JITTER if values["start"] == "N" else 0.0)
         m = policy_maps.policy_map(policy, params, n=80)
-        b.pcolormesh(m.l12, m.l23, m.forces[0] / params.f_max, cmap="RdBu_r", vmin=-1, vmax=1)
-        b.plot(g.arm_orbit[:, 0], g.arm_orbit[:, 2], "k")
-        b.set_xlabel("$l_{12}$")
-        b.set_ylabel("$l_{23}$")
-        b.set_title("$f^a_{12}$ (red: extension) and the orbit")
-        return fig
+        mesh.set_data(m.forces[0] / params.f_max)
+        mesh.set_extent((m.l12[0], m.l12[-1], m.l23[0], m.l23[-1]))
+        set_layout(params)
+        switch.set_xdata([values["l_b"]] * 2)
+        body.set_radius(params.R_b)
+        title.set_text(f"$R_b = {params.R_b:g}$, $l_a = {values['l_a']:g}$, $l_b = {values['l_b']:g}$, "
+                       f"$c_a = {values['c_a']:g}$, start {values['start']}")
+        shape = g.body_frame[g.period()] if g else np.full((0, 3, 2), np.nan)
+        for k, line in zip((1, 2), lines):
+            line.set_data(*shape[:, k].T)
+        orbit.set_data(*(g.arm_orbit[:, [0, 2]].T if g else ([], [])))
+        notice.set_text("" if g else "no stroke:\n" + textwrap.fill(why, 45))
+        notice.set_visible(g is None)
+        status = _metrics_html(g) if g else f"<b>no stroke</b> for these parameters: {why}"
+        return status, canvas.render(params.R_b, moving)
 
-    controls = [
-        w.FloatSlider(rb, min=3.0, max=8.0, step=0.5, description="R_b"),
-        w.FloatSlider(l_a, min=-15.0, max=10.0, step=0.25, description="l_a"),
-        w.FloatSlider(l_b, min=4.0, max=16.0, step=0.25, description="l_b"),
-        w.FloatSlider(c_a, min=0.0, max=3.0, step=0.05, description="c_a"),
-        w.ToggleButtons(options=["S", "N"], description="start"),
-    ]
-    return _panel(draw, controls)
+    return _Panel([list(controls.values())[:3], list(controls.values())[3:]], update, fig,
+                  footer=[w.HTML(f"<small>{START_HELP} Moving R_b starts from that body size's optimised "
+                                 "analytic policy.</small>")]).box
 
 
-#: Frames of the gait animation per stroke period.
+#: Frames of the run browser's gait animation per stroke period.
 _FRAMES = 120
 
 
-@functools.lru_cache(maxsize=16)
-def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[np.ndarray, np.ndarray, gaits.Gait] | None:
-    """A shipped run's network drawing (RGBA), best-fitness history and gait; None if absent."""
-    found = {r.spec.seed: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
-        data_dir) else {}
-    if seed not in found:
-        return None
-    run = found[seed]
-    net = plotting.fig_network(genome_from_dict(run.best_record), load_config(mode), mode)
-    net.canvas.draw()
-    image = np.asarray(net.canvas.buffer_rgba())
-    plt.close(net)
-    return image, run.history["best"], gaits.Gait.from_trajectory(run.trajectory())
+@functools.lru_cache(maxsize=32)
+def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[results.Run, gaits.Gait] | None:
+    """A shipped run and its gait; None if data/ holds no such run."""
+    found = [r for r in results.runs(rb, mode, data_dir) if r.spec.seed == seed] if (
+        rb, mode) in results.available(data_dir) else []
+    return (found[0], gaits.Gait.from_trajectory(found[0].trajectory())) if found else None
 
 
-def run_browser(data_dir: Path = results.DATA) -> w.VBox:
-    """Pick R_b, mode and seed of a shipped run: its network, training curve and its gait, animated.
+def _seeds(data_dir: Path, rb: float, mode: str) -> list[int]:
+    """The seeds shipped for (R_b, mode)."""
+    return [r.spec.seed for r in results.runs(rb, mode, data_dir)] if (rb, mode) in results.available(data_dir) else []
 
-    The `frame` control (with a play button) steps through one stroke period.
+
+def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S") -> w.VBox:
+    """Pick R_b, scheme and seed of a shipped run: its network, training curve and gait, animated.
+
+    Starts at the best run of (rb, mode) if shipped. The `frame` control (with a play
+    button) steps through one stroke period; the seed box spans the shipped seeds.
     """
+    data_dir = Path(data_dir)
     present = results.available(data_dir)
     if not present:
         return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
+    rb, mode = (rb, mode) if (rb, mode) in present else present[0]
+    seeds = _seeds(data_dir, rb, mode)
+    best_fitness = max(float(r["best_fitness"]) for r in read_csv(data_dir / "index.csv"))
+    label = {"style": {"description_width": "initial"}}
+    controls = {
+        "R_b": w.Dropdown(options=[(f"{r:g}", r) for r in sorted({r for r, _ in present})], value=rb,
+                          description="R_b [R_f]", **label),
+        "mode": w.ToggleButtons(options=["S", "N"], value=mode, description="mode",
+                                tooltips=["symmetric: one force for both body-flagellum arms",
+                                          "non-symmetric: each arm its own force"]),
+        "seed": w.BoundedIntText(results.best_run(rb, mode, data_dir).spec.seed, min=min(seeds), max=max(seeds),
+                                 description="seed", **label),
+        "frame": w.IntSlider(0, min=0, max=_FRAMES, description=f"frame [T/{_FRAMES}]", **label),
+    }
+    play = w.Play(0, min=0, max=_FRAMES, interval=100, description="play")
+    w.jslink((play, "value"), (controls["frame"], "value"))
+    fig = Figure(figsize=(14, 4.2), facecolor="white", dpi=DPI)
+    fig.subplots_adjust(left=0.01, right=0.98, bottom=0.14, top=0.82, wspace=0.25)
+    canvas = _Canvas(fig)
+    net, curve_ax, gait_ax = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.5, 1, 1]})
+    net.axis("off")
+    curve = curve_ax.plot([], [])[0]
+    curve_ax.set_xlabel("generation")
+    curve_ax.set_ylabel("best fitness [$R_f/\\tau$]")
+    curve_ax.set_title("training", fontsize=10)
+    curve_ax.set_ylim(0, 1.05 * best_fitness)  # every shipped run fits: no rescaling per run
+    paths = [gait_ax.plot([], [], color="tab:orange", lw=0.8)[0] for _ in (1, 2)]
+    beads = [gait_ax.add_patch(Circle((0, 0), 1, fc="gold", ec="k")) for _ in range(3)]
+    gait_ax.set_aspect("equal")
+    gait_ax.set_xlabel("$x - x_1$ [$R_f$]")
+    gait_ax.set_ylabel("$y - y_1$ [$R_f$]")
+    title, gait_title = fig.text(0.5, 0.93, "", ha="center", fontsize=12), gait_ax.set_title("", fontsize=10)
+    curve_ax.set_xlim(0, int(read_csv(data_dir / "index.csv")[0]["generations"]))
+    moving = [title, gait_title, curve, *paths, *beads]
+    for r in controls["R_b"].options:  # draw every body size's background now, so that no move waits for one
+        _body_frame_limits(gait_ax, Params(R_b=r[1]))
+        canvas.render(r[1], moving)
+    shown: dict = {}
 
-    def draw(R_b: float, mode: str, seed: int, frame: int) -> plt.Figure:
-        view = _run_view(Path(data_dir), R_b, mode, seed)
+    def update(panel: _Panel) -> tuple[str, bytes]:
+        rb, mode = controls["R_b"].value, controls["mode"].value
+        available = _seeds(data_dir, rb, mode)
+        if available:
+            with panel.quiet():
+                controls["seed"].min, controls["seed"].max = min(available), max(available)
+        seed, frame = controls["seed"].value, controls["frame"].value
+        view = _run_view(data_dir, rb, mode, seed)
         if view is None:
-            fig = plt.figure(figsize=(4, 1))
-            fig.text(0.1, 0.5, f"no run R_b={R_b:g} {mode} seed {seed} in {data_dir}")
-            return fig
-        image, best, g = view
-        fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 3.8))
-        a.imshow(image)
-        a.axis("off")
-        b.plot(best, color=plotting.MODE_COLOURS[mode])
-        b.set_xlabel("generation")
-        b.set_ylabel("best fitness")
+            shown.clear()
+            net.clear()
+            net.axis("off")
+            for artist in (curve, *paths, *beads):
+                artist.set_visible(False)
+            title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
+            return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, moving)
+        run, g = view
+        for artist in (curve, *paths, *beads):
+            artist.set_visible(True)
+        if shown.get("run") != run.folder:
+            shown["run"] = run.folder
+            net.clear()
+            plotting.draw_network(net, genome_from_dict(run.best_record), load_config(mode), mode)
+            best = run.history["best"]
+            curve.set_data(np.arange(len(best)), best)
+            curve.set_color(plotting.MODE_COLOURS[mode])
+            orbit = g.body_frame[g.period()]
+            for k, line in zip((1, 2), paths):
+                line.set_data(*orbit[:, k].T)
+            for bead, r in zip(beads, run.spec.params.radii):
+                bead.set_radius(r)
+            _body_frame_limits(gait_ax, run.spec.params)
+            gait_title.set_text(f"gait: v = {Units().um_per_s(g.metrics['speed']):.1f} µm/s")
+            title.set_text(f"run {run.folder.name}: best fitness {run.best_record['fitness']:.5f} "
+                           f"(generation {run.best_record['generation']})")
         orbit = g.body_frame[g.period()]
-        shape = orbit[frame * (len(orbit) - 1) // _FRAMES]
-        for k in (1, 2):
-            c.plot(*orbit[:, k].T, color="tab:orange", lw=0.8)
-        for (x, y), r in zip(shape, Params(R_b=R_b).radii):
-            c.add_patch(plt.Circle((x, y), r, fc="gold", ec="k"))
-        c.set_aspect("equal")
-        c.set_xlabel("$x - x_1$")
-        c.set_ylabel("$y - y_1$")
-        c.set_title(f"gait: v = {Units().um_per_s(g.metrics['speed']):.1f} um/s")
-        return fig
+        for bead, xy in zip(beads, orbit[frame * (len(orbit) - 1) // _FRAMES]):
+            bead.set_center(xy)
+        return (f"showing <b>{run.folder.name}</b> (seeds {min(available)}-{max(available)} shipped); "
+                + _metrics_html(g), canvas.render(rb, [*net.patches, *net.texts, net.title, *moving]))
 
-    rbs = sorted({rb for rb, _ in present})
-    frame = w.IntSlider(0, min=0, max=_FRAMES, description="frame")
-    play = w.Play(0, min=0, max=_FRAMES, interval=60)
-    w.jslink((play, "value"), (frame, "value"))
-    controls = [
-        w.Dropdown(options=rbs, value=rbs[0], description="R_b"),
-        w.ToggleButtons(options=["S", "N"], value=present[0][1], description="mode"),
-        w.BoundedIntText(0, min=0, max=99, description="seed"),
-        frame,
-    ]
-    box = _panel(draw, controls)
-    box.children[1].children += (play,)
-    return box
+    return _Panel([[controls["R_b"], controls["mode"], controls["seed"]], [controls["frame"], play]], update,
+                  fig).box
 
 
-def flow_viewer(traj: Trajectory, half_width: float = 25.0, n: int = 80) -> w.VBox:
-    """A slider over the stroke phase showing the instantaneous flow and bead forces."""
+#: Frames of the flow viewer per stroke period, all drawn when the viewer is made.
+FLOW_FRAMES = 40
+
+#: Flow arrows longer than this many times the key arrow are shortened to it (the flow
+#: near a flagellum bead is a hundred times the far flow and would hide everything else).
+ARROW_CAP = 2.5
+
+
+def flow_viewer(traj: Trajectory, half_width: float = 25.0, n: int = 24, frames: int = FLOW_FRAMES) -> w.VBox:
+    """Play through one stroke: the instantaneous flow (arrows on an n x n grid, speed in colour) and bead forces.
+
+    Every frame is drawn at creation, so moving or playing only swaps pictures. Keep n
+    even: the grid then misses the body's centre, where the flow is singular.
+    """
     period = gaits.Gait.from_trajectory(traj)
     times = period.time[period.period()]
+    phases = np.arange(frames) / frames
+    steps = np.searchsorted(traj.time, times[0] + phases * (times[-1] - times[0]))
     grid = flows.body_grid(half_width, n)
+    fine = flows.body_grid(half_width, 4 * n)
+    u = Units()
 
-    def draw(phase: float) -> plt.Figure:
-        step = int(np.searchsorted(traj.time, times[0] + phase * (times[-1] - times[0])))
+    def flow(step: int, points: np.ndarray) -> np.ndarray:
+        return u.um_per_s(flows.flow_field(points + traj.positions[step, 0], traj.positions[step],
+                                           traj.forces[step], traj.params.radii, traj.params.eta))
+
+    speeds = [np.linalg.norm(flow(s, fine), axis=-1) for s in steps]
+    low, high = np.percentile(speeds, [2, 99.5])
+    typical = float(f"{np.median(speeds):.1g}")  # the key arrow's speed, one significant digit
+    fig = Figure(figsize=(6.4, 5.4), facecolor="white", dpi=DPI)
+    fig.subplots_adjust(left=0.12, right=0.86, bottom=0.1, top=0.88)
+    canvas = _Canvas(fig)
+    ax = fig.subplots()
+    background = ax.imshow(speeds[0], origin="lower", extent=(-half_width, half_width, -half_width, half_width),
+                           cmap="viridis", norm=LogNorm(max(low, 1e-3 * high), high))
+    fig.colorbar(background, ax=ax, label="flow speed $|u|$ [µm/s]")
+    zeros = np.zeros(grid.shape[:2])
+    arrows = ax.quiver(grid[..., 0], grid[..., 1], zeros, zeros, color="white", angles="xy", scale_units="xy",
+                       scale=typical / 1.5)
+    ax.quiverkey(arrows, 0.6, 1.04, typical, f"{typical:g} µm/s (flow)", labelpos="E",
+                 coordinates="axes", color="k", fontproperties={"size": 8})
+    beads = [ax.add_patch(Circle((0, 0), r, fc="gold", ec="k", zorder=3)) for r in traj.params.radii]
+    forces = ax.quiver(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), color="tab:red", zorder=4,
+                       angles="xy", scale_units="xy", scale=1.0)
+    ax.quiverkey(forces, 0.05, 1.04, traj.params.f_max, "$f_{max}$ (bead force)", labelpos="E",
+                 coordinates="axes", fontproperties={"size": 8})
+    ax.set_xlim(-half_width, half_width)
+    ax.set_ylim(-half_width, half_width)
+    ax.set_xlabel(f"$x - x_1$ [$R_f$] (arrows capped at {ARROW_CAP * typical:g} µm/s)")
+    ax.set_ylabel("$y - y_1$ [$R_f$]")
+    title = fig.text(0.49, 0.95, "", ha="center", fontsize=10)
+    pictures = []
+    for phase, step, speed in zip(phases, steps, speeds):
         rel = traj.positions[step] - traj.positions[step, 0]
-        u = flows.flow_field(grid + traj.positions[step, 0], traj.positions[step], traj.forces[step],
-                             traj.params.radii, traj.params.eta)
-        fig, ax = plt.subplots(figsize=(5, 5))
-        ax.streamplot(grid[0, :, 0], grid[:, 0, 1], u[..., 0], u[..., 1], color="k", density=1.0, linewidth=0.6)
-        for (x, y), r in zip(rel, traj.params.radii):
-            ax.add_patch(plt.Circle((x, y), r, fc="gold", ec="k", zorder=3))
-        ax.quiver(*rel.T, *traj.forces[step].T, zorder=4, angles="xy", scale_units="xy", scale=1.0)
-        ax.set_aspect("equal")
-        ax.set_xlabel("$x - x_1$")
-        ax.set_ylabel("$y - y_1$")
-        ax.set_title(f"phase {phase:.2f} of the stroke")
-        return fig
+        v = flow(step, grid)
+        v *= np.minimum(1, ARROW_CAP * typical / np.maximum(np.linalg.norm(v, axis=-1), 1e-300))[..., None]
+        background.set_data(speed)
+        arrows.set_UVC(v[..., 0], v[..., 1])
+        for bead, xy in zip(beads, rel):
+            bead.set_center(xy)
+        forces.set_offsets(rel)
+        forces.set_UVC(*traj.forces[step].T)
+        title.set_text(f"phase $t/T = {phase:.3f}$ of the stroke")
+        pictures.append(canvas.render(None, [background, arrows, *beads, forces, title]))
+    frame = w.IntSlider(0, min=0, max=frames - 1, description=f"frame [T/{frames}]",
+                        style={"description_width": "initial"})
+    play = w.Play(0, min=0, max=frames - 1, interval=70, description="play")
+    w.jslink((play, "value"), (frame, "value"))
 
-    return _panel(draw, [w.FloatSlider(0.0, min=0.0, max=1.0, step=0.02, description="phase")])
+    def update(_panel: _Panel) -> tuple[str, bytes]:
+        return f"phase t/T = {phases[frame.value]:.3f} of the stroke", pictures[frame.value]
+
+    return _Panel([[frame, play]], update, fig).box

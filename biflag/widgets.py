@@ -290,7 +290,7 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                                  description="seed", **label),
         "frame": w.IntSlider(0, min=0, max=_FRAMES, description=f"frame [T/{_FRAMES}]", **label),
     }
-    play = w.Play(0, min=0, max=_FRAMES, interval=100, description="play")
+    play = w.Play(0, min=0, max=_FRAMES, interval=100, repeat=True, description="play")
     w.jslink((play, "value"), (controls["frame"], "value"))
     fig = Figure(figsize=(14, 4.2), facecolor="white", dpi=DPI)
     fig.subplots_adjust(left=0.01, right=0.98, bottom=0.14, top=0.82, wspace=0.25)
@@ -426,7 +426,7 @@ def flow_viewer(traj: Trajectory, half_width: float = 25.0, n: int = 24, frames:
         pictures.append(canvas.render(None, [background, arrows, *beads, forces, title]))
     frame = w.IntSlider(0, min=0, max=frames - 1, description=f"frame [T/{frames}]",
                         style={"description_width": "initial"})
-    play = w.Play(0, min=0, max=frames - 1, interval=70, description="play")
+    play = w.Play(0, min=0, max=frames - 1, interval=70, repeat=True, description="play")
     w.jslink((play, "value"), (frame, "value"))
 
     def update(_panel: _Panel) -> tuple[str, bytes]:

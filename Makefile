@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test paper bench train sweep sweep-shipped sweep-timing sweep-rewards lab strip clean
+.PHONY: test test-browser paper bench train sweep sweep-shipped sweep-timing sweep-rewards lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,16 +23,22 @@ test: $(STAMP)
 ## make paper: run every notebook (one target each, so make -j2 works) from data/; never retrains
 paper: $(EXECUTED) REPRODUCTION.md
 
-REPRODUCTION.md: $(SOURCES) $(wildcard data/index.csv data/sweep_timing.json) $(STAMP)
+## REPRODUCTION.md shows the notebooks' figures: it copies their PNGs into docs/figures/
+REPRODUCTION.md: $(EXECUTED) $(SOURCES) $(wildcard data/index.csv data/sweep_timing.json) $(STAMP)
 	$(BIN)/python -m biflag.reproduction
 
 build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv) $(STAMP)
 	@mkdir -p $(@D)
 	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING -p explore False $< $@
 
-## make lab: JupyterLab on the notebooks, from the project's environment
+## make test-browser: the explorers in JupyterLab in headless Chromium (needs Debian's chromium, chromium-driver)
+test-browser: $(STAMP)
+	BIFLAG_BROWSER=1 $(BIN)/python -m pytest tests/test_browser.py -s
+
+## make lab: JupyterLab on the notebooks, from the project's environment (--allow-root only for root)
 lab: $(STAMP)
-	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/jupyter lab notebooks
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/jupyter lab --ServerApp.root_dir=notebooks \
+	  $(if $(filter 0,$(shell id -u)),--allow-root)
 
 ## make strip: remove outputs and papermill metadata from the notebook sources
 strip: $(STAMP)

@@ -21,6 +21,40 @@ from biflag.runfiles import RunSpec
 from biflag.storage import read_csv, read_json, write_atomic
 
 TARGET = results.DATA.parent / "REPRODUCTION.md"
+#: Where `make paper`'s notebooks write the figures (ignored), and where their PNGs are published (committed).
+FIGURES = results.DATA.parent / "figures"
+PUBLISHED = results.DATA.parent / "docs" / "figures"
+
+#: The paper's figures in its order: our file name, the paper's label, its caption (abridged), and the
+#: words of the claims (`report.paper_comparison`) that the figure shows.
+CAPTIONS = [
+    ("fig1_model", "Fig. 1", "Sketch of the 3-bead biflagellate microswimmer model: the cell body is a large bead of"
+     " radius R_b, the two flagella two smaller beads of radius R_f, moved by pairwise arm forces f_ij between arms"
+     " of length l_ij, which ensure force- and torque-free conditions.", []),
+    ("figB_training", "Fig. B (a-d)", "20 independent neuroevolution runs each: the best fitness of a population of"
+     " 100 ANNs against the generation. Dashed: the overall best fitness of the 20 S runs after 2000 generations.",
+     ["converges"]),
+    ("figB_network", "Fig. B (e)", "Example of a neural network, the fittest solution for R_b = 6 R_f. Blue arrows:"
+     " negative weights, green: positive; the thickness shows the absolute weight.", []),
+    ("fig2_performance", "Fig. 2", "(a) Stroke frequency, (b) stroke-averaged swimming speed, (c) stroke-averaged"
+     " power consumption, and (d) hydrodynamic swimming efficiency for N and S swimmers against R_b.",
+     ["stroke frequency", "swimming speed", "efficiency", "peaks", "circular"]),
+    ("figA_trajectories", "Fig. A", "(a) Trajectory of the body for R_b = 5 R_f for an N swimmer. (b) The"
+     " corresponding trajectories of the two flagella beads.", ["quasi-symmetrically"]),
+    ("fig3_arm_lengths", "Fig. 3", "Periodic arm motion of the N and S swimmers for R_b = 5 R_f: (a) l_ij(t) (N),"
+     " (b, c) the arm-length phase space, with the projections to the 2D subspaces.", ["quasi-symmetrically"]),
+    ("fig4_active_forces", "Fig. 4", "(a) The periodic arm forces f12(t) and f23(t) over f_max for N and S at"
+     " R_b = 6 R_f. (b) Their motion in force phase space.", []),
+    ("fig5_flows", "Fig. 5", "(a) Six snapshots at t_i = iT/6 of the stroke with the total bead forces and the flow's"
+     " stream lines. (b) Stroke-averaged flow. (c) Force dipole over a stroke; the crosses mark the snapshots.",
+     ["dipole"]),
+    ("fig_policy", "Fig. policy", "Quasi-optimum policies f_ij(l_ij) from RL for N and S swimmers and two body sizes;"
+     " red: extension, blue: contraction; dashed: the arm lengths' orbit in (l12, l23) (N swimmers).", []),
+    ("figcmp_circular", "Fig. cmp", "(a) Flagella paths from RL (orange) against circular paths (black) with the same"
+     " enclosed area, minimum body distance and mean flagellum distance, R_b = 6 R_f. (b) Forward distance in the"
+     " power stroke d_power and backward distance in the recovery stroke d_recov. (c) Both against R_b.",
+     ["circular"]),
+]
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -28,21 +62,28 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
 
 
-def strokes(data: Path) -> list[dict]:
-    """One row per (R_b, mode) in data/: the best run's stroke and its analytic and circular counterparts."""
+def strokes(data: Path, rbs: list[float] | None = None, evaluations: int = 480) -> list[dict]:
+    """One row per (R_b, mode) in data/ (or of `rbs`): the best run's stroke and its analytic and circular
+    counterparts: the fit (l_a, l_b, c_a, agreements) and the CMA-ES optimum (opt_l_a, ... started from the
+    S fit, `evaluations` of them)."""
     rows, optimised = [], {}
+    keys = [k for k in results.available(data) if rbs is None or k[0] in rbs]
     # S before N: the analytic optimum of each R_b starts from the fit to the S network
-    for rb, mode in sorted(results.available(data), key=lambda key: (key[0], key[1] != "S")):
+    for rb, mode in sorted(keys, key=lambda key: (key[0], key[1] != "S")):
         run = results.best_run(rb, mode, data)
         traj = run.trajectory()
         params = Params(R_b=rb)
         fit = policy_maps.fit_analytic(run.policy(), params, pos0=run.initial_positions())
         if rb not in optimised:
-            optimised[rb] = policy_maps.optimise_analytic(params, start=(fit.l_a, fit.l_b, fit.c_a)).speed
+            optimised[rb] = policy_maps.optimise_analytic(params, start=(fit.l_a, fit.l_b, fit.c_a),
+                                                          evaluations=evaluations)
+        opt = optimised[rb]
         g = gaits.Gait.from_trajectory(traj)
         rows.append({
             "rb": rb, "mode": mode, "seed": run.spec.seed, **stroke_metrics(traj), **gaits.physical(g.metrics),
-            "fitted_speed": fit.fitted_speed, "optimised_speed": optimised[rb],
+            "l_a": fit.l_a, "l_b": fit.l_b, "c_a": fit.c_a, "agreement_f12": fit.agreement_f12,
+            "agreement_f23": fit.agreement_f23, "network_speed": fit.speed, "fitted_speed": fit.fitted_speed,
+            "opt_l_a": opt.l_a, "opt_l_b": opt.l_b, "opt_c_a": opt.c_a, "optimised_speed": opt.speed,
             "circular_speed": circular.compare(traj)["circular"]["speed"], "asymmetry": max(g.symmetry.values()),
         })
     return rows
@@ -139,6 +180,34 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
     return shipped + text
 
 
+def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
+    """Copy each paper figure's PNG from `make paper`'s output into the committed folder; the names copied."""
+    copied = []
+    for name, *_ in CAPTIONS:
+        if (source / f"{name}.png").exists():
+            write_atomic(target / f"{name}.png", (source / f"{name}.png").read_bytes())
+            copied.append(name)
+    return copied
+
+
+def figures(rows: list[dict], claims: list[dict], shown: Path = PUBLISHED) -> str:
+    """Every figure of the paper as ours (the PNG in `shown`), under the paper's caption, with its numbers."""
+    lines = []
+    for name, label, caption, words in CAPTIONS:
+        lines += [f"### {label}", "", f"*The paper:* {caption}", ""]
+        picture = shown / f"{name}.png"
+        lines += [f"![{label}, ours]({picture.relative_to(TARGET.parent).as_posix()})" if picture.exists()
+                  else f"(`{name}.png` is not in `{shown.name}/`: run `make paper`)", ""]
+        about = [c for c in claims if any(word in c["claim"] for word in words)]
+        if about:
+            lines += [report.markdown(about)]
+        if name == "fig_policy" and rows:
+            ratio = [r["fitted_speed"] / r["network_speed"] for r in rows]
+            lines += [f"The analytic policy fitted to each best network swims at {min(ratio):.2f} to"
+                      f" {max(ratio):.2f} times the network's speed (table above: *v fitted*).", ""]
+    return "\n".join(lines)
+
+
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
@@ -171,6 +240,12 @@ def render(data: Path = results.DATA) -> str:
         "",
         _table(["R_b", "mode", "seed", "frequency", "speed v", "P/P0", "efficiency", "p_bar", "d_power", "d_recov",
                 "v fitted", "v optimised", "v circular", "asym"], per_run),
+        "## The paper's figures, ours",
+        "",
+        "Drawn by the notebooks (`make paper`) and copied to `docs/figures/` (PNG); the same data give the same"
+        " bytes, so a change in a figure shows in `git diff`.",
+        "",
+        figures(rows, claims),
         "## The paper's statements next to ours",
         "",
         report.markdown(claims),
@@ -191,6 +266,7 @@ def render(data: Path = results.DATA) -> str:
 
 
 def main(target: Path = TARGET, data: Path = results.DATA) -> int:
+    publish()
     write_atomic(target, render(data))
     print(f"wrote {target}")
     return 0

@@ -62,21 +62,31 @@ class _Canvas:
     def __init__(self, figure: Figure):
         self.figure, self.canvas = figure, FigureCanvasAgg(figure)
         self._backgrounds: dict = {}
+        self._still: tuple[Hashable, object] | None = None
 
-    def render(self, layout: Hashable, moving: Sequence[Artist]) -> bytes:
-        for artist in moving:
+    def render(self, layout: Hashable, moving: Sequence[Artist], still: Sequence[Artist] = (),
+               still_key: Hashable = None) -> bytes:
+        """PNG of the figure; `still` artists change only with `still_key` and are blitted once per key."""
+        for artist in (*moving, *still):
             artist.set_animated(True)
         if layout not in self._backgrounds:
             self.canvas.draw()
             self._backgrounds[layout] = self.canvas.copy_from_bbox(self.figure.bbox)
-        self.canvas.restore_region(self._backgrounds[layout])
-        for artist in moving:
-            if artist.axes is not None:
-                artist.axes.apply_aspect()
-            self.figure.draw_artist(artist)
+        if self._still is None or self._still[0] != (layout, still_key):
+            self.canvas.restore_region(self._backgrounds[layout])
+            self._draw(still)
+            self._still = (layout, still_key), self.canvas.copy_from_bbox(self.figure.bbox)
+        self.canvas.restore_region(self._still[1])
+        self._draw(moving)
         buffer = io.BytesIO()
         PIL.Image.fromarray(np.asarray(self.canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
         return buffer.getvalue()
+
+    def _draw(self, artists: Sequence[Artist]) -> None:
+        for artist in artists:
+            if artist.axes is not None:
+                artist.axes.apply_aspect()
+            self.figure.draw_artist(artist)
 
 
 class _Panel:
@@ -173,6 +183,8 @@ def policy_explorer(rb: float = 5.0, starts: Mapping[float, tuple[float, float, 
     l12 = l_b, and the stroke's speed and frequency in physical units, or why there is no stroke.
     """
     starts = {**analytic_optima([r for r in RB_STEPS if r not in (starts or {})]), **(starts or {})}
+    # on the sliders' steps: a value between steps would be snapped by the browser and sent back as a second move
+    starts = {r: (round(4 * a) / 4, round(4 * b) / 4, round(20 * c) / 20) for r, (a, b, c) in starts.items()}
     rb = min(RB_STEPS, key=lambda r: abs(r - rb))
     l_a, l_b, c_a = starts[rb]
     controls = {
@@ -261,6 +273,7 @@ def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[results.
     return (found[0], gaits.Gait.from_trajectory(found[0].trajectory())) if found else None
 
 
+@functools.lru_cache(maxsize=64)
 def _seeds(data_dir: Path, rb: float, mode: str) -> list[int]:
     """The seeds shipped for (R_b, mode)."""
     return [r.spec.seed for r in results.runs(rb, mode, data_dir)] if (rb, mode) in results.available(data_dir) else []
@@ -309,7 +322,7 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
     gait_ax.set_ylabel("$y - y_1$ [$R_f$]")
     title, gait_title = fig.text(0.5, 0.93, "", ha="center", fontsize=12), gait_ax.set_title("", fontsize=10)
     curve_ax.set_xlim(0, int(read_csv(data_dir / "index.csv")[0]["generations"]))
-    moving = [title, gait_title, curve, *paths, *beads]
+    moving = [title, gait_title, curve, *paths, *beads]  # beads last: they alone move with the frame
     for r in controls["R_b"].options:  # draw every body size's background now, so that no move waits for one
         _body_frame_limits(gait_ax, Params(R_b=r[1]))
         canvas.render(r[1], moving)
@@ -325,18 +338,20 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         view = _run_view(data_dir, rb, mode, seed)
         if view is None:
             shown.clear()
-            net.clear()
-            net.axis("off")
+            for artist in (*net.patches, *net.texts):
+                artist.remove()
+            net.set_title("")
             for artist in (curve, *paths, *beads):
                 artist.set_visible(False)
             title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
-            return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, moving)
+            return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, None)
         run, g = view
         for artist in (curve, *paths, *beads):
             artist.set_visible(True)
         if shown.get("run") != run.folder:
             shown["run"] = run.folder
-            net.clear()
+            for artist in (*net.patches, *net.texts):
+                artist.remove()
             plotting.draw_network(net, genome_from_dict(run.best_record), load_config(mode), mode)
             best = run.history["best"]
             curve.set_data(np.arange(len(best)), best)
@@ -354,7 +369,8 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         for bead, xy in zip(beads, orbit[frame * (len(orbit) - 1) // _FRAMES]):
             bead.set_center(xy)
         return (f"showing <b>{run.folder.name}</b> (seeds {min(available)}-{max(available)} shipped); "
-                + _metrics_html(g), canvas.render(rb, [*net.patches, *net.texts, net.title, *moving]))
+                + _metrics_html(g), canvas.render(rb, beads, [*net.patches, *net.texts, net.title, *moving[:-3]],
+                                                  run.folder))
 
     return _Panel([[controls["R_b"], controls["mode"], controls["seed"]], [controls["frame"], play]], update,
                   fig).box

@@ -92,3 +92,16 @@ def write_table(table: Sequence[Mapping], folder: Path, name: str) -> None:
     folder = Path(folder)
     write_csv(folder / f"{name}.csv", list(table), COLUMNS)
     write_atomic(folder / f"{name}.md", markdown(table))
+
+
+def finding(claim: str, paper: str, ours: str, agrees: bool, why: str = "") -> dict:
+    """One statement of the paper checked against ours, printed as a notebook's conclusion; `why` if it differs."""
+    print(f"{claim}: paper {paper}; ours {ours}: " + ("agrees." if agrees else f"differs. {why}".strip()))
+    return {"claim": claim, "paper": paper, "ours": ours, "agrees": agrees}
+
+
+def findings(table: Sequence[Mapping], *words: str, why: str = "") -> None:
+    """Print the claims of a `paper_comparison` table that mention any of `words`, with `why` where they differ."""
+    for c in table:
+        if any(word in c["claim"] for word in words):
+            finding(c["claim"], c["paper"], c["ours"], c["agrees"], why)

@@ -72,13 +72,15 @@ __bf.nb = () => { for (const w of window.jupyterapp.shell.widgets('main'))
   if (w.context && w.context.path === window.__bfPath && w.content && w.content.widgets) return w; return null; };
 __bf.cell = (i) => __bf.nb().content.widgets[i].node;
 __bf.control = (i, label) => [...__bf.cell(i).querySelectorAll('.widget-inline-hbox, .widget-toggle-buttons')]
-  .find(b => { const l = b.querySelector(':scope > .widget-label'); return l && l.textContent.trim().split(' ')[0] === label; }) || null;
+  .find(b => { const l = b.querySelector(':scope > .widget-label');
+                return l && l.textContent.trim().split(' ')[0] === label; }) || null;
 __bf.readout = (i, label) => { const c = __bf.control(i, label); if (!c) return null;
   const r = c.querySelector('.widget-readout, input, select, .mod-active'); if (!r) return null;
   if (r.tagName === 'SELECT') return r.options[r.selectedIndex].text;
   return r.tagName === 'INPUT' ? r.value : r.textContent.trim(); };
-__bf.transparent = (im) => { const c = document.createElement('canvas'); c.width = im.naturalWidth; c.height = im.naturalHeight;
-  const g = c.getContext('2d'); g.drawImage(im, 0, 0); const a = g.getImageData(0, 0, c.width, c.height).data; let z = 0;
+__bf.transparent = (im) => { const c = document.createElement('canvas');
+  c.width = im.naturalWidth; c.height = im.naturalHeight; const g = c.getContext('2d'); g.drawImage(im, 0, 0);
+  const a = g.getImageData(0, 0, c.width, c.height).data; let z = 0;
   for (let k = 3; k < a.length; k += 4) if (a[k] === 0) z++; return z / (a.length / 4); };
 __bf.watch = (i) => { if (__bf.loads) return; __bf.loads = []; __bf.t0 = null;
   const node = __bf.cell(i);
@@ -165,9 +167,9 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
     d.get(f"{url}/lab/workspaces/test-{name}/tree/{name}.ipynb?reset&token={token}")
     assert wait_for(lambda: d.execute_script("return !!window.jupyterapp;"), 60)
     d.execute_script("window.__bfPath = arguments[0];", f"{name}.ipynb")
-    assert wait_for(lambda: js(d, "const w = __bf.nb(); return !!(w && w.sessionContext.session && "
-                                  "w.sessionContext.session.kernel && w.sessionContext.session.kernel.status === 'idle' "
-                                  "&& w.content.widgets.length);"), 180), f"{name}: no idle kernel"
+    assert wait_for(lambda: js(d, "const w = __bf.nb(), s = w && w.sessionContext.session; return !!(s && "
+                                  "s.kernel && s.kernel.status === 'idle' && w.content.widgets.length);"), 180), \
+        f"{name}: no idle kernel"
     assert js(d, r"""
       for (const cell of __bf.nb().content.widgets) {
         if (!(cell.model.getMetadata('tags') || []).includes('parameters')) continue;
@@ -181,8 +183,10 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
     state = r"""
       const w = __bf.nb(); let pending = 0, error = null;
       w.content.widgets.forEach((cell, i) => { if (cell.model.type !== 'code') return;
-        if (cell.model.executionCount === null || cell.node.querySelector('.jp-InputPrompt').textContent.includes('*')) pending++;
-        for (const o of cell.model.outputs.toJSON()) if (o.output_type === 'error') error = o.ename + ': ' + o.evalue; });
+        const prompt = cell.node.querySelector('.jp-InputPrompt').textContent;
+        if (cell.model.executionCount === null || prompt.includes('*')) pending++;
+        for (const o of cell.model.outputs.toJSON())
+          if (o.output_type === 'error') error = o.ename + ': ' + o.evalue; });
       return {pending, error, idle: w.sessionContext.session.kernel.status === 'idle'};"""
     done = wait_for(lambda: (s := js(d, state))["idle"] and (s["error"] or not s["pending"]) and s, 900, 1.0)
     assert done and not done["error"], f"{name}: run all failed: {done}"
@@ -249,6 +253,13 @@ def play(d, index: int, seconds: float) -> dict:
 @pytest.mark.parametrize("name", sorted(MOVES))
 def test_explorer_in_jupyterlab(lab, name):
     d, url, token, work = lab
+    try:
+        check_explorer(d, url, token, work, name)
+    finally:  # one kernel at a time: the next notebook's latencies must not pay for this one's
+        js(d, "const w = __bf.nb(); return w && w.sessionContext.shutdown();")
+
+
+def check_explorer(d, url: str, token: str, work: Path, name: str) -> None:
     index = open_and_run(d, url, token, name, work / "figures")
     assert wait_for(lambda: js(d, "return __bf.cell(arguments[0]).querySelectorAll('img.widget-image').length;",
                                index), 60), f"{name}: the explorer shows no picture"

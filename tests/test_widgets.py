@@ -1,37 +1,70 @@
-"""The explorers build, draw once without a display, and redraw when a control moves."""
+"""The explorers build, draw a complete picture without a display, and redraw in place when a control moves."""
+
+import io
 
 import ipywidgets as w
+import numpy as np
+import PIL.Image
+import pytest
 
 from biflag import results, widgets
 from biflag.model import simulate
 from biflag.params import Params
 from biflag.policies import sign_policy
 
-
-def _outputs(box):
-    return [c for c in box.children if isinstance(c, w.Output)]
+# The paper's values everywhere: they stroke at R_b = 5 and not at R_b = 8 (no optimisation needed here).
+PAPER = {rb: (-5.0, 8.0, 1.5) for rb in widgets.RB_STEPS}
 
 
 def _controls(box):
-    return [c for row in box.children if isinstance(row, w.HBox) for c in row.children]
+    return {c.description.split(" ")[0]: c for row in box.children if isinstance(row, w.HBox) for c in row.children}
 
 
-def test_policy_explorer_redraws_on_a_slider():
-    box = widgets.policy_explorer()
-    out = _outputs(box)[0]
-    first = out.figure.axes[0].get_title()
-    assert "um/s" in first
-    slider = next(c for c in _controls(box) if c.description == "l_b")
-    slider.value = 9.5
-    assert out.figure.axes[0].get_title() != first
+def _opaque(png: bytes) -> bool:
+    return bool(np.asarray(PIL.Image.open(io.BytesIO(png)).convert("RGBA"))[..., 3].min() == 255)
 
 
-def test_flow_viewer_and_run_browser_draw():
+def test_policy_explorer_redraws_in_place_and_says_when_there_is_no_stroke():
+    box = widgets.policy_explorer(starts=PAPER)
+    figure, first = box.figure, box.image.value
+    assert "µm/s" in box.status.value and _opaque(first)
+    controls = _controls(box)
+    controls["l_b"].value = 9.5
+    assert box.figure is figure and box.image.value != first and _opaque(box.image.value)
+    controls["R_b"].value = 8.0  # the paper's values do not stroke there
+    assert "no stroke" in box.status.value and "1/s" not in box.status.value
+    assert controls["l_b"].value == 8.0  # a new body size starts from its own values
+
+
+def test_a_stuck_swimmer_is_no_stroke():
+    g, why = widgets._stroke(sign_policy(-5.0, 8.0, 1.5), Params(R_b=6.0), 0.1)
+    assert g is None and "fixed shape" in why
+
+
+def test_policy_explorer_starts_from_given_values():
+    box = widgets.policy_explorer(rb=6.0, starts={**PAPER, 6.0: (-6.0, 10.0, 1.5)})
+    assert [_controls(box)[k].value for k in ("l_a", "l_b", "c_a")] == [-6.0, 10.0, 1.5]
+
+
+def test_flow_viewer_precomputes_its_frames():
     traj = simulate(sign_policy(-5.0, 8.0, 1.5), Params(R_b=5.0), 6000)
-    box = widgets.flow_viewer(traj, n=20)
-    assert _outputs(box)[0].figure.axes[0].get_title() == "phase 0.00 of the stroke"
-    browser = widgets.run_browser(results.DATA)
-    if results.available():
-        assert len(_outputs(browser)[0].figure.axes) == 3
-    else:
-        assert isinstance(browser.children[0], w.Label)
+    box = widgets.flow_viewer(traj, n=12, frames=4)
+    frame = _controls(box)["frame"]
+    pictures = {box.image.value}
+    for k in range(1, 4):
+        frame.value = k
+        pictures.add(box.image.value)
+    assert len(pictures) == 4 and all(map(_opaque, pictures))
+
+
+@pytest.mark.skipif(not results.available(), reason="data/ holds no trained runs")
+def test_run_browser_names_the_run_and_spans_the_shipped_seeds():
+    box = widgets.run_browser(results.DATA)
+    controls = _controls(box)
+    seeds = [r.spec.seed for r in results.runs(controls["R_b"].value, controls["mode"].value)]
+    assert (controls["seed"].min, controls["seed"].max) == (min(seeds), max(seeds))
+    controls["seed"].value = seeds[-1]
+    assert f"seed{seeds[-1]}" in box.status.value
+    before = box.image.value
+    controls["frame"].value = 30
+    assert box.image.value != before and _opaque(box.image.value)

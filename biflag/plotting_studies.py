@@ -28,27 +28,33 @@ def _noisy(rows: Rows) -> Rows:
 
 
 def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
-    """Stroke-averaged speed under noise relative to the noise-free stroke, against kT: one panel per mode."""
+    """Fitness under noise relative to the noise-free one, against kT (one panel per mode); the fraction of
+    realizations whose beads collided below."""
     modes = sorted({m for _, m in robust}, reverse=True)
-    fig, axes = plt.subplots(1, len(modes), figsize=(5 * len(modes), 3.8), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(2, len(modes), figsize=(5 * len(modes), 5.5), sharex=True, sharey="row", squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 1]})
     cmap = plt.get_cmap("viridis")
     rbs = sorted({rb for rb, _ in robust})
-    for ax, mode in zip(axes[0], modes):
+    for col, mode in enumerate(modes):
+        ax, below = axes[0, col], axes[1, col]
         for i, rb in enumerate(rbs):
             if (rb, mode) not in robust:
                 continue
             rows = robust[(rb, mode)]
-            v0 = next(r["speed"] for r in rows if r["kT"] == 0)
+            v0 = next(r["fitness"] for r in rows if r["kT"] == 0)
             noisy = _noisy(rows)
-            ax.errorbar([r["kT"] for r in noisy], [r["speed"] / v0 for r in noisy],
-                        [r["speed_se"] / v0 for r in noisy], marker="o", ms=3, capsize=2,
-                        color=cmap(i / max(len(rbs) - 1, 1)), label=f"$R_b = {rb:g}$")
+            colour = cmap(i / max(len(rbs) - 1, 1))
+            kT = [r["kT"] for r in noisy]
+            ax.errorbar(kT, [r["fitness"] / v0 for r in noisy], [r["fitness_se"] / v0 for r in noisy], marker="o",
+                        ms=3, capsize=2, color=colour, label=f"$R_b = {rb:g}$")
+            below.plot(kT, [r["collisions"] / r["realizations"] for r in noisy], marker="o", ms=3, color=colour)
         ax.set_xscale("log")
         ax.axhline(1, color="k", lw=0.6)
         _room(ax)
-        ax.set_xlabel("$k_BT / (f_{max} R_f)$")
         ax.set_title(f"best {mode} policy (trained without noise)")
-    axes[0, 0].set_ylabel("speed / noise-free speed")
+        below.set_xlabel("$k_BT / (f_{max} R_f)$")
+    axes[0, 0].set_ylabel("fitness / noise-free fitness")
+    axes[1, 0].set_ylabel("beads collided")
     axes[0, -1].legend(fontsize=8)
     fig.tight_layout()
     return fig
@@ -76,7 +82,7 @@ def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Se
     for mode, ls in (("N", "-"), ("S", "--")):
         for kT, shade in zip(shown, np.linspace(0.35, 1.0, len(shown))):
             row = next((r for r in robust.get((rb, mode), []) if r["kT"] == kT), None)
-            if row is not None:
+            if row is not None and len(row["differences"]):
                 c.hist(row["differences"], bins, density=True, histtype="step", ls=ls,
                        color=plt.get_cmap("magma")(1 - shade), label=f"{mode}, kT = {kT:.3g}")
     c.set_xlabel("$\\Delta\\phi = \\phi_2 - \\phi_3$ (mirrored)")

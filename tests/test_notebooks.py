@@ -23,6 +23,7 @@ CASES = {
     "05_flows_and_dipoles": ({"rb": RB, "mode": "S", "rbs": [RB]}, ["fig5_flows"]),
     "06_policies": ({"rbs": [RB]}, ["fig_policy"]),
     "07_circular_comparison": ({"rbs": [RB], "shown": RB}, ["figcmp_circular"]),
+    "08_noise": ({"rbs": [RB], "sync_rb": RB, "trained_rbs": [RB]}, ["fig_noise_speed", "fig_noise_synchrony"]),
 }
 
 

@@ -25,7 +25,6 @@ import numpy as np
 
 from biflag import results, rewards
 from biflag.analysis.policy_maps import fit_analytic
-from biflag.metrics import fitness
 from biflag.model import Collision, population_integrals, simulate
 from biflag.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
 from biflag.policies import Policy
@@ -106,7 +105,10 @@ def synchrony(traj: Trajectory, period_steps: int, transient: int = TRANSIENT) -
 
 
 def _mean_se(values: list[float]) -> tuple[float, float]:
+    """Mean and standard error (NaN for no values, error 0 for one)."""
     x = np.asarray(values, dtype=float)
+    if not len(x):
+        return float("nan"), float("nan")
     return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
 
 
@@ -116,21 +118,24 @@ def robustness(
 ) -> list[dict]:
     """The policy from pos0 under each kT: one row per kT with means and standard errors over realizations.
 
-    fitness: the training fitness over the first 10^4 steps; speed: x1's mean velocity
-    after the transient; frequency, locking and slips_per_stroke from `synchrony`
-    (the stroke period for the frame comes from the noise-free stroke); differences:
-    the phase differences of all realizations pooled (for histograms); collisions: the
-    realizations in which two beads touched (`model.Collision`), left out of the means.
+    fitness: the training fitness over the first 10^4 steps, of every realization (one
+    whose beads touch stops there: `model.Collision`, counted in collisions);
+    speed (x1's mean velocity after the transient), frequency, locking and
+    slips_per_stroke (`synchrony`; the frame's period is the noise-free stroke's) over
+    the realizations that ran all `steps` without a collision (NaN if none did);
+    differences: their phase differences, pooled (for histograms).
     """
     quiet = simulate(policy, replace(params, kT=0.0), steps, pos0)
     period_steps = max(int(round(1 / synchrony(quiet, 200, transient)["frequency"] / params.dt)), 1)
     kicks = evaluation_kicks(realizations, steps)
     rows = []
     for kT in kTs:
-        noisy = replace(params, kT=kT)
-        samples = {"fitness": [], "speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
-        differences, collisions = [], 0
-        for r in range(realizations if kT else 1):
+        noisy, n = replace(params, kT=kT), realizations if kT else 1
+        window = population_integrals([policy] * n, noisy, pos0, TRAINING_STEPS, kicks=kicks[:n] if kT else None,
+                                      realization=np.arange(n) if kT else None)
+        samples = {"speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
+        differences, collisions = [np.zeros(0)], 0
+        for r in range(n):
             try:
                 traj = simulate(policy, noisy, steps, pos0, kicks=kicks[r] if kT else None)
             except Collision:
@@ -138,13 +143,12 @@ def robustness(
                 continue
             s = synchrony(traj, period_steps, transient)
             x = traj.positions[:, 0, 0]
-            samples["fitness"].append(fitness(traj))
             samples["speed"].append((x[-1] - x[transient]) / ((steps - transient) * params.dt))
             for key in ("frequency", "locking", "slips_per_stroke"):
                 samples[key].append(s[key])
             differences.append(s["difference"])
-        row = {"kT": kT, "realizations": len(samples["speed"]), "collisions": collisions,
-               "differences": np.concatenate(differences)}
+        row = {"kT": kT, "realizations": n, "collisions": collisions, "differences": np.concatenate(differences)}
+        row["fitness"], row["fitness_se"] = _mean_se(list(rewards.fitness("speed", window)))
         for key, values in samples.items():
             row[key], row[f"{key}_se"] = _mean_se(values)
         rows.append(row)
@@ -152,9 +156,9 @@ def robustness(
 
 
 def sync_lost(rows: list[dict], max_slips: float = 0.01, min_locking: float = 0.5) -> float | None:
-    """The lowest kT at which synchrony is lost (more than max_slips slips per stroke, or locking below
-    min_locking); None if it holds at every level."""
-    lost = [r["kT"] for r in rows if r["slips_per_stroke"] > max_slips or r["locking"] < min_locking]
+    """The lowest kT at which synchrony is lost (more than max_slips slips per stroke, locking below
+    min_locking, or no realization left without a collision); None if it holds at every level."""
+    lost = [r["kT"] for r in rows if not (r["slips_per_stroke"] <= max_slips and r["locking"] >= min_locking)]
     return min(lost) if lost else None
 
 

@@ -1,0 +1,64 @@
+"""The noise study's analysis: phases, slips, robustness rows, paired comparisons."""
+
+import numpy as np
+import pytest
+
+from biflag.analysis import noise
+from biflag.params import Params
+from biflag.policies import sign_policy
+from biflag.trajectory import Trajectory
+
+P = Params(R_b=5.0)
+SIGN = sign_policy(-5.0, 8.0, 1.5)
+
+
+def _circling(steps: int, f2: float, f3: float) -> Trajectory:
+    """Body fixed at the origin; beads 2 and 3 circle about mirror-image centres at frequencies f2 and f3."""
+    t = np.arange(steps + 1) * P.dt
+    pos = np.zeros((steps + 1, 3, 2))
+    pos[:, 1] = np.stack([10 + np.cos(2 * np.pi * f2 * t), 3 + np.sin(2 * np.pi * f2 * t)], axis=1)
+    pos[:, 2] = np.stack([10 + np.cos(2 * np.pi * f3 * t), -3 - np.sin(2 * np.pi * f3 * t)], axis=1)
+    zeros = np.zeros((steps, 3, 2))
+    return Trajectory(P, pos, zeros, zeros, np.zeros((steps, 3)))
+
+
+def test_mirror_synchronous_beads_are_locked_and_the_frequency_is_found():
+    s = noise.synchrony(_circling(20_000, 0.02, 0.02), period_steps=500, transient=0)
+    assert s["frequency"] == pytest.approx(0.02, rel=1e-3)
+    assert s["locking"] == pytest.approx(1.0, abs=1e-9) and s["slips_per_stroke"] == 0
+
+
+def test_detuned_beads_slip_once_per_beat():
+    """Frequencies 0.020 and 0.021: the difference gains a turn every 1/0.001 time units."""
+    traj = _circling(40_000, 0.020, 0.021)
+    s = noise.synchrony(traj, period_steps=500, transient=0)
+    beats = 0.001 * 40_000 * P.dt
+    assert abs(s["slips_per_stroke"] * 0.0205 * 40_000 * P.dt - beats) <= 1  # slips counted = beats, +-1 at the ends
+    assert s["locking"] < 0.5
+
+
+def test_jitter_about_half_a_turn_is_no_slip():
+    rng = np.random.default_rng(0)
+    jitter = 2 * np.pi * (0.5 + 0.05 * rng.standard_normal(5000))  # within 0.5 +- 0.2 turns (4 sigma)
+    assert np.sum(np.diff(np.round(jitter / (2 * np.pi))) != 0) > 100  # plain rounding would count these
+    assert noise.count_slips(jitter) == 0
+    assert noise.count_slips(np.linspace(0, 2 * np.pi * 3, 5000)) == 3
+
+
+def test_robustness_rows_at_zero_and_tiny_noise_agree():
+    rows = noise.robustness(SIGN, P, P.initial_positions(), kTs=(0.0, 1e-9), realizations=4)
+    quiet, tiny = rows
+    assert quiet["realizations"] == 1 and quiet["fitness_se"] == 0.0
+    assert tiny["realizations"] == 4 and tiny["collisions"] == 0
+    # the sign policy's switching amplifies a 1e-9 perturbation to ~1e-3 of the speed (a shifted phase), no more
+    assert tiny["fitness"] == pytest.approx(quiet["fitness"], rel=5e-3)
+    assert tiny["speed"] == pytest.approx(quiet["speed"], rel=5e-3)
+    assert quiet["locking"] == pytest.approx(1.0, abs=1e-3)  # the sign policy beats mirror-symmetrically
+
+
+def test_head_to_head_pairs_realizations():
+    """A policy against itself: identical fitness in every realization, so the paired difference is exactly 0."""
+    fits = noise.head_to_head({"a": (SIGN, P.initial_positions()), "b": (SIGN, P.initial_positions())},
+                              Params(R_b=5.0, kT=1e-3), realizations=6)
+    assert np.array_equal(fits["a"], fits["b"]) and np.std(fits["a"]) > 0
+    assert noise.paired_difference(fits["a"], fits["b"]) == (0.0, 0.0)

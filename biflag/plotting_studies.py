@@ -120,3 +120,98 @@ def fig_noise_training(comparisons: Rows) -> Figure:
     axes[1, 0].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return fig
+
+
+#: Efficiencies the paper sets its own beside: its largest (~0.3 %) and Tam & Hosoi's optimised breast strokes (0.8 %).
+PAPER_EFFICIENCY, TAM_HOSOI_EFFICIENCY = 0.003, 0.008
+
+
+def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
+    """Efficiency, speed, P/P0 and frequency against R_b: efficiency-trained S networks, the speed-trained ones,
+    and the analytic policy optimised for efficiency."""
+    keys = (("efficiency", "efficiency"), ("speed", "speed $v$"), ("power_ratio", "$P/P_0$"),
+            ("frequency", "stroke frequency"))
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    s_rows = sorted((r for r in rows if r["mode"] == "S" and "speed" in r), key=lambda r: r["rb"])
+    for ax, (key, label) in zip(axes, keys):
+        scale = 100 if key == "efficiency" else 1
+        ax.plot([r["rb"] for r in s_rows], [scale * r[key] for r in s_rows], "o-", color=MODE_COLOURS["S"],
+                label="trained for efficiency")
+        ax.plot([r["rb"] for r in s_rows], [scale * r[f"speed_trained_{key}"] for r in s_rows], "o--", color="0.4",
+                label="trained for speed (the paper's)")
+        ok = sorted((r for r in analytic if key in r), key=lambda r: r["rb"])
+        ax.plot([r["rb"] for r in ok], [scale * r[key] for r in ok], "s:", color="k", mfc="none",
+                label="analytic policy, CMA-ES for efficiency")
+        ax.set_xlabel("$R_b / R_f$")
+        ax.set_ylabel(label + (" (%)" if key == "efficiency" else ""))
+    for level, text in ((PAPER_EFFICIENCY, "paper, up to ~0.3 %"), (TAM_HOSOI_EFFICIENCY, "Tam & Hosoi, 0.8 %")):
+        axes[0].axhline(100 * level, color="tab:red", lw=0.8, ls="-." if level == TAM_HOSOI_EFFICIENCY else ":")
+        axes[0].annotate(text, (0.02, 100 * level), xycoords=("axes fraction", "data"), fontsize=7, color="tab:red",
+                         va="bottom")
+    axes[0].legend(fontsize=7, loc="center right")
+    fig.tight_layout()
+    return fig
+
+
+def fig_orbits(gaits: Mapping[str, object]) -> Figure:
+    """The (l12, l23) arm orbit and the (f12, f23) force orbit of one period, for each labelled gait."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for (label, g), colour in zip(gaits.items(), ("tab:orange", "0.3", "tab:green", "tab:purple")):
+        a.plot(g.arm_orbit[:, 0], g.arm_orbit[:, 2], color=colour, label=label)
+        b.plot(g.force_orbit[:, 0], g.force_orbit[:, 2], color=colour, label=label)
+    a.set_xlabel("$l_{12}$")
+    a.set_ylabel("$l_{23}$")
+    b.set_xlabel("$f^a_{12}$")
+    b.set_ylabel("$f^a_{23}$")
+    a.set_title("arm orbit (one period)")
+    b.set_title("force orbit")
+    a.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_dipole_front(fronts: Mapping[float, Rows], pushers: Mapping[float, Mapping[str, float]]) -> Figure:
+    """Speed against the mean force dipole p_bar: the strokes trained under each bound (arrows from the bound to
+    the stroke's p_bar), the analytic family's optimum under the same bound, and the unconstrained pusher."""
+    fig, axes = plt.subplots(1, len(fronts), figsize=(5.5 * len(fronts), 4), squeeze=False)
+    for ax, (rb, rows) in zip(axes[0], sorted(fronts.items())):
+        ok = [r for r in rows if r.get("speed") is not None]
+        ax.plot([r["dipole_mean"] for r in ok], [r["speed"] for r in ok], "o-", color=MODE_COLOURS["S"],
+                label="networks, trained with $\\bar p \\leq X$")
+        for r in ok:
+            ax.annotate(f"X={r['dipole_max']:g}", (r["dipole_mean"], r["speed"]), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
+        an = [r for r in rows if r.get("analytic_speed") is not None]
+        ax.plot([r["analytic_dipole_mean"] for r in an], [r["analytic_speed"] for r in an], "s:", color="k",
+                mfc="none", label="analytic policy, CMA-ES, same bound")
+        if rb in pushers:
+            ax.plot(pushers[rb]["dipole_mean"], pushers[rb]["speed"], "*", ms=12, color="tab:red",
+                    label="trained for speed (pusher)")
+        ax.axvline(0, color="0.5", lw=0.8)
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.annotate("puller", (0.03, 0.95), xycoords="axes fraction", fontsize=8, color="0.4")
+        ax.annotate("pusher", (0.85, 0.95), xycoords="axes fraction", fontsize=8, color="0.4")
+        ax.set_xlabel("stroke-averaged force dipole $\\bar p$")
+        ax.set_ylabel("speed $v$")
+        ax.set_title(f"$R_b = {rb:g}$, S")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig_averaged_flows(flows: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Figure:
+    """Stroke-averaged flow (fig. 5b style) of each labelled stroke: (grid (n, n, 2), flow (n, n, 2), radii)."""
+    fig, axes = plt.subplots(1, len(flows), figsize=(5 * len(flows), 4.6), squeeze=False)
+    for ax, (label, (grid, u, radii)) in zip(axes[0], flows.items()):
+        speed = np.linalg.norm(u, axis=-1)
+        mesh = ax.pcolormesh(grid[0, :, 0], grid[:, 0, 1], np.log10(speed + 1e-12), cmap="Greys", shading="auto")
+        ax.streamplot(grid[0, :, 0], grid[:, 0, 1], u[..., 0], u[..., 1], color="tab:blue", density=1.1,
+                      linewidth=0.6)
+        ax.add_patch(plt.Circle((0, 0), radii[0], fc="gold", ec="k", zorder=3))
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("$x - x_1$")
+        fig.colorbar(mesh, ax=ax, shrink=0.7, label="log$_{10}$ |u|")
+    axes[0, 0].set_ylabel("$y - y_1$")
+    fig.tight_layout()
+    return fig

@@ -57,6 +57,20 @@ CAPTIONS = [
 ]
 
 
+#: The figures of the studies beyond the paper (notebooks 08, 09), published like the paper's.
+STUDY_FIGURES = [
+    ("fig_noise_speed", "Thermal noise: the noise-free policies under noise", "Training fitness under thermal"
+     " noise over the noise-free one, mean and standard error over the realizations (a swimmer whose beads touch"
+     " stops there); below, the fraction of realizations in which two beads touched."),
+    ("fig_noise_synchrony", "Thermal noise: synchrony", "Phase locking |<exp(i dphi)>| of the two flagella and"
+     " their phase slips per stroke against kT (realizations without a collision), and the distribution of the"
+     " phase difference."),
+    ("fig_noise_training", "Thermal noise: trained under noise", "Top: fitness under noise of the policy trained"
+     " at that kT against the noise-free policy, in the same realizations. Bottom: the analytic policy fitted to"
+     " each."),
+]
+
+
 def _table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
@@ -181,9 +195,10 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
 
 
 def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
-    """Copy each paper figure's PNG from `make paper`'s output into the committed folder; the names copied."""
+    """Copy each figure's PNG (the paper's and the studies') from `make paper`'s output into the committed folder;
+    the names copied."""
     copied = []
-    for name, *_ in CAPTIONS:
+    for name, *_ in CAPTIONS + STUDY_FIGURES:
         if (source / f"{name}.png").exists():
             write_atomic(target / f"{name}.png", (source / f"{name}.png").read_bytes())
             copied.append(name)
@@ -194,10 +209,7 @@ def figures(rows: list[dict], claims: list[dict], shown: Path = PUBLISHED) -> st
     """Every figure of the paper as ours (the PNG in `shown`), under the paper's caption, with its numbers."""
     lines = []
     for name, label, caption, words in CAPTIONS:
-        lines += [f"### {label}", "", f"*The paper:* {caption}", ""]
-        picture = shown / f"{name}.png"
-        lines += [f"![{label}, ours]({picture.relative_to(TARGET.parent).as_posix()})" if picture.exists()
-                  else f"(`{name}.png` is not in `{shown.name}/`: run `make paper`)", ""]
+        lines += [f"### {label}", "", f"*The paper:* {caption}", "", _picture(name, f"{label}, ours", shown), ""]
         about = [c for c in claims if any(word in c["claim"] for word in words)]
         if about:
             lines += [report.markdown(about)]
@@ -205,6 +217,51 @@ def figures(rows: list[dict], claims: list[dict], shown: Path = PUBLISHED) -> st
             ratio = [r["fitted_speed"] / r["network_speed"] for r in rows]
             lines += [f"The analytic policy fitted to each best network swims at {min(ratio):.2f} to"
                       f" {max(ratio):.2f} times the network's speed (table above: *v fitted*).", ""]
+    return "\n".join(lines)
+
+
+def _picture(name: str, label: str, shown: Path = PUBLISHED) -> str:
+    picture = shown / f"{name}.png"
+    return (f"![{label}]({picture.relative_to(TARGET.parent).as_posix()})" if picture.exists()
+            else f"(`{name}.png` is not in `{shown.name}/`: run `make paper`)")
+
+
+def noise_study(tables: Path = FIGURES) -> str:
+    """The section on thermal noise, from the tables notebook 08 writes (`make paper`)."""
+    robust_file, trained_file = tables / "noise_robustness.csv", tables / "noise_training.csv"
+    if not robust_file.exists():
+        return f"(`{robust_file.name}` is not in `{tables.name}/`: run `make paper`)\n"
+    rows = read_csv(robust_file)
+    lines = ["Each best noise-free policy under thermal noise, kT in units of f_max R_f (300 K = 4.1e-4),"
+             f" {rows[1]['realizations']} realizations per level: the training fitness relative to the noise-free"
+             " one, and the first level at which beads touch.", ""]
+    u, table = Units(), []
+    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
+        own = sorted((r for r in rows if (float(r["rb"]), r["mode"]) == (rb, mode)), key=lambda r: float(r["kT"]))
+        f0 = float(own[0]["fitness"])
+        room = own[1]
+        hit = next((r for r in own if int(r["collisions"])), None)
+        locked = [r for r in own[1:] if int(r["collisions"]) < int(r["realizations"])]
+        table.append([f"{rb:g}", mode, f"{float(room['fitness']) / f0:.3f} +- {float(room['fitness_se']) / f0:.3f}",
+                      f"{float(hit['kT']):.3g} ({u.kelvin(float(hit['kT'])):.0f} K): {hit['collisions']} of "
+                      f"{hit['realizations']}" if hit else "none",
+                      f"{min(float(r['locking']) for r in locked):.3f}" if locked else "-",
+                      f"{max(float(r['slips_per_stroke']) for r in locked):.3f}" if locked else "-"])
+    lines += [_table(["R_b", "mode", "fitness at 300 K", "beads first touch at kT", "lowest locking",
+                      "most slips per stroke"], table)]
+    for name, label, caption in STUDY_FIGURES:
+        if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
+            lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
+    if trained_file.exists():
+        lines += ["Trained under noise, against the noise-free policy in the same realizations (paired):", ""]
+        lines += [_table(["R_b", "mode", "kT", "runs", "trained under noise", "noise-free policy", "gain"],
+                         [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
+                           f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
+                           f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
+                           f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"] for r in read_csv(trained_file)])]
+    else:
+        lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
+                  " `python -m biflag.results runs/noise data/noise`).", ""]
     return "\n".join(lines)
 
 
@@ -261,6 +318,10 @@ def render(data: Path = results.DATA) -> str:
         "## Cost",
         "",
         cost(index, timing, reproduced(timing["runs"], data) if timing else 0),
+        "",
+        "## Beyond the paper: thermal noise",
+        "",
+        noise_study(),
         "",
     ])
 

@@ -14,7 +14,7 @@ RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
 def test_data_is_plain_json_and_csv_within_budget():
     files = [p for p in results.DATA.rglob("*") if p.is_file()]
     assert {p.suffix for p in files} <= {".json", ".csv", ".ini"}
-    assert sum(p.stat().st_size for p in files) < 30 * 2**20
+    assert sum(p.stat().st_size for p in files) < 60 * 2**20  # the paper's runs and the studies'
 
 
 def test_index_lists_every_run():

@@ -24,6 +24,7 @@ CASES = {
     "06_policies": ({"rbs": [RB]}, ["fig_policy"]),
     "07_circular_comparison": ({"rbs": [RB], "shown": RB}, ["figcmp_circular"]),
     "08_noise": ({"rbs": [RB], "sync_rb": RB, "trained_rbs": [RB]}, ["fig_noise_speed", "fig_noise_synchrony"]),
+    "09_rewards": ({"rbs": [RB], "front_rbs": [RB]}, []),  # its figures need data/rewards/, which may be empty
 }
 
 

@@ -1,0 +1,94 @@
+"""Rewards beyond speed (notebook 09): efficiency-trained strokes, and the speed cost of a bound on the dipole.
+
+* `stroke_rows`: the best run's stroke metrics for each (R_b, mode) and reward, the
+  paper's speed-trained runs beside the others.
+* `analytic_optimum`: the paper's analytic (sign) policy optimised with CMA-ES for a
+  reward, as a check of NEAT: a network, which can use forces below f_max, should do
+  at least as well.
+* `dipole_front`: for each bound X on the mean force dipole, the fastest stroke that
+  keeps p_bar <= X, from the trained runs and from the analytic family.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from biflag import results
+from biflag.analysis.policy_maps import optimise_analytic
+from biflag.metrics import stroke_metrics
+from biflag.model import simulate
+from biflag.params import ANALYSIS_STEPS, Params
+from biflag.storage import read_csv
+
+
+def trained(data: Path, reward: str) -> list[tuple[float, str, dict[str, float]]]:
+    """(R_b, mode, reward_args) of every group of runs of `reward` in data/ (from its index and run specs)."""
+    index = Path(data) / "index.csv"
+    keys = {(float(r["rb"]), r["mode"]) for r in (read_csv(index) if index.exists() else []) if r["reward"] == reward}
+    groups = {}
+    for rb, mode in sorted(keys):
+        for run in results.runs(rb, mode, data, reward=reward):
+            groups[(rb, mode, tuple(sorted(run.spec.reward_args.items())))] = None
+    return [(rb, mode, dict(args)) for rb, mode, args in groups]
+
+
+def _metrics(run: results.Run) -> dict:
+    try:
+        return stroke_metrics(run.trajectory())
+    except ValueError:  # no periodic stroke
+        return {}
+
+
+def stroke_rows(data: Path, reward: str, quiet_data: Path = results.DATA) -> list[dict]:
+    """Per (R_b, mode, reward_args) trained for `reward`: the best run's stroke metrics and the speed-trained's."""
+    rows = []
+    for rb, mode, args in trained(data, reward):
+        best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
+        rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": best.spec.seed,
+                     "runs": len(results.runs(rb, mode, data, reward=reward, reward_args=args)),
+                     "fitness": best.best_record["fitness"], **_metrics(best),
+                     **{f"speed_trained_{k}": v for k, v in _metrics(results.best_run(rb, mode, quiet_data)).items()
+                        if k in ("speed", "efficiency", "power_ratio", "frequency", "dipole_mean")}})
+    return rows
+
+
+def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | None = None,
+                     start: tuple[float, float, float] = (-5.0, 8.0, 1.5), evaluations: int = 480) -> dict:
+    """The sign policy optimised for `reward` by CMA-ES from `start`, and its stroke metrics (13 000 steps)."""
+    params = Params(R_b=rb)
+    best = optimise_analytic(params, start, evaluations, reward=reward, reward_args=reward_args)
+    try:
+        m = stroke_metrics(simulate(best.policy, params, ANALYSIS_STEPS))
+    except ValueError:
+        m = {}
+    return {"rb": rb, "reward": reward, **(reward_args or {}), "l_a": best.l_a, "l_b": best.l_b, "c_a": best.c_a,
+            "fitness": best.fitness, **m}
+
+
+def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
+                 start: tuple[float, float, float] = (-5.0, 8.0, 1.5)) -> list[dict]:
+    """For each dipole bound trained at R_b: the best run's stroke (speed, p_bar) and the analytic family's optimum."""
+    rows = []
+    for r_b, m, args in trained(data, "speed-dipole"):
+        if (r_b, m) != (rb, mode):
+            continue
+        best = results.best_run(rb, mode, data, reward="speed-dipole", reward_args=args)
+        analytic = analytic_optimum(rb, "speed-dipole", args, start, evaluations)
+        rows.append({"rb": rb, "mode": mode, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
+                     **{k: v for k, v in _metrics(best).items() if k in ("speed", "dipole_mean", "efficiency")},
+                     "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean")})
+    return sorted(rows, key=lambda r: -r["dipole_max"])
+
+
+def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S") -> results.Run | None:
+    """The speed-dipole run whose stroke swims fastest forward with p_bar < 0, None if there is none."""
+    best, best_speed = None, 0.0
+    for rb, m, args in trained(data, "speed-dipole"):
+        if rb not in rbs or m != mode:
+            continue
+        for run in results.runs(rb, mode, data, reward="speed-dipole", reward_args=args):
+            metrics = _metrics(run)
+            if metrics and metrics["dipole_mean"] < 0 and metrics["speed"] > best_speed:
+                best, best_speed = run, metrics["speed"]
+    return best

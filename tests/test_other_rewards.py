@@ -1,0 +1,31 @@
+"""The rewards study's analysis: grouping of shipped runs, the analytic optimum for a reward."""
+
+import pytest
+
+from biflag import results, rewards
+from biflag.analysis import other_rewards
+from biflag.metrics import stroke_metrics
+from biflag.model import population_integrals
+from biflag.params import Params
+from biflag.policies import sign_policy
+
+STUDY = results.DATA / "rewards"
+
+
+def test_analytic_optimum_for_efficiency_is_no_worse_than_its_start_and_reports_the_stroke():
+    start, p = (-5.0, 8.0, 1.5), Params(R_b=5.0)
+    best = other_rewards.analytic_optimum(5.0, "efficiency", start=start, evaluations=32)
+    at_start = rewards.fitness("efficiency", population_integrals([sign_policy(*start)], p, p.initial_positions(),
+                                                                  10_000))[0]
+    assert best["fitness"] >= at_start
+    assert 0 < best["efficiency"] < 0.01 and best["speed"] > 0.003
+
+
+@pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")
+def test_stroke_rows_put_the_speed_trained_best_beside_the_efficiency_trained_best():
+    for r in other_rewards.stroke_rows(STUDY, "efficiency"):
+        trained = results.best_run(r["rb"], r["mode"], STUDY, reward="efficiency")
+        assert r["seed"] == trained.spec.seed and r["min_speed"] == 0.003 and r["reward"] == "efficiency"
+        assert r["efficiency"] == stroke_metrics(trained.trajectory())["efficiency"]
+        quiet = stroke_metrics(results.best_run(r["rb"], r["mode"]).trajectory())
+        assert r["speed_trained_efficiency"] == quiet["efficiency"] != r["efficiency"]

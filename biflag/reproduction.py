@@ -68,6 +68,16 @@ STUDY_FIGURES = [
     ("fig_noise_training", "Thermal noise: trained under noise", "Top: fitness under noise of the policy trained"
      " at that kT against the noise-free policy, in the same realizations. Bottom: the analytic policy fitted to"
      " each."),
+    ("fig_rewards_efficiency", "Other rewards: efficiency", "Efficiency, speed, P/P0 and frequency of the best"
+     " efficiency-trained S network, the paper's speed-trained one and the analytic policy optimised for"
+     " efficiency (CMA-ES); the paper's ~0.3 % and Tam & Hosoi's 0.8 % marked."),
+    ("fig_rewards_orbits", "Other rewards: orbits", "Arm and force orbits of the efficiency-trained and the"
+     " speed-trained stroke."),
+    ("fig_rewards_dipole_front", "Other rewards: pusher or puller", "Speed against the mean force dipole of the"
+     " strokes trained under a bound X on it, the analytic family's optimum under the same bound, and the"
+     " speed-trained pusher."),
+    ("fig_rewards_puller_flow", "Other rewards: the puller's flow", "Stroke-averaged flow of the fastest puller"
+     " next to the speed-trained pusher's."),
 ]
 
 
@@ -265,6 +275,38 @@ def noise_study(tables: Path = FIGURES) -> str:
     return "\n".join(lines)
 
 
+def rewards_study(tables: Path = FIGURES) -> str:
+    """The section on other rewards, from the tables notebook 09 writes (`make paper`)."""
+    efficiency, front = tables / "rewards_efficiency.csv", tables / "rewards_dipole_front.csv"
+    if not efficiency.exists() and not front.exists():
+        return ("No runs trained for other rewards are shipped yet (`make sweep-rewards`, then"
+                " `python -m biflag.results runs/rewards data/rewards`), or `make paper` has not run.\n")
+    lines = []
+    if efficiency.exists():
+        rows = read_csv(efficiency)
+        lines += ["Best efficiency-trained network of each body size against the paper's speed-trained one"
+                  " (stroke metrics after the transient). The paper: up to ~0.3 %; Tam & Hosoi: up to 0.8 %.", ""]
+        lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "speed",
+                          "speed-trained speed", "P/P0", "p_bar"],
+                         [[f"{float(r['rb']):g}", r["mode"], r["runs"], f"{100 * float(r['efficiency']):.3f} %",
+                           f"{100 * float(r['speed_trained_efficiency']):.3f} %", f"{float(r['speed']):.5f}",
+                           f"{float(r['speed_trained_speed']):.5f}", f"{float(r['power_ratio']):.3f}",
+                           f"{float(r['dipole_mean']):+.2f}"] for r in rows if r.get("efficiency")])]
+    if front.exists():
+        rows = read_csv(front)
+        lines += ["Strokes trained for speed under a bound X on the mean force dipole (best run per bound), and the"
+                  " analytic family's optimum under the same bound:", ""]
+        lines += [_table(["R_b", "X", "p_bar", "speed", "analytic p_bar", "analytic speed"],
+                         [[f"{float(r['rb']):g}", f"{float(r['dipole_max']):g}", *(
+                             f"{float(r[k]):{'+.2f' if 'dipole' in k else '.5f'}}" if r.get(k) else "no stroke"
+                             for k in ("dipole_mean", "speed", "analytic_dipole_mean", "analytic_speed"))]
+                          for r in rows])]
+    for name, label, caption in STUDY_FIGURES:
+        if name.startswith("fig_rewards") and (FIGURES / f"{name}.png").exists():
+            lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
+    return "\n".join(lines)
+
+
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
@@ -322,6 +364,10 @@ def render(data: Path = results.DATA) -> str:
         "## Beyond the paper: thermal noise",
         "",
         noise_study(),
+        "",
+        "## Beyond the paper: other rewards",
+        "",
+        rewards_study(),
         "",
     ])
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -49,7 +50,12 @@ def _policy_from_args(args: argparse.Namespace):
 def _simulate(args: argparse.Namespace) -> None:
     from biflag.metrics import stroke_metrics
     from biflag.model import simulate
+    from biflag.runfiles import MAX_STEPS
 
+    if not (math.isfinite(args.jitter) and args.jitter >= 0):
+        raise ValueError(f"--jitter must be a finite non-negative number, got {args.jitter}")
+    if args.steps > MAX_STEPS:
+        raise ValueError(f"--steps must be at most {MAX_STEPS} (every step is recorded), got {args.steps}")
     policy = _policy_from_args(args)
     params = Params(R_b=5.0 if args.rb is None else args.rb)
     traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
@@ -76,9 +82,16 @@ def _simulate(args: argparse.Namespace) -> None:
 
 
 def _circular(args: argparse.Namespace) -> None:
+    import numpy as np
+
     from biflag.analysis.circular import circular_stroke
 
-    result = circular_stroke(args.rb, args.radius, tuple(args.center), args.period)
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        try:
+            result = circular_stroke(args.rb, args.radius, tuple(args.center), args.period)
+        except FloatingPointError as exc:
+            raise ValueError(f"this stroke leaves the floating-point range ({exc}): give a circle near the body "
+                             "and a moderate period") from exc
     if args.json:
         print(json.dumps(result))
         return
@@ -103,23 +116,40 @@ def _run_fields(args: argparse.Namespace) -> dict:
                 reward=args.reward, reward_args=reward_args)
 
 
+def _check_out(out: str) -> Path:
+    """--out as a folder that exists and can be written into (ValueError otherwise)."""
+    from biflag.storage import check_writable_folder
+
+    if not out.strip():
+        raise ValueError("--out must name a folder")
+    check_writable_folder(Path(out), "--out")
+    return Path(out)
+
+
 def _train(args: argparse.Namespace) -> None:
     from biflag.runfiles import RunSpec
     from biflag.training import train
 
     spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, **_run_fields(args))
+    _check_out(args.out)
     folder = train(spec, Path(args.out), resume=args.resume, threads=args.threads)
     print(folder)
 
 
 def _sweep(args: argparse.Namespace) -> None:
     from biflag.runfiles import summary_table
+    from biflag.storage import check_writable_folder
     from biflag.sweep import connect, record_timing, run_sweep, sweep_specs
 
     specs = sweep_specs(args.rb, args.mode, args.seeds, **_run_fields(args))
+    _check_out(args.out)
     started = [s.name for s in specs if (Path(args.out) / s.name).exists()]
     if args.record and started:
         raise ValueError(f"--record times a sweep from scratch, but {args.out} already holds {started[0]}")
+    if args.record:
+        if args.record.is_dir() or not args.record.name:
+            raise ValueError(f"--record {args.record}: a folder, not a file")
+        check_writable_folder(args.record.parent, "--record")
     t0 = time.perf_counter()
     with connect(args.scheduler) as client:
         rows = run_sweep(specs, Path(args.out), client)
@@ -202,14 +232,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from biflag.storage import describe_os_error
     from biflag.training import RunError
 
     try:
         args.run(args)
-    except (ValueError, RunError, FileNotFoundError, FloatingPointError, RuntimeError) as exc:
-        print(f"biflag: error: {exc}", file=sys.stderr)
-        return 2
+    except (ValueError, RunError, FloatingPointError, RuntimeError) as exc:
+        return _fail(str(exc))
+    except OSError as exc:  # a full disk, an unwritable folder: atomic writes lose nothing
+        return _fail(describe_os_error(exc))
+    except MemoryError:
+        return _fail("out of memory: ask for fewer steps or a smaller population")
+    except KeyboardInterrupt:
+        return _fail("interrupted; the files written so far are whole (train and sweep resume with the same command)",
+                     130)
     return 0
+
+
+def _fail(message: str, status: int = 2) -> int:
+    print(f"biflag: error: {' '.join(message.split())}", file=sys.stderr)  # one line, whatever the message
+    return status
 
 
 if __name__ == "__main__":

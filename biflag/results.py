@@ -4,7 +4,10 @@ data/runs/<run>/ holds per run what `biflag train` wrote, minus the checkpoint (
 shared) and the periodic genome snapshots: spec.json, config.ini, metadata.json,
 best_genome.json, final_genome.json (best of the last generation) and history.csv
 (fitness columns rounded to 7 significant digits, which keeps the whole sweep within
-the size budget of the repository). data/index.csv lists every run.
+the size budget of the repository). data/index.csv lists every run, and
+data/MANIFEST.sha256 (`sha256sum -c` format) the checksum of every file: each file is
+checked against it whenever it is loaded, and the index against the run folders, so
+that a changed, cut or deleted file stops the analysis with a line naming it.
 """
 
 from __future__ import annotations
@@ -26,7 +29,18 @@ from biflag.runfiles import (
     load_config,
     run_summary,
 )
-from biflag.storage import genome_from_dict, read_csv, read_json, write_atomic, write_csv
+from biflag.storage import (
+    MANIFEST,
+    genome_from_dict,
+    manifest_files,
+    read_csv,
+    read_json,
+    read_manifest,
+    sha256,
+    write_atomic,
+    write_csv,
+    write_manifest,
+)
 from biflag.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -35,6 +49,73 @@ _ROUNDED = ("best", "mean", "std")
 
 class MissingResult(LookupError):
     """data/ lacks a result that an analysis needs."""
+
+
+class TamperedData(ValueError):
+    """A file in data/ is not the one shipped: changed, cut, deleted or added since data/MANIFEST.sha256."""
+
+
+_REPAIR = "restore data/ (git checkout data/), or after a deliberate re-ship run `python -m biflag.results --manifest`"
+_manifests: dict[Path, tuple[tuple[int, int], dict[str, str]]] = {}  # per manifest: (mtime_ns, size), its digests
+
+
+def _manifest(data: Path) -> dict[str, str]:
+    """data's manifest, read once per process (and again only if the file changes)."""
+    path = (Path(data) / MANIFEST).resolve()
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        raise TamperedData(f"{path}: missing, so the shipped files cannot be checked; {_REPAIR}") from None
+    stamp = (stat.st_mtime_ns, stat.st_size)
+    if path not in _manifests or _manifests[path][0] != stamp:
+        _manifests[path] = (stamp, read_manifest(path.parent))
+    return _manifests[path][1]
+
+
+def checked(path: Path, data: Path = DATA) -> Path:
+    """path, a file under data, once its sha256 matches data's manifest (TamperedData naming it otherwise)."""
+    path, data = Path(path), Path(data)
+    name = path.resolve().relative_to(data.resolve()).as_posix()
+    expected = _manifest(data).get(name)
+    if expected is None:
+        raise TamperedData(f"{path}: not in {data / MANIFEST}; {_REPAIR}")
+    if not path.is_file():
+        raise TamperedData(f"{path}: shipped, but missing; {_REPAIR}")
+    if sha256(path) != expected:
+        raise TamperedData(f"{path}: changed since it was shipped (its sha256 is not the manifest's); {_REPAIR}")
+    return path
+
+
+def verify(data: Path = DATA) -> None:
+    """Check every file of data against its manifest, and the manifest against the files (TamperedData)."""
+    listed = set(_manifest(data))
+    for path in manifest_files(data):
+        checked(path, data)
+        listed.discard(path.relative_to(data).as_posix())
+    if listed:
+        raise TamperedData(f"{Path(data) / sorted(listed)[0]}: shipped, but missing; {_REPAIR}")
+
+
+def index(data: Path = DATA) -> list[dict[str, str]]:
+    """data/index.csv, checked against the manifest, and the run folders in data/runs against both.
+
+    Cheap (a stat per shipped file): the files themselves are checked when they are read.
+    """
+    data = Path(data)
+    rows = read_csv(checked(data / "index.csv", data))
+    listed = _manifest(data)
+    missing = sorted(name for name in listed if not (data / name).is_file())
+    if missing:
+        raise TamperedData(f"{data / missing[0]}: shipped, but missing; {_REPAIR}")
+    shipped = {name.split("/")[1] for name in listed if name.startswith("runs/")}
+    folders = {f.name for f in (data / "runs").iterdir() if not f.name.startswith(".")} if shipped else set()
+    if folders - shipped:
+        raise TamperedData(f"{data / 'runs' / sorted(folders - shipped)[0]}: not shipped (not in {MANIFEST}); "
+                           f"{_REPAIR}")
+    if len(rows) != len(shipped):
+        raise TamperedData(f"{data / 'index.csv'} lists {len(rows)} runs, {data / 'runs'} holds {len(shipped)}; "
+                           f"{_REPAIR}")
+    return rows
 
 
 def ship(runs: Path, data: Path = DATA) -> list[dict]:
@@ -53,7 +134,9 @@ def ship(runs: Path, data: Path = DATA) -> list[dict]:
             for key in _ROUNDED:
                 row[key] = f"{float(row[key]):.7g}"
         write_csv(target / "history.csv", rows, HISTORY_COLUMNS)
-    return write_index(data)
+    shipped = write_index(data)
+    write_manifest(data)
+    return shipped
 
 
 def write_index(data: Path = DATA) -> list[dict]:
@@ -70,28 +153,32 @@ class Run:
 
     folder: Path
 
+    def file(self, name: str) -> Path:
+        """The run's file `name`, checked against the manifest of the data folder holding the run."""
+        return checked(self.folder / name, self.folder.parent.parent)
+
     @property
     def spec(self) -> RunSpec:
-        return RunSpec.from_dict(read_json(self.folder / "spec.json"))
+        return RunSpec.from_dict(read_json(self.file("spec.json")))
 
     @property
     def history(self) -> dict[str, np.ndarray]:
-        rows = read_csv(self.folder / "history.csv")
+        rows = read_csv(self.file("history.csv"))
         return {key: np.array([float(r[key]) for r in rows]) for key in HISTORY_COLUMNS}
 
     @property
     def best_record(self) -> dict:
-        return read_json(self.folder / "best_genome.json")
+        return read_json(self.file("best_genome.json"))
 
     @property
     def final_record(self) -> dict:
         """The best genome of the last generation."""
-        return read_json(self.folder / "final_genome.json")
+        return read_json(self.file("final_genome.json"))
 
     def policy(self) -> Policy:
         """The best genome of the run, compiled with the run's own NEAT config."""
         mode = self.spec.mode
-        config = load_config(mode, self.spec.population, self.folder / "config.ini")
+        config = load_config(mode, self.spec.population, self.file("config.ini"))
         return compile_genome(genome_from_dict(self.best_record), config, mode)
 
     def initial_positions(self) -> np.ndarray:
@@ -108,9 +195,10 @@ class Run:
 
 
 def available(data: Path = DATA) -> list[tuple[float, str]]:
-    """The (R_b, mode) pairs with at least one shipped run."""
-    return sorted({(float(r["rb"]), r["mode"]) for r in read_csv(Path(data) / "index.csv")}) if (
-        Path(data) / "index.csv").exists() else []
+    """The (R_b, mode) pairs with at least one shipped run (none if data holds neither index nor manifest)."""
+    if not ((Path(data) / "index.csv").exists() or (Path(data) / MANIFEST).exists()):
+        return []
+    return sorted({(float(r["rb"]), r["mode"]) for r in index(data)})
 
 
 def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[float, str]]:
@@ -132,6 +220,8 @@ def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[
 
 def runs(rb: float, mode: str, data: Path = DATA) -> list[Run]:
     """All shipped runs of (R_b, mode), by seed; MissingResult if there are none."""
+    if (Path(data) / MANIFEST).exists():
+        index(data)  # the folders are the shipped ones
     found = sorted(
         (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_seed*")), key=lambda r: r.spec.seed
     )
@@ -153,8 +243,12 @@ def best_run(rb: float, mode: str, data: Path = DATA) -> Run:
     return max(runs(rb, mode, data), key=lambda r: r.best_record["fitness"])
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # python -m biflag.results [RUNS] ships RUNS; --manifest only rewrites the manifest
     import sys
 
-    rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"))
-    print(f"shipped {len(rows)} runs into {DATA}")
+    if sys.argv[1:] == ["--manifest"]:
+        write_manifest(DATA)
+        print(f"wrote {DATA / MANIFEST}: {len(read_manifest(DATA))} files, {len(index(DATA))} runs")
+    else:
+        rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"))
+        print(f"shipped {len(rows)} runs into {DATA}")

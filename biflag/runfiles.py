@@ -9,6 +9,7 @@ runs, checkpoint.pkl. data/index.csv has one `run_summary` row (`INDEX_COLUMNS`)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass, field, fields
 from importlib.resources import files
 from pathlib import Path
@@ -27,6 +28,10 @@ INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "generations", "best_fitness", 
 
 #: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
 UNVERSIONED = "0.1.0"
+
+#: Upper bounds of a run's size, beyond which it would hang or overflow rather than finish: refused up front.
+MAX_STEPS = 10**7
+MAX_POPULATION = 10**5
 
 #: Old spellings of RunSpec fields, accepted when reading spec.json files written before the rename.
 _OLD_NAMES = {"noise": "jitter"}
@@ -48,15 +53,27 @@ class RunSpec:
     reward_args: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name in ("seed", "generations", "population", "steps", "snapshot_every"):
+            if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int):
+                raise ValueError(f"{name} must be an integer, got {getattr(self, name)!r}")
+        for name in ("rb", "jitter"):
+            if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), (int, float)):
+                raise ValueError(f"{name} must be a number, got {getattr(self, name)!r}")
+        if not (isinstance(self.mode, str) and isinstance(self.reward, str) and isinstance(self.reward_args, dict)):
+            raise ValueError(f"mode and reward must be names and reward_args a mapping, got {self.mode!r}, "
+                             f"{self.reward!r}, {self.reward_args!r}")
         check_mode(self.mode)
         Params(R_b=self.rb)
-        for name in ("generations", "population", "steps", "snapshot_every"):
-            if int(getattr(self, name)) < 1:
+        for name in ("generations", "steps", "snapshot_every"):
+            if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
         if self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed}")
-        if self.population < 2:
-            raise ValueError(f"population must be at least 2, got {self.population}")
+        if not min_population(self.mode) <= self.population <= MAX_POPULATION:
+            raise ValueError(f"population must be between {min_population(self.mode)} (the NEAT config's species "
+                             f"settings) and {MAX_POPULATION}, got {self.population}")
+        if self.steps > MAX_STEPS:
+            raise ValueError(f"steps must be at most {MAX_STEPS}, got {self.steps}")
         if not np.isfinite(self.jitter) or self.jitter < 0:
             raise ValueError(f"jitter must be a finite non-negative number, got {self.jitter}")
         check_reward(self.reward, self.reward_args)
@@ -100,29 +117,52 @@ def load_config(mode: str, population: int = 100, path: Path | None = None) -> n
     return config
 
 
+@functools.cache
+def min_population(mode: str) -> int:
+    """The smallest population the packaged NEAT config's species settings allow: room for ten species.
+
+    neat-python stops a run, at whatever generation it happens, once its species outnumber
+    population / max(min_species_size, elitism). Tried (R_b = 5, S, 300 steps): a population
+    of 10 stopped in one of three 600-generation runs, 20 finished all six 2000-generation
+    runs; the paper's 100 has up to 40 species in the shipped runs.
+    """
+    reproduction = load_config(mode).reproduction_config
+    return 10 * max(reproduction.min_species_size, reproduction.elitism)
+
+
 def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
     """Initial bead positions of a generation: a pure function of (seed, generation)."""
     rng = np.random.default_rng([spec.seed, generation])
     return spec.params.initial_positions(spec.jitter, rng)
 
 
+def read_metadata(folder: Path) -> dict[str, Any]:
+    """A run's metadata.json; ValueError naming the file unless it is a JSON object."""
+    meta = read_json(folder / "metadata.json")
+    if not isinstance(meta, dict):
+        raise ValueError(f"{folder / 'metadata.json'}: not a run's metadata (a JSON object)")
+    return meta
+
+
 def is_finished(folder: Path) -> bool:
     """Whether the run's files were written for its last generation."""
-    meta = folder / "metadata.json"
-    return meta.exists() and bool(read_json(meta).get("finished"))
+    return (folder / "metadata.json").exists() and read_metadata(folder).get("finished") is True
 
 
 def run_summary(folder: Path) -> dict[str, Any]:
-    """One row of the index (`INDEX_COLUMNS`) from a run folder's files."""
-    meta = read_json(folder / "metadata.json")
+    """One row of the index (`INDEX_COLUMNS`) from a run folder's files (ValueError naming a malformed one)."""
+    meta = read_metadata(folder)
     history = read_csv(folder / "history.csv")
-    spec = RunSpec.from_dict(meta["spec"])
-    return {
-        "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward,
-        "generations": meta["generations_done"],
-        "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
-        "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
-    }
+    try:
+        spec = RunSpec.from_dict(meta["spec"])
+        return {
+            "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward,
+            "generations": meta["generations_done"],
+            "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
+            "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
+        }
+    except (KeyError, TypeError, AttributeError, IndexError, ValueError) as exc:
+        raise ValueError(f"{folder}: metadata.json or history.csv is malformed ({exc!r})") from exc
 
 
 def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -8,6 +8,8 @@ moment leaves either the old file or the new one, never half of one.
 from __future__ import annotations
 
 import csv
+import errno
+import hashlib
 import io
 import json
 import os
@@ -32,6 +34,80 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def temp_files(folder: Path) -> list[Path]:
+    """The temporary files `write_atomic` leaves in folder when killed mid-write (kill -9)."""
+    return sorted(Path(folder).glob(".*.tmp"))
+
+
+def config_text(config: neat.Config) -> str:
+    """The text neat-python's `config.save` writes (it writes only to a named file), to be written atomically."""
+    with tempfile.TemporaryDirectory() as tmp:
+        config.save(os.path.join(tmp, "config.ini"))
+        return Path(tmp, "config.ini").read_text()
+
+
+def check_writable_folder(path: Path, what: str) -> None:
+    """Create the folder path (and its parents) and check that files can be written into it.
+
+    Raises ValueError with one line naming `what` (e.g. "--out") and the problem.
+    """
+    path = Path(path)
+    for parent in (path, *path.parents):
+        if parent.exists() and not parent.is_dir():
+            raise ValueError(f"{what} {path}: {parent} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot write there ({exc.strerror or exc})") from exc
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One line for an OSError, with what to do when the disk is full."""
+    where = f": {exc.filename}" if exc.filename else ""
+    if exc.errno == errno.ENOSPC:
+        return f"no space left on the device{where}; free some and run the same command again (nothing written is lost)"
+    return f"{exc.strerror or exc}{where}"
+
+
+# -- checksums ---------------------------------------------------------------
+
+MANIFEST = "MANIFEST.sha256"
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def manifest_files(root: Path) -> list[Path]:
+    """The files a manifest of root covers: all under root but the manifest and hidden (temporary) files."""
+    return sorted(p for p in Path(root).rglob("*") if p.is_file() and p.name != MANIFEST
+                  and not any(part.startswith(".") for part in p.relative_to(root).parts))
+
+
+def write_manifest(root: Path) -> None:
+    """Write root/MANIFEST.sha256: the sha256 of every file under root, in `sha256sum -c` format."""
+    root = Path(root)
+    write_atomic(root / MANIFEST, "".join(f"{sha256(p)}  {p.relative_to(root).as_posix()}\n"
+                                          for p in manifest_files(root)))
+
+
+def read_manifest(root: Path) -> dict[str, str]:
+    """root/MANIFEST.sha256 as {relative path: sha256}; ValueError naming the file if it is not one."""
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    digests = {}
+    for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        digest, sep, name = line.partition("  ")
+        if not sep or len(digest) != 64 or not name or name in digests:
+            raise ValueError(f"{path}, line {number}: not a sha256sum line")
+        digests[name] = digest
+    return digests
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -2,7 +2,9 @@
 
 One task per (R_b, mode, seed) runs `training.train` with resume on: a finished run
 is skipped, a partial one continues from its checkpoint, and a task whose worker dies
-is retried (and resumes). Each task trains in a child process (`python -m
+is rescheduled by Dask (and resumes). A run that fails on its own (a foreign folder, a
+full disk) is not retried: its task returns the one-line error, and the sweep reports
+it once the other runs are done. Each task trains in a child process (`python -m
 biflag.sweep`): neat-python draws from the global `random` generator, which a Dask
 worker's own threads also use (retry jitter, heartbeats), so only a process of its
 own keeps a run bit-reproducible. A child orphaned by a killed worker finishes its
@@ -20,28 +22,50 @@ import os
 import platform
 import subprocess
 import sys
+from concurrent.futures import CancelledError
 from pathlib import Path
 from typing import Any
 
 from dask.distributed import Client, Future, LocalCluster, as_completed
+from distributed.scheduler import KilledWorker
 from tqdm.auto import tqdm
 
 import biflag
 from biflag.runfiles import RunSpec, run_summary
-from biflag.storage import write_json
-from biflag.training import train
+from biflag.storage import describe_os_error, write_json
+from biflag.training import RunError, train
+
+
+class SweepError(RuntimeError):
+    """Runs of the sweep failed, or its Dask scheduler could not be reached or was lost."""
+
+
+#: Most runs in one sweep (the paper's has 240).
+MAX_RUNS = 10_000
 
 
 def run_task(spec: dict[str, Any], out: str) -> dict[str, Any]:
-    """Worker side: train (or finish, or skip) one run in a child process; return its summary."""
+    """Worker side: train (or finish, or skip) one run in a child process; return its summary, or {"error": line}.
+
+    A failure is returned, not raised, so that Dask neither retries it nor logs it.
+    """
     proc = subprocess.run([sys.executable, "-m", "biflag.sweep", json.dumps(spec), out], capture_output=True, text=True)
+    name = RunSpec.from_dict(spec).name
     if proc.returncode != 0:
-        raise RuntimeError(f"run {spec} failed: {proc.stderr.strip().splitlines()[-1:]}")
-    return run_summary(Path(out) / RunSpec.from_dict(spec).name)
+        lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+        return {"error": f"{name}: {lines[-1].removeprefix('biflag: error: ')}"}
+    try:
+        return run_summary(Path(out) / name)
+    except (ValueError, OSError) as exc:
+        return {"error": f"{name}: {exc}"}
 
 
 def sweep_specs(rbs: list[float], modes: list[str], seeds: int, **run: Any) -> list[RunSpec]:
     """The runs of a sweep: seeds 0..seeds-1 for every (R_b, mode); run holds RunSpec's other fields."""
+    if len(set(rbs)) != len(rbs) or len(set(modes)) != len(modes):
+        raise ValueError(f"each R_b and mode once, please: got --rb {rbs} --mode {modes}")
+    if not 1 <= seeds <= MAX_RUNS or len(rbs) * len(modes) * seeds > MAX_RUNS:
+        raise ValueError(f"a sweep has 1 to {MAX_RUNS} runs (--seeds >= 1), got {len(rbs) * len(modes) * seeds}")
     return [RunSpec(rb=rb, mode=m, seed=s, **run) for rb in rbs for m in modes for s in range(seeds)]
 
 
@@ -55,33 +79,49 @@ def task_key(spec: RunSpec, out: str) -> str:
     return f"biflag-{spec.name}-{digest}"
 
 
-def submit(client: Client, specs: list[RunSpec], out: Path, retries: int = 3) -> list[Future]:
-    """Submit one task per run; each is retried if its worker dies."""
+def submit(client: Client, specs: list[RunSpec], out: Path) -> list[Future]:
+    """Submit one task per run (Dask reschedules a task whose worker dies; see `run_task` for failures)."""
     out = str(Path(out).resolve())
-    return [
-        client.submit(run_task, s.to_dict(), out, key=task_key(s, out), retries=retries, pure=False)
-        for s in specs
-    ]
+    return [client.submit(run_task, s.to_dict(), out, key=task_key(s, out), pure=False) for s in specs]
 
 
-def connect(scheduler: str | None = None) -> Client:
-    """A client for the given scheduler, DASK_SCHEDULER_ADDRESS, or an embedded LocalCluster."""
+def connect(scheduler: str | None = None, timeout: float = 10) -> Client:
+    """A client for the given scheduler, DASK_SCHEDULER_ADDRESS, or an embedded LocalCluster.
+
+    SweepError if the scheduler does not answer within `timeout` seconds.
+    """
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
     if address:
-        return Client(address)
+        try:
+            return Client(address, timeout=timeout)
+        except (OSError, ValueError, TypeError) as exc:
+            raise SweepError(f"cannot reach the Dask scheduler at {address} ({exc}); is it running?") from exc
     cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster)
 
 
 def run_sweep(specs: list[RunSpec], out: Path, client: Client, progress: bool | None = None) -> list[dict[str, Any]]:
-    """Run every spec on the client's cluster; return the summaries sorted by (R_b, mode, seed)."""
+    """Run every spec on the client's cluster; return the summaries sorted by (R_b, mode, seed).
+
+    SweepError, once every run has ended, if any failed; at once if the scheduler is lost
+    (the runs' files are safe: run the same sweep again to resume).
+    """
     futures = submit(client, specs, out)
-    rows = []
+    rows, errors = [], []
     bar = tqdm(total=len(futures), desc="runs", unit="run", disable=None if progress is None else not progress)
-    for future in as_completed(futures):
-        rows.append(future.result())
-        bar.update(1)
-    bar.close()
+    try:
+        for future in as_completed(futures):
+            row = future.result()
+            (errors if "error" in row else rows).append(row.get("error", row))
+            bar.update(1)
+    except (OSError, CancelledError, KilledWorker) as exc:
+        raise SweepError(f"lost the Dask cluster mid-sweep ({type(exc).__name__}: {exc}); the runs' files are "
+                         "safe: run the same sweep again to resume") from exc
+    finally:
+        bar.close()
+    if errors:
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise SweepError(f"{len(errors)} of {len(specs)} runs failed: {errors[0]}{more}")
     return sorted(rows, key=lambda r: (r["rb"], r["mode"], r["seed"]))
 
 
@@ -96,5 +136,10 @@ def record_timing(path: Path, specs: list[RunSpec], rows: list[dict[str, Any]], 
     })
 
 
-if __name__ == "__main__":  # the child process of run_task: one run, one numba thread
-    train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, threads=1, progress=False)
+if __name__ == "__main__":  # the child process of run_task: one run, one numba thread; a failure is one line
+    try:
+        train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, threads=1, progress=False)
+    except (RunError, ValueError) as exc:
+        sys.exit(f"biflag: error: {exc}")
+    except OSError as exc:
+        sys.exit(f"biflag: error: {describe_os_error(exc)}")

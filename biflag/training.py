@@ -18,10 +18,12 @@ import contextlib
 import fcntl
 import importlib.metadata
 import itertools
+import os
 import pickle
 import platform
 import random
 import shutil
+import socket
 import sys
 import time
 from collections.abc import Iterator
@@ -38,7 +40,16 @@ from biflag import rewards
 from biflag.model import population_integrals
 from biflag.policies import compile_genome
 from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_start, is_finished, load_config
-from biflag.storage import genome_to_dict, read_json, write_atomic, write_csv, write_json
+from biflag.storage import (
+    config_text,
+    genome_to_dict,
+    read_csv,
+    read_json,
+    temp_files,
+    write_atomic,
+    write_csv,
+    write_json,
+)
 
 
 class RunError(Exception):
@@ -86,6 +97,7 @@ class _State:
     snapshots: dict[int, dict[str, Any]] = field(default_factory=dict)
     best: dict[str, Any] | None = None  # genome record with the highest fitness so far
     wall_time: float = 0.0
+    spec: dict[str, Any] | None = None  # the run's spec, so that no other run resumes from it (None before 0.5)
 
     @property
     def generation(self) -> int:
@@ -104,14 +116,28 @@ def _save_checkpoint(path: Path, state: _State) -> None:
     write_atomic(path, blob)
 
 
-def _load_checkpoint(path: Path) -> _State:
+def _load_checkpoint(path: Path, spec: RunSpec) -> _State:
+    """The state in the checkpoint at path, which must be this run's (RunError otherwise, the file left in place)."""
     try:
         state, counters, rnd = pickle.loads(path.read_bytes())
         _thaw_counters(state.population, counters)
     except Exception as exc:  # any unpickling failure means the file cannot be trusted
         raise RunError(f"checkpoint {path} is corrupt ({type(exc).__name__}); it was left in place") from exc
+    if not _belongs(state, spec, path.parent):
+        raise RunError(f"checkpoint {path} is another run's, not {spec.name}'s; it was left in place "
+                       "(delete it to restart this run from generation 0)")
     random.setstate(rnd)
     return state
+
+
+def _belongs(state: _State, spec: RunSpec, folder: Path) -> bool:
+    """Whether a checkpoint's state is this run's: by its spec, or (written before biflag 0.5, without one)
+    by its history, which the folder's history.csv, written after each checkpoint, must begin."""
+    if state.spec is not None:
+        return state.spec == spec.to_dict()
+    on_disk = read_csv(folder / "history.csv") if (folder / "history.csv").exists() else []
+    ours = [{k: str(v) for k, v in row.items()} for row in state.history[:len(on_disk)]]
+    return bool(on_disk) and on_disk == ours
 
 
 # -- the run -------------------------------------------------------------------
@@ -143,10 +169,13 @@ def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -
 
 
 def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
-    """Check the run folder against the spec; return whether it holds this run already."""
+    """Check the run folder against the spec; return whether it holds this run already.
+
+    A folder that holds nothing but temporary files of a killed first write is a fresh start.
+    """
     spec_file = folder / "spec.json"
     if not spec_file.exists():
-        if folder.exists() and any(folder.iterdir()):
+        if folder.is_dir() and set(folder.iterdir()) - set(temp_files(folder)):
             raise RunError(f"{folder} is not empty and holds no run spec; refusing to write into it")
         return False
     try:
@@ -182,37 +211,59 @@ def train(
     folder = Path(out) / spec.name
     folder.parent.mkdir(parents=True, exist_ok=True)
     with _run_lock(folder):
+        for tmp in temp_files(folder) + temp_files(folder / "genomes"):  # left by a kill mid-write; nobody else writes
+            tmp.unlink()
         return _train_locked(spec, folder, resume, threads, progress, checkpoint_every)
 
 
 @contextlib.contextmanager
 def _run_lock(folder: Path) -> Iterator[None]:
-    """Hold an exclusive lock on the run (waiting for any other process training it).
+    """Hold an exclusive lock on the run (waiting, and saying for whom, while another process trains it).
 
-    The lock file sits beside the run folder; the OS drops the lock when its holder
-    dies, even by kill -9.
+    The lock file sits beside the run folder and names its holder (pid and host); the OS
+    drops the lock when its holder dies, even by kill -9.
     """
-    with open(folder.parent / f".{folder.name}.lock", "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+    with open(folder.parent / f".{folder.name}.lock", "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            print(f"biflag: {folder} is being trained by process {holder}; waiting for it to finish",
+                  file=sys.stderr, flush=True)
+            fcntl.flock(f, fcntl.LOCK_EX)
+        f.truncate(0)
+        f.write(f"{os.getpid()} on {socket.gethostname()}\n")
+        f.flush()
         try:
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _check_config(path: Path, config: neat.Config) -> None:
+    """RunError unless path holds the NEAT config the run trains with (as written at its start)."""
+    if not path.is_file() or path.read_bytes() != config_text(config).encode():
+        raise RunError(f"{path} is not the NEAT config this run trains with (missing, damaged, or written by "
+                       "another biflag version); restore it, or move the run folder away to start afresh")
+
+
 def _train_locked(
     spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
 ) -> Path:
     started = _check_folder(folder, spec, resume)
-    if started and is_finished(folder):
-        return folder  # nothing to do, and nothing on disk is touched
-    checkpoint = folder / "checkpoint.pkl"
-    state = _load_checkpoint(checkpoint) if started and checkpoint.exists() else None
     config = load_config(spec.mode, spec.population)
+    checkpoint = folder / "checkpoint.pkl"
+    finished = started and is_finished(folder)
+    if finished or (started and checkpoint.exists()):
+        _check_config(folder / "config.ini", config)
+    if finished:
+        return folder  # nothing to do, and nothing on disk is touched
+    state = _load_checkpoint(checkpoint, spec) if started and checkpoint.exists() else None
     if state is None:
-        state = _State(neat.Population(config, seed=spec.seed))
+        state = _State(neat.Population(config, seed=spec.seed), spec=spec.to_dict())
         write_json(folder / "spec.json", spec.to_dict())
-        config.save(str(folder / "config.ini"))
+        write_atomic(folder / "config.ini", config_text(config))
         shutil.rmtree(folder / "genomes", ignore_errors=True)  # snapshots of an earlier start (checkpoint lost)
     pop = state.population
 
@@ -240,7 +291,11 @@ def _train_locked(
     try:
         while state.generation < spec.generations:
             t0 = time.perf_counter()
-            pop.run(fitness_function, 1)
+            try:
+                pop.run(fitness_function, 1)
+            except RuntimeError as exc:  # neat-python's species-size conflict: more species than the population holds
+                raise RunError(f"{spec.name}, generation {state.generation}: {exc} "
+                               "Train with a larger --population.") from exc
             if state.generation % checkpoint_every == 0 and state.generation < spec.generations:
                 state.wall_time += time.perf_counter() - t0  # a checkpoint's writes count too (from the next on)
                 t0 = time.perf_counter()

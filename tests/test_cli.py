@@ -25,7 +25,7 @@ def test_simulate_table_gives_physical_units(capsys):
 
 
 def test_train_writes_a_genome_that_simulate_reads(tmp_path, capsys):
-    assert main(["train", "--rb", "4", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "10",
+    assert main(["train", "--rb", "4", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "20",
                  "--steps", "300", "--out", str(tmp_path)]) == 0
     genome = tmp_path / "rb4_S_seed0" / "best_genome.json"
     assert json.loads(genome.read_text())["mode"] == "S"

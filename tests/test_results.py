@@ -16,7 +16,7 @@ def shipped(tmp_path_factory):
     runs, data = tmp_path_factory.mktemp("runs"), tmp_path_factory.mktemp("data")
     for seed in (0, 1):
         train(RunSpec(rb=5.0, mode="S", seed=seed, generations=40, population=60, steps=3000), runs, progress=False)
-    train(RunSpec(rb=5.0, mode="N", seed=0, generations=2, population=10, steps=300), runs, progress=False,
+    train(RunSpec(rb=5.0, mode="N", seed=0, generations=2, population=20, steps=300), runs, progress=False,
           checkpoint_every=1)
     (runs / "rb5_N_seed0" / "metadata.json").unlink()  # an unfinished run is not shipped
     results.ship(runs, data)

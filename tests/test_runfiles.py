@@ -40,7 +40,7 @@ def test_old_spec_files_read_with_their_old_names_and_new_defaults():
 
 
 def test_summary_records_the_reward(tmp_path):
-    spec = RunSpec(rb=5.0, mode="S", seed=0, generations=2, population=10, steps=300, reward="efficiency")
+    spec = RunSpec(rb=5.0, mode="S", seed=0, generations=2, population=20, steps=300, reward="efficiency")
     row = run_summary(train(spec, tmp_path, progress=False))
     assert row["reward"] == "efficiency" and json.loads((tmp_path / spec.name / "spec.json").read_text())[
         "reward"] == "efficiency"

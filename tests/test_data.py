@@ -1,26 +1,39 @@
-"""The shipped results in data/: every run re-simulates its recorded fitness bit for bit; no pickles; size budget."""
+"""The shipped results in data/: every run re-simulates its recorded fitness bit for bit; no pickles; size budget;
+every file is the one its manifest lists."""
 
 from __future__ import annotations
+
+import time
 
 import pytest
 
 from biflag import results, rewards
 from biflag.model import population_integrals
-from biflag.storage import read_csv
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
 
 
 def test_data_is_plain_json_and_csv_within_budget():
     files = [p for p in results.DATA.rglob("*") if p.is_file()]
-    assert {p.suffix for p in files} <= {".json", ".csv", ".ini"}
+    assert {p.suffix for p in files} <= {".json", ".csv", ".ini", ".sha256"}  # .sha256: the plain-text manifest
     assert sum(p.stat().st_size for p in files) < 30 * 2**20
+
+
+def test_every_file_matches_the_manifest_and_loading_is_cheap():
+    if not RUNS:
+        pytest.skip("no runs shipped yet")
+    results.verify()
+    t0 = time.perf_counter()
+    for rb, mode in results.available():
+        for run in results.runs(rb, mode):
+            run.best_record, run.spec
+    assert time.perf_counter() - t0 < 2.0  # every run's checked files, as a notebook loads them: ~0.3 s here
 
 
 def test_index_lists_every_run():
     if not RUNS:
         pytest.skip("no runs shipped yet")
-    index = read_csv(results.DATA / "index.csv")
+    index = results.index()
     assert sorted(f"rb{float(r['rb']):g}_{r['mode']}_seed{r['seed']}" for r in index) == sorted(p.name for p in RUNS)
 
 

@@ -1,13 +1,17 @@
 """Shipping runs into a data folder, loading them back, and the generated reports."""
 
+import json
 import math
+import shutil
+import subprocess
+import sys
 
 import pytest
 
-from biflag import reproduction, results
+from biflag import reproduction, results, storage
 from biflag.analysis import report
 from biflag.runfiles import RunSpec
-from biflag.storage import read_csv
+from biflag.storage import MANIFEST, read_csv, read_manifest
 from biflag.training import train
 
 
@@ -94,10 +98,60 @@ def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):
 
 
 def test_importing_results_does_not_load_dask_or_training():
-    import subprocess
-    import sys
-
     code = "import sys, biflag.results; print(sorted(m for m in ('dask', 'distributed', 'biflag.training', " \
            "'biflag.sweep') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+@pytest.fixture
+def copy(shipped, tmp_path):
+    """A copy of the shipped data folder to tamper with."""
+    return shutil.copytree(shipped, tmp_path / "data")
+
+
+def test_ship_writes_a_manifest_of_every_file(shipped):
+    listed = read_manifest(shipped)
+    assert sorted(listed) == sorted(p.relative_to(shipped).as_posix() for p in shipped.rglob("*")
+                                    if p.is_file() and p.name != MANIFEST)
+    results.verify(shipped)
+
+
+@pytest.mark.parametrize("damage", ["weight", "cut history", "config", "spec"])
+def test_a_changed_shipped_file_is_refused_naming_it(copy, damage):
+    folder = copy / "runs" / "rb5_S_seed1"
+    if damage == "weight":
+        path = folder / "best_genome.json"
+        record = json.loads(path.read_text())
+        record["connections"][0]["weight"] += 0.01
+        path.write_text(json.dumps(record))
+    elif damage == "cut history":
+        path = folder / "history.csv"
+        path.write_text("".join(path.read_text().splitlines(keepends=True)[:20]))
+    else:
+        path = folder / f"{damage}.ini" if damage == "config" else folder / "spec.json"
+        path.write_text(path.read_text() + "\n")
+    with pytest.raises(results.TamperedData, match=f"{path}: changed since it was shipped"):
+        for run in results.runs(5.0, "S", copy):
+            run.best_record, run.history, run.policy()
+    with pytest.raises(results.TamperedData, match=str(path)):
+        results.verify(copy)
+
+
+def test_the_index_is_checked_against_the_run_folders(copy):
+    shutil.rmtree(copy / "runs" / "rb5_S_seed0")
+    with pytest.raises(results.TamperedData, match="rb5_S_seed0/.*shipped, but missing"):
+        results.available(copy)
+    shutil.copytree(copy / "runs" / "rb5_S_seed1", copy / "runs" / "rb5_S_seed0")
+    results.index(copy)
+    shutil.copytree(copy / "runs" / "rb5_S_seed1", copy / "runs" / "rb5_S_seed7")
+    with pytest.raises(results.TamperedData, match="rb5_S_seed7: not shipped"):
+        results.runs(5.0, "S", copy)
+
+
+def test_a_deliberate_reship_rewrites_the_manifest(copy):
+    (copy / MANIFEST).unlink()
+    with pytest.raises(results.TamperedData, match="MANIFEST.sha256: missing"):
+        results.runs(5.0, "S", copy)
+    storage.write_manifest(copy)
+    assert len(results.runs(5.0, "S", copy)) == 2

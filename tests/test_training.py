@@ -1,19 +1,25 @@
 import json
 import os
+import pickle
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
 from dataclasses import replace
 from importlib.resources import files
+from pathlib import Path
 
+import neat
 import numpy as np
 import pytest
 
+from biflag import training
 from biflag.model import population_integrals
 from biflag.policies import compile_genome
 from biflag.runfiles import RunSpec, generation_start, load_config
-from biflag.storage import load_genome, read_csv
+from biflag.storage import config_text, load_genome, read_csv
 from biflag.training import RunError, train
 
 SMALL = dict(rb=5.0, generations=12, population=30, steps=400)
@@ -143,3 +149,120 @@ def test_a_restart_without_checkpoint_rewrites_every_snapshot(tmp_path):
     stale.write_text("{}")
     train(spec, tmp_path, resume=True, progress=False, checkpoint_every=5)
     assert _files(folder) == reference
+
+
+def _interrupted(spec, out, monkeypatch):
+    """Train spec into out until its second checkpoint (generation 10), as if killed right after writing it."""
+    real, calls = training._write_outputs, []
+
+    def write(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real(*args, **kwargs)
+
+    monkeypatch.setattr(training, "_write_outputs", write)
+    with pytest.raises(KeyboardInterrupt):
+        train(spec, out, progress=False, checkpoint_every=5)
+    monkeypatch.undo()
+    return out / spec.name
+
+
+def test_another_runs_checkpoint_is_refused(tmp_path, monkeypatch):
+    spec, other = (RunSpec(mode="S", seed=s, **SMALL) for s in (3, 4))
+    reference = _files(train(spec, tmp_path / "ref", progress=False))
+    folder, elsewhere = (_interrupted(s, tmp_path, monkeypatch) for s in (spec, other))
+    own, foreign = (f / "checkpoint.pkl" for f in (folder, elsewhere))
+    own_bytes = own.read_bytes()
+    shutil.copy(foreign, own)
+    with pytest.raises(RunError, match="another run's"):
+        train(spec, tmp_path, resume=True, progress=False)
+    assert own.read_bytes() == foreign.read_bytes()  # left in place
+    for source in (foreign.read_bytes(), own_bytes):  # written before 0.5, without a spec: judged by its history
+        state, counters, rnd = pickle.loads(source)
+        state.spec = None
+        own.write_bytes(pickle.dumps((state, counters, rnd)))
+        if source != own_bytes:
+            with pytest.raises(RunError, match="another run's"):
+                train(spec, tmp_path, resume=True, progress=False)
+    train(spec, tmp_path, resume=True, progress=False)  # its own: resumed, and ends as if never stopped
+    assert _files(folder) == reference
+
+
+def test_a_kill_during_the_first_write_of_the_spec_leaves_a_fresh_start(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    reference = _files(train(spec, tmp_path / "ref", progress=False))
+    folder = tmp_path / "killed" / spec.name
+    folder.mkdir(parents=True)
+    (folder / ".spec.json.x1y2z3.tmp").write_text('{"rb": 5')  # what a kill -9 mid-write leaves
+    for resume in (False, True):
+        train(spec, tmp_path / "killed", resume=resume, progress=False)
+        assert _files(folder) == reference
+        assert not list(folder.glob(".*.tmp"))
+        shutil.rmtree(folder / "genomes")
+        for name in ("spec.json", "config.ini", "history.csv", "best_genome.json", "metadata.json"):
+            (folder / name).unlink()
+        (folder / ".spec.json.a.tmp").write_text("")
+
+
+def test_stale_temp_files_of_a_finished_run_are_removed(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    stale = [folder / ".checkpoint.pkl.abc.tmp", folder / ".metadata.json.def.tmp", folder / "genomes" / ".g.tmp"]
+    for path in stale:
+        path.write_bytes(b"half")
+    before = _files(folder)
+    train(spec, tmp_path, resume=True, progress=False)
+    assert not any(p.exists() for p in stale) and _files(folder) == before
+
+
+def test_config_is_written_atomically_and_checked_on_resume(tmp_path, monkeypatch):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    saved, save = [], neat.Config.save
+    monkeypatch.setattr(neat.Config, "save", lambda self, filename: saved.append(filename) or save(self, filename))
+    folder = train(spec, tmp_path, progress=False, checkpoint_every=5)
+    monkeypatch.undo()
+    assert saved and not any(Path(f).is_relative_to(tmp_path) for f in saved)  # never straight into the run folder
+    assert (folder / "config.ini").read_text() == config_text(load_config("S", spec.population))
+    (folder / "config.ini").write_text("")  # what a full disk left before
+    with pytest.raises(RunError, match="config.ini is not the NEAT config"):
+        train(spec, tmp_path, resume=True, progress=False)  # finished, but its record is damaged
+    folder = _interrupted(spec, tmp_path / "mid", monkeypatch)
+    (folder / "config.ini").write_text("[NEAT]\n")
+    with pytest.raises(RunError, match="config.ini is not the NEAT config"):
+        train(spec, tmp_path / "mid", resume=True, progress=False)  # mid-run, from its checkpoint
+
+
+def test_a_second_trainer_says_whom_it_waits_for(tmp_path):
+    lock = tmp_path / ".rb5_S_seed0.lock"
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); f.write(f'{os.getpid()} on here'); f.flush(); "
+                               "print('locked', flush=True); time.sleep(1)", str(lock)], stdout=subprocess.PIPE)
+    assert holder.stdout.readline() == b"locked\n"
+    waiter = subprocess.run([sys.executable, "-m", "biflag.cli", "train", "--rb", "5", "--mode", "S", "--seed", "0",
+                             "--generations", "2", "--population", "20", "--steps", "300", "--out", str(tmp_path)],
+                            capture_output=True, text=True)
+    assert waiter.returncode == 0 and holder.wait() == 0
+    assert f"is being trained by process {holder.pid} on here; waiting for it to finish" in waiter.stderr
+    pid, on, host = lock.read_text().split()
+    assert int(pid) != holder.pid and host == socket.gethostname()  # the lock names its last holder
+
+
+def test_malformed_spec_or_metadata_is_a_run_error_naming_the_file(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    (folder / "metadata.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="metadata.json: not a run's metadata"):
+        train(spec, tmp_path, resume=True, progress=False)
+    (folder / "spec.json").write_text('{"rb": "five", "mode": "S", "seed": 0}')
+    with pytest.raises(RunError, match="spec.json: rb must be a number"):
+        train(spec, tmp_path, resume=True, progress=False)
+
+
+def test_a_species_size_conflict_is_one_run_error(tmp_path, monkeypatch):
+    def conflict(*args, **kwargs):
+        raise RuntimeError("Configuration conflict: population size 20 is less than num_species * min_species_size")
+
+    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", conflict)
+    with pytest.raises(RunError, match="generation 0: Configuration conflict.*larger --population"):
+        train(RunSpec(mode="S", seed=0, **SMALL), tmp_path, progress=False)

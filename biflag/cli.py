@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 import time
@@ -150,6 +151,7 @@ def _sweep(args: argparse.Namespace) -> None:
         if args.record.is_dir() or not args.record.name:
             raise ValueError(f"--record {args.record}: a folder, not a file")
         check_writable_folder(args.record.parent, "--record")
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)  # a lost scheduler: one line, from run_sweep
     t0 = time.perf_counter()
     with connect(args.scheduler) as client:
         rows = run_sweep(specs, Path(args.out), client)

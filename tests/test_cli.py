@@ -1,10 +1,13 @@
+import errno
 import json
+import os
 import subprocess
 import sys
+import time
 
 import pytest
 
-from biflag import results
+from biflag import results, storage
 from biflag.cli import main
 
 KEYS = {"rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
@@ -64,10 +67,29 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--dipole-max", "1"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward-arg", "dipole_max"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--jitter", "-1"],
+        ["simulate", "--jitter", "-1"],
+        ["simulate", "--jitter", "nan"],
+        ["simulate", "--steps", "100000000000000000000"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "5"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "100000000"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--steps", "100000000000000000000"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", ""],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md/runs"],
+        ["sweep", "--rb", "5", "--seeds", "0"],
+        ["sweep", "--rb", "5", "5", "--seeds", "1"],
+        ["sweep", "--rb", "5", "--seeds", "1", "--scheduler", "tcp://127.0.0.1:9"],
+        ["sweep", "--rb", "5", "--seeds", "1", "--out", "/proc/runs"],
+        ["sweep", "--rb", "5", "--seeds", "1", "--out", "{tmp}", "--record", "/proc/no/timing.json"],
+        ["sweep", "--rb", "5", "--seeds", "1", "--out", "{tmp}", "--record", "{tmp}"],
+        ["circular", "--rb", "5", "--radius", "2.5", "--center", "1e300", "4", "--period", "55"],
     ],
 )
-def test_bad_input_exits_2_with_one_line(argv):
+def test_bad_input_exits_2_with_one_line(argv, tmp_path):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "biflag.cli", *argv], capture_output=True, text=True, cwd=ROOT)
+    assert time.perf_counter() - t0 < 30  # refused up front (an unreachable scheduler within its 10 s timeout)
     assert proc.returncode == 2
     assert proc.stderr.startswith("biflag: error:") and proc.stderr.count("\n") == 1
     assert "Traceback" not in proc.stderr
@@ -89,3 +111,33 @@ def test_circular_json(capsys):
     assert {"speed", "d_power", "d_recov"} <= out.keys()
     assert out["d_power"] - out["d_recov"] == pytest.approx(out["speed"] * 55, rel=1e-9)
     assert main(["circular", "--rb", "5", "--radius", "-1", "--center", "9", "3.5", "--period", "55"]) == 2
+
+
+def test_a_full_disk_is_one_line_and_loses_nothing(tmp_path, monkeypatch, capsys):
+    args = ["train", "--rb", "5", "--mode", "S", "--generations", "3", "--population", "20", "--steps", "300",
+            "--out", str(tmp_path), "--seed"]
+    assert main([*args, "0"]) == 0
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(storage.os, "fsync", full)
+    capsys.readouterr()
+    assert main([*args, "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("biflag: error: no space left on the device: ") and "rb5_S_seed1" in err
+    assert err.count("\n") == 1
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file() and "seed1" not in str(p)} == before
+    assert not list(tmp_path.rglob("*.tmp"))  # nothing half-written left behind
+
+
+@pytest.mark.parametrize("code", [errno.EROFS, errno.EACCES])
+def test_a_read_only_or_unwritable_out_is_refused_up_front(tmp_path, monkeypatch, capsys, code):
+    def refuse(*args, **kwargs):
+        raise OSError(code, os.strerror(code))
+
+    monkeypatch.setattr(storage.tempfile, "mkstemp", refuse)  # as on a read-only mount (and for root, who may write)
+    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", str(tmp_path / "runs")]) == 2
+    assert f"--out {tmp_path / 'runs'}: cannot write there ({os.strerror(code)})" in capsys.readouterr().err
+    assert not (tmp_path / "runs" / "rb5_S_seed0").exists()

@@ -1,13 +1,16 @@
 import json
 import os
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 from dask.distributed import Client, LocalCluster, as_completed
 
 from biflag.cli import main
-from biflag.runfiles import run_summary, summary_table
-from biflag.sweep import run_sweep, submit, sweep_specs
+from biflag.runfiles import RunSpec, run_summary, summary_table
+from biflag.sweep import SweepError, run_sweep, submit, sweep_specs
 from biflag.training import train
 
 RUN = dict(generations=25, population=30, steps=3000)
@@ -63,3 +66,41 @@ def test_sweep_records_its_timing_and_refuses_to_time_a_started_sweep(tmp_path, 
     assert main([*args, "--record", str(tmp_path / "again.json")]) == 2
     assert "already holds rb5_S_seed0" in capsys.readouterr().err
     assert not (tmp_path / "again.json").exists()
+
+
+def test_a_run_that_fails_is_reported_once_not_retried(tmp_path, client):
+    specs = sweep_specs([5.0], ["S"], 2, **{**RUN, "generations": 3, "steps": 300})
+    train(RunSpec(**{**specs[0].to_dict(), "steps": 400}), tmp_path, progress=False)  # same folder, other run
+    futures = submit(client, specs, tmp_path)
+    client.gather(futures)
+    assert [f.status for f in futures] == ["finished", "finished"]  # no exception: Dask neither retries nor logs
+    with pytest.raises(SweepError, match="1 of 2 runs failed: rb5_S_seed0: .* holds a run with different parameters"):
+        run_sweep(specs, tmp_path, client, progress=False)
+    assert (tmp_path / specs[1].name / "metadata.json").exists()  # the other run was trained
+
+
+def test_a_killed_scheduler_ends_the_sweep_with_one_line(tmp_path):
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    scheduler = subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
+                                  str(tmp_path / "scheduler.json")], stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        while not (tmp_path / "scheduler.json").exists():
+            time.sleep(0.1)
+        address = json.loads((tmp_path / "scheduler.json").read_text())["address"]
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                   "--no-dashboard"], stderr=subprocess.DEVNULL)
+        sweep = subprocess.Popen([sys.executable, "-m", "biflag.cli", "sweep", "--rb", "5", "--mode", "S", "--seeds",
+                                  "2", "--generations", "300", "--population", "30", "--steps", "3000", "--out",
+                                  str(tmp_path / "runs"), "--scheduler", address], stderr=subprocess.PIPE, text=True)
+        while not (tmp_path / "runs" / "rb5_S_seed0" / "spec.json").exists():
+            time.sleep(0.1)
+        scheduler.kill()
+        err = sweep.communicate(timeout=60)[1]
+    finally:
+        for proc in (scheduler, worker):
+            if proc is not None:
+                proc.kill()
+                proc.wait()
+    assert sweep.returncode == 2
+    assert err.startswith("biflag: error: lost the Dask cluster mid-sweep") and err.count("\n") == 1

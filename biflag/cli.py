@@ -242,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RunError, FloatingPointError, RuntimeError) as exc:
         return _fail(str(exc))
     except ArithmeticError as exc:  # e.g. math.sqrt of an R_b near the float range
-        return _fail(f"a number out of floating-point range ({type(exc).__name__}: {exc}): give values of sensible size")
+        return _fail(f"a number out of floating-point range ({type(exc).__name__}: {exc}): give sensible values")
     except OSError as exc:  # a full disk, an unwritable folder: atomic writes lose nothing
         return _fail(describe_os_error(exc))
     except MemoryError:

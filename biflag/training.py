@@ -97,7 +97,7 @@ class _State:
     snapshots: dict[int, dict[str, Any]] = field(default_factory=dict)
     best: dict[str, Any] | None = None  # genome record with the highest fitness so far
     wall_time: float = 0.0
-    spec: dict[str, Any] | None = None  # the run's spec, so that no other run resumes from it (None before 0.5)
+    spec: dict[str, Any] | None = None  # the run's spec, so that no other run resumes from it (None: older checkpoints)
 
     @property
     def generation(self) -> int:
@@ -131,7 +131,7 @@ def _load_checkpoint(path: Path, spec: RunSpec) -> _State:
 
 
 def _belongs(state: _State, spec: RunSpec, folder: Path) -> bool:
-    """Whether a checkpoint's state is this run's: by its spec, or (written before biflag 0.5, without one)
+    """Whether a checkpoint's state is this run's: by its spec, or (a checkpoint from before they carried one)
     by its history, which the folder's history.csv, written after each checkpoint, must begin."""
     if state.spec is not None:
         return state.spec == spec.to_dict()

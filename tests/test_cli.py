@@ -141,3 +141,12 @@ def test_a_read_only_or_unwritable_out_is_refused_up_front(tmp_path, monkeypatch
     assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", str(tmp_path / "runs")]) == 2
     assert f"--out {tmp_path / 'runs'}: cannot write there ({os.strerror(code)})" in capsys.readouterr().err
     assert not (tmp_path / "runs" / "rb5_S_seed0").exists()
+
+
+def test_ctrl_c_is_one_line_and_status_130(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("biflag.cli._simulate", interrupted)
+    assert main(["simulate"]) == 130
+    assert capsys.readouterr().err.startswith("biflag: error: interrupted; the files written so far are whole")

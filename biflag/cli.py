@@ -55,6 +55,8 @@ def _simulate(args: argparse.Namespace) -> None:
 
     if not (math.isfinite(args.jitter) and args.jitter >= 0):
         raise ValueError(f"--jitter must be a finite non-negative number, got {args.jitter}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.steps > MAX_STEPS:
         raise ValueError(f"--steps must be at most {MAX_STEPS} (every step is recorded), got {args.steps}")
     policy = _policy_from_args(args)

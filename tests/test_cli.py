@@ -69,6 +69,8 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--jitter", "-1"],
         ["simulate", "--jitter", "-1"],
         ["simulate", "--jitter", "nan"],
+        ["simulate", "--seed=-1", "--jitter", "0.1"],
+        ["simulate", "--policy", "genome", "--genome", "data"],
         ["simulate", "--steps", "100000000000000000000"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "5"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "100000000"],

@@ -155,3 +155,9 @@ def test_a_deliberate_reship_rewrites_the_manifest(copy):
         results.runs(5.0, "S", copy)
     storage.write_manifest(copy)
     assert len(results.runs(5.0, "S", copy)) == 2
+
+
+def test_a_garbled_manifest_is_named(copy):
+    (copy / MANIFEST).write_text("not a checksum line\n")
+    with pytest.raises(ValueError, match="MANIFEST.sha256, line 1: not a sha256sum line"):
+        results.available(copy)

@@ -18,7 +18,7 @@ from biflag.analysis import circular, gaits, policy_maps, report
 from biflag.metrics import stroke_metrics
 from biflag.params import Params, Units
 from biflag.runfiles import RunSpec
-from biflag.storage import read_csv, read_json, write_atomic
+from biflag.storage import read_json, write_atomic
 
 TARGET = results.DATA.parent / "REPRODUCTION.md"
 
@@ -51,7 +51,7 @@ def strokes(data: Path) -> list[dict]:
 def convergence(data: Path) -> list[list[str]]:
     """`runfiles.convergence` of the shipped index, as table rows."""
     return [[f"{c['rb']:g}", c["mode"], str(c["runs"]), f"{c['best_final']:.5f}", f"{c['median_final']:.5f}",
-             f"{c['within_5pc']} / {c['runs']}"] for c in runfiles.convergence(read_csv(Path(data) / "index.csv"))]
+             f"{c['within_5pc']} / {c['runs']}"] for c in runfiles.convergence(results.index(data))]
 
 
 #: The paper's point values (Sec. 4.1), for the relative deviations below.
@@ -142,9 +142,9 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
-    index = read_csv(Path(data) / "index.csv")
+    index = results.index(data)
     timing_file = Path(data) / "sweep_timing.json"
-    timing = read_json(timing_file) if timing_file.exists() else None
+    timing = read_json(results.checked(timing_file, data)) if timing_file.exists() else None
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",

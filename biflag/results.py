@@ -108,7 +108,8 @@ def index(data: Path = DATA) -> list[dict[str, str]]:
     if missing:
         raise TamperedData(f"{data / missing[0]}: shipped, but missing; {_REPAIR}")
     shipped = {name.split("/")[1] for name in listed if name.startswith("runs/")}
-    folders = {f.name for f in (data / "runs").iterdir() if not f.name.startswith(".")} if shipped else set()
+    folders = {f.name for f in (data / "runs").iterdir() if not f.name.startswith(".")} if (
+        data / "runs").is_dir() else set()
     if folders - shipped:
         raise TamperedData(f"{data / 'runs' / sorted(folders - shipped)[0]}: not shipped (not in {MANIFEST}); "
                            f"{_REPAIR}")

@@ -72,9 +72,9 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["simulate", "--seed=-1", "--jitter", "0.1"],
         ["simulate", "--policy", "genome", "--genome", "data"],
         ["simulate", "--steps", "100000000000000000000"],
-        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "5"],
-        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "100000000"],
-        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--steps", "100000000000000000000"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "5", "--out", "{tmp}"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "100000000", "--out", "{tmp}"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--steps", "100000000000000000000", "--out", "{tmp}"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", ""],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md/runs"],
@@ -95,6 +95,7 @@ def test_bad_input_exits_2_with_one_line(argv, tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("biflag: error:") and proc.stderr.count("\n") == 1
     assert "Traceback" not in proc.stderr
+    assert not list(tmp_path.glob("rb*"))  # refused before anything was written
 
 
 @pytest.mark.parametrize("content", ["{ not json", "[1, 2]", '{"key": 1, "nodes": [], "connections": '

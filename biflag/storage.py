@@ -51,17 +51,16 @@ def config_text(config: neat.Config) -> str:
 
 
 def check_writable_folder(path: Path, what: str) -> None:
-    """Create the folder path (and its parents) and check that files can be written into it.
+    """Check that the folder path is, or can be made, a folder that files can be written into; create nothing.
 
     Raises ValueError with one line naming `what` (e.g. "--out") and the problem.
     """
     path = Path(path)
-    for parent in (path, *path.parents):
-        if parent.exists() and not parent.is_dir():
-            raise ValueError(f"{what} {path}: {parent} is a file, not a folder")
+    existing = next(p for p in (path, *path.parents) if p.exists() or p == Path(p.anchor or "."))
+    if not existing.is_dir():
+        raise ValueError(f"{what} {path}: {existing} is a file, not a folder")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test.", suffix=".tmp")
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".write-test.", suffix=".tmp")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

@@ -116,7 +116,7 @@ def strokes(data: Path, rbs: list[float] | None = None, evaluations: int = 480) 
 def convergence(data: Path) -> list[list[str]]:
     """`runfiles.convergence` of the shipped index, as table rows."""
     return [[f"{c['rb']:g}", c["mode"], str(c["runs"]), f"{c['best_final']:.5f}", f"{c['median_final']:.5f}",
-             f"{c['within_5pc']} / {c['runs']}"] for c in runfiles.convergence(read_csv(Path(data) / "index.csv"))]
+             f"{c['within_5pc']} / {c['runs']}"] for c in runfiles.convergence(results.index(data))]
 
 
 #: The paper's point values (Sec. 4.1), for the relative deviations below.
@@ -310,9 +310,9 @@ def rewards_study(tables: Path = FIGURES) -> str:
 def render(data: Path = results.DATA) -> str:
     rows = strokes(data)
     u = Units()
-    index = read_csv(Path(data) / "index.csv")
+    index = results.index(data)
     timing_file = Path(data) / "sweep_timing.json"
-    timing = read_json(timing_file) if timing_file.exists() else None
+    timing = read_json(results.checked(timing_file, data)) if timing_file.exists() else None
     per_run = [
         [f"{r['rb']:g}", r["mode"], str(r["seed"]), f"{r['frequency']:.4f} ({r['frequency_hz']:.1f} 1/s)",
          f"{r['speed']:.5f} ({r['speed_um_s']:.1f} um/s)", f"{r['power_ratio']:.3f}", f"{100 * r['efficiency']:.3f} %",

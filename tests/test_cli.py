@@ -37,7 +37,7 @@ def test_simulate_with_thermal_noise_is_seeded(capsys):
 
 
 def test_train_with_thermal_noise_names_its_run_by_kT(tmp_path, capsys):
-    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "10",
+    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "20",
                  "--steps", "300", "--kT", "0.01", "--out", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "rb5_S_kT0.01_seed0" / "spec.json").read_text())["kT"] == 0.01
 

@@ -11,6 +11,9 @@ from biflag import results, rewards
 from biflag.model import population_integrals
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
+#: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest.
+STUDIES = [d for d in (results.DATA / "noise", results.DATA / "rewards") if (d / "index.csv").exists()]
+STUDY_RUNS = sorted(f for d in STUDIES for f in (d / "runs").glob("rb*_seed*"))
 
 
 def test_data_is_plain_json_and_csv_within_budget():
@@ -37,11 +40,19 @@ def test_index_lists_every_run():
     assert sorted(f"rb{float(r['rb']):g}_{r['mode']}_seed{r['seed']}" for r in index) == sorted(p.name for p in RUNS)
 
 
-@pytest.mark.parametrize("folder", RUNS, ids=lambda p: p.name)
+@pytest.mark.parametrize("study", STUDIES, ids=lambda p: p.name)
+def test_study_folders_match_their_manifests_and_indexes(study):
+    results.verify(study)
+    assert len(results.index(study)) == len(list((study / "runs").glob("rb*_seed*")))
+
+
+@pytest.mark.parametrize("folder", RUNS + STUDY_RUNS, ids=lambda p: f"{p.parent.parent.name}/{p.name}")
 def test_best_genome_reproduces_its_recorded_fitness(folder):
+    """Bit for bit, under its reward and, for runs trained under noise, in its generation's realization."""
     run = results.Run(folder)
     spec = run.spec
-    integrals = population_integrals([run.policy()], spec.params, run.initial_positions(), spec.steps)
+    integrals = population_integrals([run.policy()], spec.params, run.initial_positions(), spec.steps,
+                                     kicks=run.kicks(spec.steps))
     assert rewards.fitness(spec.reward, integrals, spec.reward_args)[0] == run.best_record["fitness"]  # bit for bit
     assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
 

@@ -15,8 +15,8 @@ import neat
 import numpy as np
 import pytest
 
-from biflag import metrics, results, training
-from biflag.model import population_integrals
+from biflag import metrics, training
+from biflag.model import population_integrals, simulate
 from biflag.policies import compile_genome
 from biflag.runfiles import RunSpec, generation_kicks, generation_start, load_config
 from biflag.storage import config_text, load_genome, read_csv
@@ -75,16 +75,17 @@ def test_recorded_best_fitness_is_reproduced_from_its_generation(tmp_path):
 
 def test_noisy_run_shares_one_realization_per_generation_and_reproduces_its_fitness(tmp_path):
     """Under kT > 0 every genome of a generation swims in the same thermal realization, drawn from (seed, gen)."""
-    spec = RunSpec(mode="S", seed=2, kT=0.01, **SMALL)
+    spec = RunSpec(mode="S", seed=2, kT=0.003, **SMALL)
     folder = train(spec, tmp_path, progress=False)
-    run = results.Run(folder)
-    gen = run.best_record["generation"]
-    integrals = population_integrals([run.policy()], spec.params, generation_start(spec, gen), spec.steps,
-                                     kicks=generation_kicks(spec, gen))
-    assert integrals.speed[0] == run.best_record["fitness"]
-    assert metrics.fitness(run.trajectory(spec.steps), spec.steps) == run.best_record["fitness"]
-    quiet = population_integrals([run.policy()], replace(spec, kT=0.0).params, generation_start(spec, gen), spec.steps)
-    assert quiet.speed[0] != run.best_record["fitness"]
+    record = json.loads((folder / "best_genome.json").read_text())
+    policy = compile_genome(load_genome(folder / "best_genome.json"), load_config("S"), "S")
+    gen, start = record["generation"], generation_start(spec, record["generation"])
+    integrals = population_integrals([policy], spec.params, start, spec.steps, kicks=generation_kicks(spec, gen))
+    assert integrals.speed[0] == record["fitness"]
+    traj = simulate(policy, spec.params, spec.steps, start, kicks=generation_kicks(spec, gen))
+    assert metrics.fitness(traj, spec.steps) == record["fitness"]
+    quiet = population_integrals([policy], replace(spec, kT=0.0).params, start, spec.steps)
+    assert quiet.speed[0] != record["fitness"]
 
 
 _TRAIN = (

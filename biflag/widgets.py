@@ -19,6 +19,7 @@ import textwrap
 import threading
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import ipywidgets as w
 import numpy as np
@@ -265,18 +266,36 @@ def policy_explorer(rb: float = 5.0, starts: Mapping[float, tuple[float, float, 
 _FRAMES = 120
 
 
-@functools.lru_cache(maxsize=32)
-def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> tuple[results.Run, gaits.Gait] | None:
-    """A shipped run and its gait; None if data/ holds no such run."""
-    found = [r for r in results.runs(rb, mode, data_dir) if r.spec.seed == seed] if (
-        rb, mode) in results.available(data_dir) else []
-    return (found[0], gaits.Gait.from_trajectory(found[0].trajectory())) if found else None
+@functools.lru_cache(maxsize=64)
+def _shipped(data_dir: Path, rb: float, mode: str) -> dict[int, results.Run]:
+    """The shipped runs of (R_b, mode) by seed (loaded and checked once)."""
+    return {r.spec.seed: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
+        data_dir) else {}
+
+
+class _RunView(NamedTuple):
+    """What the run browser shows of a run, read and simulated once."""
+
+    run: results.Run
+    gait: gaits.Gait
+    record: dict
+    best: np.ndarray  # best fitness per generation
 
 
 @functools.lru_cache(maxsize=64)
+def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> _RunView | None:
+    """A shipped run, its gait, best genome and training curve; None if data/ holds no such run."""
+    run = _shipped(data_dir, rb, mode).get(seed)
+    return _RunView(run, gaits.Gait.from_trajectory(run.trajectory()), run.best_record,
+                    run.history["best"]) if run else None
+
+
+_config = functools.lru_cache(maxsize=2)(load_config)
+
+
 def _seeds(data_dir: Path, rb: float, mode: str) -> list[int]:
     """The seeds shipped for (R_b, mode)."""
-    return [r.spec.seed for r in results.runs(rb, mode, data_dir)] if (rb, mode) in results.available(data_dir) else []
+    return sorted(_shipped(data_dir, rb, mode))
 
 
 def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S") -> w.VBox:
@@ -291,6 +310,9 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
     rb, mode = (rb, mode) if (rb, mode) in present else present[0]
     seeds = _seeds(data_dir, rb, mode)
+    for m in ("S", "N"):  # the starting body size's runs, simulated now (~1 s) so that switching among them is instant
+        for seed in _seeds(data_dir, rb, m):
+            _run_view(data_dir, rb, m, seed)
     best_fitness = max(float(r["best_fitness"]) for r in read_csv(data_dir / "index.csv"))
     label = {"style": {"description_width": "initial"}}
     controls = {
@@ -345,15 +367,14 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                 artist.set_visible(False)
             title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
             return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, None)
-        run, g = view
+        run, g, record, best = view
         for artist in (curve, *paths, *beads):
             artist.set_visible(True)
         if shown.get("run") != run.folder:
             shown["run"] = run.folder
             for artist in (*net.patches, *net.texts):
                 artist.remove()
-            plotting.draw_network(net, genome_from_dict(run.best_record), load_config(mode), mode)
-            best = run.history["best"]
+            plotting.draw_network(net, genome_from_dict(record), _config(mode), mode)
             curve.set_data(np.arange(len(best)), best)
             curve.set_color(plotting.MODE_COLOURS[mode])
             orbit = g.body_frame[g.period()]
@@ -363,8 +384,8 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                 bead.set_radius(r)
             _body_frame_limits(gait_ax, run.spec.params)
             gait_title.set_text(f"gait: v = {Units().um_per_s(g.metrics['speed']):.1f} µm/s")
-            title.set_text(f"run {run.folder.name}: best fitness {run.best_record['fitness']:.5f} "
-                           f"(generation {run.best_record['generation']})")
+            title.set_text(f"run {run.folder.name}: best fitness {record['fitness']:.5f} "
+                           f"(generation {record['generation']})")
         orbit = g.body_frame[g.period()]
         for bead, xy in zip(beads, orbit[frame * (len(orbit) - 1) // _FRAMES]):
             bead.set_center(xy)

@@ -249,16 +249,23 @@ def test_config_is_written_atomically_and_checked_on_resume(tmp_path, monkeypatc
 
 
 def test_a_second_trainer_says_whom_it_waits_for(tmp_path):
+    """The holder keeps the lock until the waiter has said whom it waits for (no race with start-up times)."""
     lock = tmp_path / ".rb5_S_seed0.lock"
-    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time; f = open(sys.argv[1], 'a'); "
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys; f = open(sys.argv[1], 'a'); "
                                "fcntl.flock(f, fcntl.LOCK_EX); f.write(f'{os.getpid()} on here'); f.flush(); "
-                               "print('locked', flush=True); time.sleep(1)", str(lock)], stdout=subprocess.PIPE)
+                               "print('locked', flush=True); sys.stdin.readline()", str(lock)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     assert holder.stdout.readline() == b"locked\n"
-    waiter = subprocess.run([sys.executable, "-m", "biflag.cli", "train", "--rb", "5", "--mode", "S", "--seed", "0",
-                             "--generations", "2", "--population", "20", "--steps", "300", "--out", str(tmp_path)],
-                            capture_output=True, text=True)
-    assert waiter.returncode == 0 and holder.wait() == 0
-    assert f"is being trained by process {holder.pid} on here; waiting for it to finish" in waiter.stderr
+    waiter = subprocess.Popen([sys.executable, "-m", "biflag.cli", "train", "--rb", "5", "--mode", "S", "--seed", "0",
+                               "--generations", "2", "--population", "20", "--steps", "300", "--out", str(tmp_path)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    said = ""
+    while "waiting" not in said and waiter.poll() is None:  # it cannot take the lock before we release it
+        said += waiter.stderr.readline()
+    holder.communicate(b"release\n")
+    out, err = waiter.communicate()
+    assert waiter.returncode == 0 and holder.returncode == 0
+    assert f"is being trained by process {holder.pid} on here; waiting for it to finish" in said + err
     pid, on, host = lock.read_text().split()
     assert int(pid) != holder.pid and host == socket.gethostname()  # the lock names its last holder
 

@@ -6,6 +6,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import replace
 from importlib.resources import files
@@ -259,9 +260,12 @@ def test_a_second_trainer_says_whom_it_waits_for(tmp_path):
     waiter = subprocess.Popen([sys.executable, "-m", "biflag.cli", "train", "--rb", "5", "--mode", "S", "--seed", "0",
                                "--generations", "2", "--population", "20", "--steps", "300", "--out", str(tmp_path)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    watchdog = threading.Timer(60, holder.kill)  # a silent waiter fails the test instead of hanging it
+    watchdog.start()
     said = ""
     while "waiting" not in said and waiter.poll() is None:  # it cannot take the lock before we release it
         said += waiter.stderr.readline()
+    watchdog.cancel()
     holder.communicate(b"release\n")
     out, err = waiter.communicate()
     assert waiter.returncode == 0 and holder.returncode == 0

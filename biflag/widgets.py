@@ -52,6 +52,10 @@ START_HELP = ("start: S = the paper's mirror-symmetric initial shape; N = that s
               f"{DEFAULT_JITTER:g} R_f per coordinate (as in training), which lets the flagella beat out of step.")
 
 
+#: Still layers a canvas keeps (one per run shown, for the run browser): a few MB each at most.
+_STILLS = 48
+
+
 class _Canvas:
     """A Figure on its own Agg canvas, rendered to PNG by blitting the artists that move.
 
@@ -63,25 +67,32 @@ class _Canvas:
     def __init__(self, figure: Figure):
         self.figure, self.canvas = figure, FigureCanvasAgg(figure)
         self._backgrounds: dict = {}
-        self._still: tuple[Hashable, object] | None = None
+        self._stills: dict[Hashable, object] = {}  # (layout, still_key) -> the background with its still artists
 
     def render(self, layout: Hashable, moving: Sequence[Artist], still: Sequence[Artist] = (),
                still_key: Hashable = None) -> bytes:
-        """PNG of the figure; `still` artists change only with `still_key` and are blitted once per key."""
+        """PNG of the figure; `still` artists change only with `still_key` and are drawn once per key (kept)."""
         for artist in (*moving, *still):
             artist.set_animated(True)
         if layout not in self._backgrounds:
             self.canvas.draw()
             self._backgrounds[layout] = self.canvas.copy_from_bbox(self.figure.bbox)
-        if self._still is None or self._still[0] != (layout, still_key):
+        key = (layout, still_key)
+        if key not in self._stills:
+            if len(self._stills) >= _STILLS:
+                self._stills.pop(next(iter(self._stills)))
             self.canvas.restore_region(self._backgrounds[layout])
             self._draw(still)
-            self._still = (layout, still_key), self.canvas.copy_from_bbox(self.figure.bbox)
-        self.canvas.restore_region(self._still[1])
+            self._stills[key] = self.canvas.copy_from_bbox(self.figure.bbox)
+        self.canvas.restore_region(self._stills[key])
         self._draw(moving)
         buffer = io.BytesIO()
         PIL.Image.fromarray(np.asarray(self.canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
         return buffer.getvalue()
+
+    def has_still(self, layout: Hashable, still_key: Hashable) -> bool:
+        """Whether the still layer of (layout, still_key) is kept, so that its artists need not be rebuilt."""
+        return (layout, still_key) in self._stills
 
     def _draw(self, artists: Sequence[Artist]) -> None:
         for artist in artists:
@@ -366,15 +377,16 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
             for artist in (curve, *paths, *beads):
                 artist.set_visible(False)
             title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
-            return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, None)
+            return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, (mode, seed))
         run, g, record, best = view
         for artist in (curve, *paths, *beads):
             artist.set_visible(True)
         if shown.get("run") != run.folder:
             shown["run"] = run.folder
-            for artist in (*net.patches, *net.texts):
-                artist.remove()
-            plotting.draw_network(net, genome_from_dict(record), _config(mode), mode)
+            if not canvas.has_still(rb, run.folder):  # else the kept layer already shows this network
+                for artist in (*net.patches, *net.texts):
+                    artist.remove()
+                plotting.draw_network(net, genome_from_dict(record), _config(mode), mode)
             curve.set_data(np.arange(len(best)), best)
             curve.set_color(plotting.MODE_COLOURS[mode])
             orbit = g.body_frame[g.period()]

@@ -24,10 +24,10 @@ test: $(STAMP)
 paper: $(EXECUTED) REPRODUCTION.md
 
 ## REPRODUCTION.md shows the notebooks' figures: it copies their PNGs into docs/figures/
-REPRODUCTION.md: $(EXECUTED) $(SOURCES) $(wildcard data/index.csv data/sweep_timing.json) $(STAMP)
+REPRODUCTION.md: $(EXECUTED) $(SOURCES) $(wildcard data/index.csv data/*/index.csv data/sweep_timing.json) $(STAMP)
 	$(BIN)/python -m biflag.reproduction
 
-build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv) $(STAMP)
+build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv data/*/index.csv) $(STAMP)
 	@mkdir -p $(@D)
 	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING -p explore False $< $@
 

@@ -139,6 +139,18 @@ def _lane_mechanics(S: np.ndarray, l: int, m: Mechanics) -> tuple:
 
 
 @jit_inline
+def _arm_lengths(S: np.ndarray) -> None:
+    """Rows L12, L13, L23 of every lane from its bead positions."""
+    for l in range(S.shape[1]):
+        dx12, dy12 = S[lanes.X1, l] - S[lanes.X2, l], S[lanes.Y1, l] - S[lanes.Y2, l]
+        dx13, dy13 = S[lanes.X1, l] - S[lanes.X3, l], S[lanes.Y1, l] - S[lanes.Y3, l]
+        dx23, dy23 = S[lanes.X2, l] - S[lanes.X3, l], S[lanes.Y2, l] - S[lanes.Y3, l]
+        S[lanes.L12, l] = math.sqrt(dx12 * dx12 + dy12 * dy12)
+        S[lanes.L13, l] = math.sqrt(dx13 * dx13 + dy13 * dy13)
+        S[lanes.L23, l] = math.sqrt(dx23 * dx23 + dy23 * dy23)
+
+
+@jit_inline
 def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
     """This step's thermal displacement of every lane, into rows KICK..KICK + 5.
 
@@ -220,13 +232,7 @@ def _advance(
     dt = m.dt
     for step in range(nsteps):
         failed_now = float(step)
-        for l in range(w):
-            dx12, dy12 = S[lanes.X1, l] - S[lanes.X2, l], S[lanes.Y1, l] - S[lanes.Y2, l]
-            dx13, dy13 = S[lanes.X1, l] - S[lanes.X3, l], S[lanes.Y1, l] - S[lanes.Y3, l]
-            dx23, dy23 = S[lanes.X2, l] - S[lanes.X3, l], S[lanes.Y2, l] - S[lanes.Y3, l]
-            S[lanes.L12, l] = math.sqrt(dx12 * dx12 + dy12 * dy12)
-            S[lanes.L13, l] = math.sqrt(dx13 * dx13 + dy13 * dy13)
-            S[lanes.L23, l] = math.sqrt(dx23 * dx23 + dy23 * dy23)
+        _arm_lengths(S)
         lane_forces(S, net, m.f_max)
         if record:
             v, F = _lane_mechanics(S, 0, m)
@@ -343,9 +349,7 @@ _MAX_LANES = 16
 @jit
 def _thermal_displacements(pos: np.ndarray, m: Mechanics, xi: np.ndarray, out: np.ndarray) -> None:
     S = lanes.new_state(pos[None], np.zeros(1, dtype=np.int64), 0)
-    S[lanes.L12, 0] = math.sqrt((pos[0, 0] - pos[1, 0]) ** 2 + (pos[0, 1] - pos[1, 1]) ** 2)
-    S[lanes.L13, 0] = math.sqrt((pos[0, 0] - pos[2, 0]) ** 2 + (pos[0, 1] - pos[2, 1]) ** 2)
-    S[lanes.L23, 0] = math.sqrt((pos[1, 0] - pos[2, 0]) ** 2 + (pos[1, 1] - pos[2, 1]) ** 2)
+    _arm_lengths(S)
     for n in range(xi.shape[0]):
         _thermal_step(S, m, xi[n])
         for i in range(6):

@@ -102,15 +102,14 @@ def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
     for i, (node, act, agg, b, r, links) in enumerate(net.node_evals):
         if act is not tanh_activation or agg is not sum_aggregation:
             raise ValueError(f"node {node}: only tanh activation with sum aggregation is compiled")
-        row = np.zeros(N_INPUTS + i)  # node i reads the inputs and the nodes before it
+        row = [0.0] * (N_INPUTS + i)  # node i reads the inputs and the nodes before it
         for key, w in links:
             row[slot[key]] += w
-        rows.append(row)
+        rows.extend(row)
         bias.append(b)
         response.append(r)
     ints = np.array([n, *arms], dtype=np.int64)
-    floats = np.concatenate([bias, response, *rows]) if n else np.zeros(0)
-    return Policy(NETWORK, ints, floats.astype(float))
+    return Policy(NETWORK, ints, np.array(bias + response + rows, dtype=float))
 
 
 def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Policy:

@@ -38,8 +38,9 @@ from tqdm.auto import tqdm
 import biflag
 from biflag import rewards
 from biflag.model import population_integrals
-from biflag.policies import compile_genome
+from biflag.policies import Policy, compile_genome
 from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_kicks, generation_start, is_finished, load_config
+from biflag.speciation import use_fast_speciation
 from biflag.storage import (
     config_text,
     genome_to_dict,
@@ -57,14 +58,21 @@ class RunError(Exception):
 
 
 def evaluate(
-    genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None
+    genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None,
+    compiled: dict[int, Policy] | None = None,
 ) -> np.ndarray:
     """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call.
 
     The conditions: the start positions and, with kT > 0, one thermal realization, both
-    drawn from (seed, generation) and shared by the whole population.
+    drawn from (seed, generation) and shared by the whole population. compiled: the
+    policies of the last generation by genome key, reused for the genomes that live on
+    (elites; a genome never changes once made), and updated to this generation's.
     """
-    policies = [compile_genome(g, config, spec.mode) for g in genomes]
+    known = compiled.copy() if compiled is not None else {}
+    policies = [known.get(g.key) or compile_genome(g, config, spec.mode) for g in genomes]
+    if compiled is not None:
+        compiled.clear()
+        compiled.update((g.key, p) for g, p in zip(genomes, policies))
     integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads,
                                      kicks=generation_kicks(spec, generation))
     return rewards.fitness(spec.reward, integrals, spec.reward_args)
@@ -202,6 +210,7 @@ def train(
     threads: int | None = None,
     progress: bool | None = None,
     checkpoint_every: int = 50,
+    fast: bool = True,
 ) -> Path:
     """Train one run into out/<spec.name>/ and return that folder.
 
@@ -212,13 +221,17 @@ def train(
         threads: numba threads for the evaluation (None: leave as is).
         progress: tqdm bar; None shows it only on a terminal.
         checkpoint_every: generations between checkpoints (a kill loses at most these).
+        fast: speciate through `biflag.speciation` and reuse the compiled policies of the
+            genomes that live on; False runs neat-python's own speciation and compiles every
+            genome every generation: the same run, byte for byte (the tests and `make bench`
+            compare the two).
     """
     folder = Path(out) / spec.name
     folder.parent.mkdir(parents=True, exist_ok=True)
     with _run_lock(folder):
         for tmp in temp_files(folder) + temp_files(folder / "genomes"):  # left by a kill mid-write; nobody else writes
             tmp.unlink()
-        return _train_locked(spec, folder, resume, threads, progress, checkpoint_every)
+        return _train_locked(spec, folder, resume, threads, progress, checkpoint_every, fast)
 
 
 @contextlib.contextmanager
@@ -254,7 +267,8 @@ def _check_config(path: Path, config: neat.Config) -> None:
 
 
 def _train_locked(
-    spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int
+    spec: RunSpec, folder: Path, resume: bool, threads: int | None, progress: bool | None, checkpoint_every: int,
+    fast: bool,
 ) -> Path:
     started = _check_folder(folder, spec, resume)
     config = load_config(spec.mode, spec.population)
@@ -271,10 +285,12 @@ def _train_locked(
         write_atomic(folder / "config.ini", config_text(config))
         shutil.rmtree(folder / "genomes", ignore_errors=True)  # snapshots of an earlier start (checkpoint lost)
     pop = state.population
+    use_fast_speciation(pop, fast)
+    compiled: dict[int, Policy] | None = {} if fast else None
 
     def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
         gen = pop.generation
-        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads)
+        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiled)
         for (_, g), f in zip(genomes, fit):
             g.fitness = float(f)
         best = max((g for _, g in genomes), key=lambda g: g.fitness)

@@ -292,3 +292,14 @@ def test_a_species_size_conflict_is_one_run_error(tmp_path, monkeypatch):
     monkeypatch.setattr(neat.DefaultReproduction, "reproduce", conflict)
     with pytest.raises(RunError, match="generation 0: Configuration conflict.*larger --population"):
         train(RunSpec(mode="S", seed=0, **SMALL), tmp_path, progress=False)
+
+
+@pytest.mark.parametrize("mode, seed", [("S", 6), ("N", 7)])
+def test_fast_path_trains_the_same_run_byte_for_byte(tmp_path, mode, seed):
+    """Compiled speciation and reused policies (fast, the default) against neat-python's own code."""
+    spec = RunSpec(rb=5.0, mode=mode, seed=seed, generations=60, population=100, steps=300)
+    fast = train(spec, tmp_path / "fast", progress=False)
+    stock = train(spec, tmp_path / "stock", progress=False, fast=False)
+    assert _files(fast) == _files(stock)
+    assert (fast / "config.ini").read_bytes() == (stock / "config.ini").read_bytes()
+    assert int(read_csv(fast / "history.csv")[-1]["species"]) >= 3

@@ -4,9 +4,11 @@
 thermal noise (at room temperature; its cost does not depend on kT); (b) reference:
 neat-python's FeedForwardNetwork.activate driving the numpy Euler loop
 (`reference.reference_simulate`), on the same genomes and initial shape. Also the time
-of one generation's evaluation (population 100, 10^4 steps) on all cores, of one
-whole training generation (evaluation plus neat-python's reproduction), and of a
-200 x 200 policy map (what the policy explorer redraws on every slider move).
+of one generation's evaluation (population 100, 10^4 steps) on all cores, of a
+200 x 200 policy map (what the policy explorer redraws on every slider move), and of
+a whole training run on one thread, trained twice in the same process: the fast path
+and neat-python's own speciation and phenotypes (`training_costs`), split into the
+evaluation and everything else (neat-python's reproduction, speciation, compiling).
 
 The headline networks are the trained ones shipped in data/ with up to 4 hidden
 nodes (at R_b = 5 where available). Beside them, "randomly evolved" networks:
@@ -67,7 +69,8 @@ def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.
     return out
 
 
-def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int = 3) -> dict[str, Any]:
+def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int = 3,
+              training_generations: int = 2000) -> dict[str, Any]:
     """Measure and return the figures (seconds and ns per swimmer-step).
 
     The headline kernel figure is on the trained networks shipped in data/ (the
@@ -123,25 +126,53 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
         "ratio": reference_ns / kernel_ns,
         "generation_seconds": generation,
         "generation_threads": threads,
-        "training_generation_seconds": _training_generation_seconds(),
+        **training_costs(training_generations),
         "mean_hidden_nodes_random": float(np.mean([len(g.nodes) - 3 for g in genomes])),
         "policy_map_seconds": map_seconds,
     }
 
 
-def _training_generation_seconds(generations: int = 20) -> float:
-    """Mean wall time of a training generation (evaluation + reproduction), R_b = 5, mode N."""
-    from biflag.training import train
+def training_costs(generations: int = 2000, seed: int = 11) -> dict[str, Any]:
+    """One training run (R_b = 5, S, population 100, one thread) trained twice: fast (the default)
+    and through neat-python's own speciation and phenotypes (`train(fast=False)`, the code
+    before biflag 0.5). For each: the whole run's seconds, and per generation the compiled
+    evaluation (ms, and ns per swimmer-step) and everything else (ms). Also whether the two
+    runs' files are the same (they must be)."""
+    from biflag import training
 
+    spec = RunSpec(rb=5.0, mode="S", seed=seed, generations=generations)
     out = Path(tempfile.mkdtemp(prefix="biflag-bench-"))
-    try:
-        train(RunSpec(rb=5.0, mode="N", seed=0, generations=2), out, progress=False)  # warm up
+    evaluation = [0.0]
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
         t0 = time.perf_counter()
-        train(RunSpec(rb=5.0, mode="N", seed=1, generations=generations), out, progress=False,
-              checkpoint_every=generations)
-        return (time.perf_counter() - t0) / generations
+        try:
+            return population_integrals(*args, **kwargs)
+        finally:
+            evaluation[0] += time.perf_counter() - t0
+
+    figures: dict[str, Any] = {"training_generations": generations}
+    try:
+        training.train(replace(spec, generations=2), out / "warm-up", threads=1, progress=False)
+        training.population_integrals = timed
+        for name, fast in (("fast", True), ("stock", False)):
+            evaluation[0] = 0.0
+            t0 = time.perf_counter()
+            training.train(spec, out / name, threads=1, progress=False, fast=fast)
+            total = time.perf_counter() - t0
+            figures |= {
+                f"{name}_run_seconds": total,
+                f"{name}_evaluation_ms": evaluation[0] / generations * 1e3,
+                f"{name}_evaluation_ns_per_step": evaluation[0] / (generations * spec.population * spec.steps) * 1e9,
+                f"{name}_outside_ms": (total - evaluation[0]) / generations * 1e3,
+            }
+        same = [(out / n / spec.name / f).read_bytes() for n in ("fast", "stock") for f in ("history.csv",
+                                                                                         "best_genome.json")]
+        figures["fast_equals_stock"] = same[:2] == same[2:]
     finally:
+        training.population_integrals = population_integrals
         shutil.rmtree(out)
+    return figures
 
 
 def format_report(r: dict[str, Any]) -> str:
@@ -158,7 +189,12 @@ def format_report(r: dict[str, Any]) -> str:
             f"ratio reference / kernel  : {r['ratio']:8.0f}",
             f"one generation's evaluation (100 x 10^4 steps, {r['generation_threads']} threads): "
             f"{r['generation_seconds'] * 1e3:.1f} ms",
-            f"one training generation (evaluation + reproduction): {r['training_generation_seconds'] * 1e3:.1f} ms",
+            f"a training run (R_b = 5, S, {r['training_generations']} generations, 1 thread): "
+            f"{r['fast_run_seconds']:.1f} s (neat-python's own speciation and phenotypes: {r['stock_run_seconds']:.1f} s, "
+            f"{r['stock_run_seconds'] / r['fast_run_seconds']:.2f} x; same run: {r['fast_equals_stock']})",
+            f"  per generation: evaluation {r['fast_evaluation_ms']:.1f} ms "
+            f"({r['fast_evaluation_ns_per_step']:.1f} ns per swimmer-step), everything else "
+            f"{r['fast_outside_ms']:.1f} ms (neat-python's own: {r['stock_outside_ms']:.1f} ms)",
             f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
         ]
     )

@@ -41,6 +41,8 @@ import neat
 import numpy as np
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
+from neat.graphs import feed_forward_layers
+from neat.nn import FeedForwardNetwork
 
 from biflag import lanes
 from biflag._exp import exp_nonpositive
@@ -115,6 +117,62 @@ def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
 def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Policy:
     """Compile a genome through neat-python's own phenotype construction."""
     return compile_network(neat.nn.FeedForwardNetwork.create(genome, config), mode)
+
+
+Layers = tuple[list[set[int]], set[int]]  # what neat-python's feed_forward_layers returns
+
+
+def phenotype(genome: neat.DefaultGenome, config: neat.Config, layers: dict[tuple, Layers]) -> FeedForwardNetwork:
+    """neat-python's `FeedForwardNetwork.create(genome, config)`: the same network, built faster.
+
+    The same steps, with neat-python's own `feed_forward_layers` (whose sets fix the node
+    order), except that its result is looked up in `layers` first, by the expressed
+    connections in order (a child mostly keeps its parent's topology), and is added there;
+    and each node's inputs are gathered in one pass over the connections, not one per node.
+    """
+    gc = config.genome_config
+    connections = [cg.key for cg in genome.connections.values() if cg.enabled]
+    topology = tuple(connections)
+    if topology not in layers:
+        layers[topology] = feed_forward_layers(gc.input_keys, gc.output_keys, connections)
+    node_layers, required = layers[topology]
+    usable = required.union(gc.input_keys)
+    inputs: dict[int, list[tuple[int, float]]] = {}
+    for inode, onode in connections:
+        if inode in usable:
+            inputs.setdefault(onode, []).append((inode, genome.connections[inode, onode].weight))
+    node_evals = []
+    for layer in node_layers:
+        for node in layer:
+            ng = genome.nodes[node]
+            node_evals.append((node, gc.activation_defs.get(ng.activation), gc.aggregation_function_defs.get(ng.aggregation),
+                               ng.bias, ng.response, inputs.get(node, [])))
+    return FeedForwardNetwork(gc.input_keys, gc.output_keys, node_evals)
+
+
+class GenomeCompiler:
+    """Compiles a NEAT run's genomes, generation after generation, into exactly `compile_genome`'s policies.
+
+    It reuses the policy of a genome that lives on from the generation before (elites; a
+    genome never changes once made) and the layers of every topology seen (`phenotype`;
+    forgotten every MAX_TOPOLOGIES, to bound the memory).
+    """
+
+    MAX_TOPOLOGIES = 5000
+
+    def __init__(self, config: neat.Config, mode: str) -> None:
+        self.config, self.mode = config, check_mode(mode)
+        self._policies: dict[int, Policy] = {}
+        self._layers: dict[tuple, Layers] = {}
+
+    def __call__(self, genomes: list[neat.DefaultGenome]) -> list[Policy]:
+        if len(self._layers) > self.MAX_TOPOLOGIES:
+            self._layers.clear()
+        known, self._policies = self._policies, {}
+        for g in genomes:
+            policy = known.get(g.key)
+            self._policies[g.key] = policy or compile_network(phenotype(g, self.config, self._layers), self.mode)
+        return [self._policies[g.key] for g in genomes]
 
 
 def passive() -> Policy:

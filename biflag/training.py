@@ -38,7 +38,7 @@ from tqdm.auto import tqdm
 import biflag
 from biflag import rewards
 from biflag.model import population_integrals
-from biflag.policies import Policy, compile_genome
+from biflag.policies import GenomeCompiler, compile_genome
 from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_kicks, generation_start, is_finished, load_config
 from biflag.speciation import use_fast_speciation
 from biflag.storage import (
@@ -59,20 +59,15 @@ class RunError(Exception):
 
 def evaluate(
     genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None,
-    compiled: dict[int, Policy] | None = None,
+    compiler: GenomeCompiler | None = None,
 ) -> np.ndarray:
     """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call.
 
     The conditions: the start positions and, with kT > 0, one thermal realization, both
-    drawn from (seed, generation) and shared by the whole population. compiled: the
-    policies of the last generation by genome key, reused for the genomes that live on
-    (elites; a genome never changes once made), and updated to this generation's.
+    drawn from (seed, generation) and shared by the whole population. compiler: the run's
+    (which reuses what it compiled in earlier generations); None compiles every genome afresh.
     """
-    known = compiled.copy() if compiled is not None else {}
-    policies = [known.get(g.key) or compile_genome(g, config, spec.mode) for g in genomes]
-    if compiled is not None:
-        compiled.clear()
-        compiled.update((g.key, p) for g, p in zip(genomes, policies))
+    policies = compiler(genomes) if compiler else [compile_genome(g, config, spec.mode) for g in genomes]
     integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads,
                                      kicks=generation_kicks(spec, generation))
     return rewards.fitness(spec.reward, integrals, spec.reward_args)
@@ -221,8 +216,8 @@ def train(
         threads: numba threads for the evaluation (None: leave as is).
         progress: tqdm bar; None shows it only on a terminal.
         checkpoint_every: generations between checkpoints (a kill loses at most these).
-        fast: speciate through `biflag.speciation` and reuse the compiled policies of the
-            genomes that live on; False runs neat-python's own speciation and compiles every
+        fast: speciate through `biflag.speciation` and compile through a `GenomeCompiler`;
+            False runs neat-python's own speciation and phenotype construction for every
             genome every generation: the same run, byte for byte (the tests and `make bench`
             compare the two).
     """
@@ -286,11 +281,11 @@ def _train_locked(
         shutil.rmtree(folder / "genomes", ignore_errors=True)  # snapshots of an earlier start (checkpoint lost)
     pop = state.population
     use_fast_speciation(pop, fast)
-    compiled: dict[int, Policy] | None = {} if fast else None
+    compiler = GenomeCompiler(config, spec.mode) if fast else None
 
     def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
         gen = pop.generation
-        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiled)
+        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiler)
         for (_, g), f in zip(genomes, fit):
             g.fitness = float(f)
         best = max((g for _, g in genomes), key=lambda g: g.fitness)

@@ -5,7 +5,7 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.policies import OUTPUTS, compile_genome, compile_network, forces_at, sign_policy
+from biflag.policies import OUTPUTS, GenomeCompiler, compile_genome, compile_network, forces_at, phenotype, sign_policy
 from biflag.storage import genome_from_dict, genome_to_dict
 
 F_MAX = 10.0
@@ -88,3 +88,29 @@ def test_genome_json_round_trip_is_exact(evolved):
         back = genome_from_dict(json.loads(json.dumps(genome_to_dict(genome))))
         assert genome_to_dict(back) == genome_to_dict(genome)
         assert back.distance(genome, config.genome_config) == 0.0
+
+
+@pytest.mark.parametrize("mode", ["S", "N"])
+def test_phenotype_is_neat_pythons_network(evolved, mode):
+    """The same node_evals as FeedForwardNetwork.create (node order, links in order, the same floats),
+    with the layers computed afresh and looked up again."""
+    genomes, config = evolved[mode]
+    layers = {}
+    for genome in genomes + genomes:
+        ours, theirs = phenotype(genome, config, layers), neat.nn.FeedForwardNetwork.create(genome, config)
+        assert ours.node_evals == theirs.node_evals
+        assert (ours.input_nodes, ours.output_nodes) == (theirs.input_nodes, theirs.output_nodes)
+    assert len(layers) < len(genomes)  # some genomes share a topology: the lookup was exercised
+
+
+@pytest.mark.parametrize("mode", ["S", "N"])
+def test_genome_compiler_gives_compile_genomes_policies(evolved, mode):
+    """Over overlapping "generations" (reused policies and layers) the arrays equal compile_genome's."""
+    genomes, config = evolved[mode]
+    compiler = GenomeCompiler(config, mode)
+    for start in range(0, len(genomes) - 20, 15):
+        batch = genomes[start:start + 30]
+        for genome, policy in zip(batch, compiler(batch)):
+            expected = compile_genome(genome, config, mode)
+            assert policy.kind == expected.kind
+            assert np.array_equal(policy.ints, expected.ints) and np.array_equal(policy.floats, expected.floats)

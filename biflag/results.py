@@ -233,11 +233,9 @@ def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
     wanted = {"reward": "speed", "kT": 0.0, **spec}
     if "reward_args" in wanted:  # as RunSpec keeps them: with their defaults
         wanted["reward_args"] = reward_arguments(str(wanted["reward"]), wanted["reward_args"])
-    found = sorted(
-        (r for r in (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_*seed*"))
-         if all(getattr(r.spec, k) == v for k, v in wanted.items())),
-        key=lambda r: r.spec.seed,
-    )
+    specs = ((run, run.spec) for run in (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_*seed*")))
+    found = [run for _, run in sorted((s.seed, run) for run, s in specs
+                                      if all(getattr(s, k) == v for k, v in wanted.items()))]
     if not found:
         extra = "".join(f" --{k.replace('_', '-')} {v}" for k, v in spec.items() if k != "reward_args")
         raise MissingResult(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +32,8 @@ class Trajectory:
         """Times of positions[n]."""
         return np.arange(self.steps + 1) * self.params.dt
 
-    @property
+    @functools.cached_property
     def arm_lengths(self) -> np.ndarray:
-        """l12, l13, l23 at every recorded position, shape (steps + 1, 3)."""
+        """l12, l13, l23 at every recorded position, shape (steps + 1, 3) (computed once: metrics read it often)."""
         d = self.positions[:, ARMS[:, 0]] - self.positions[:, ARMS[:, 1]]
         return np.linalg.norm(d, axis=-1)

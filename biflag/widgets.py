@@ -278,8 +278,9 @@ _FRAMES = 120
 
 
 @functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=None)
 def _shipped(data_dir: Path, rb: float, mode: str) -> dict[int, results.Run]:
-    """The shipped runs of (R_b, mode) by seed (loaded and checked once)."""
+    """The shipped runs of (R_b, mode) by seed (loaded and checked once: data/ does not change under a notebook)."""
     return {r.spec.seed: r for r in results.runs(rb, mode, data_dir)} if (rb, mode) in results.available(
         data_dir) else {}
 
@@ -321,9 +322,10 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
     rb, mode = (rb, mode) if (rb, mode) in present else present[0]
     seeds = _seeds(data_dir, rb, mode)
-    for m in ("S", "N"):  # the starting body size's runs, simulated now (~1 s) so that switching among them is instant
-        for seed in _seeds(data_dir, rb, m):
-            _run_view(data_dir, rb, m, seed)
+    for r, m in present:  # every (R_b, mode)'s runs loaded and checked now, and the starting R_b's simulated
+        for seed in _seeds(data_dir, r, m):
+            if r == rb:
+                _run_view(data_dir, rb, m, seed)
     best_fitness = max(float(r["best_fitness"]) for r in read_csv(data_dir / "index.csv"))
     label = {"style": {"description_width": "initial"}}
     controls = {
@@ -405,8 +407,18 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                 + _metrics_html(g), canvas.render(rb, beads, [*net.patches, *net.texts, net.title, *moving[:-3]],
                                                   run.folder))
 
-    return _Panel([[controls["R_b"], controls["mode"], controls["seed"]], [controls["frame"], play]], update,
-                  fig).box
+    panel = _Panel([[controls["R_b"], controls["mode"], controls["seed"]], [controls["frame"], play]], update, fig)
+
+    def show_best(m: str) -> None:
+        with panel.quiet():
+            controls["mode"].value, controls["seed"].value = m, results.best_run(rb, m, data_dir).spec.seed
+        panel.redraw()
+
+    other = "N" if mode == "S" else "S"
+    if (rb, other) in present:  # draw the other scheme once now: its labels' mathtext is parsed on a first draw
+        show_best(other)
+        show_best(mode)
+    return panel.box
 
 
 #: Frames of the flow viewer per stroke period, all drawn when the viewer is made.

@@ -196,9 +196,19 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
     return index
 
 
-def act(d, index: int, kind: str, label: str, arg) -> None:
+def act(d, index: int, kind: str, label: str, arg, arm) -> None:
+    """Make the move; arm() is called just before the event that commits it (for a text box, the Enter
+    after the typing, since the box sends its value only then: the typing is not the explorer's time)."""
     control = js(d, "return __bf.control(arguments[0], arguments[1]);", index, label)
     assert control is not None, f"no control labelled {label}"
+    if kind == "text":
+        box = control.find_element(By.CSS_SELECTOR, "input")
+        box.send_keys(Keys.CONTROL, "a")
+        box.send_keys(str(arg))
+        arm()
+        box.send_keys(Keys.ENTER)
+        return
+    arm()
     if kind == "slider":
         key, times = arg
         handle = control.find_element(By.CSS_SELECTOR, ".noUi-handle")
@@ -209,10 +219,6 @@ def act(d, index: int, kind: str, label: str, arg) -> None:
         next(b for b in control.find_elements(By.CSS_SELECTOR, "button") if b.text.strip() == arg).click()
     elif kind == "dropdown":
         Select(control.find_element(By.CSS_SELECTOR, "select")).select_by_index(arg)
-    elif kind == "text":
-        box = control.find_element(By.CSS_SELECTOR, "input")
-        box.send_keys(Keys.CONTROL, "a")
-        box.send_keys(str(arg), Keys.ENTER)
 
 
 def settle(d) -> None:
@@ -226,8 +232,7 @@ def move(d, index: int, kind: str, label: str, arg) -> dict:
     """One move: the time from the user's event to the first new picture, and the pictures that came."""
     settle(d)
     before = js(d, "return __bf.readout(arguments[0], arguments[1]);", index, label)
-    js(d, "__bf.arm();")
-    act(d, index, kind, label, arg)
+    act(d, index, kind, label, arg, arm=lambda: js(d, "__bf.arm();"))
     loads = wait_for(lambda: js(d, "return __bf.t0 !== null && __bf.loads.length && __bf.loads;"), 20, 0.02)
     time.sleep(0.5)  # let any later picture of the same move arrive
     loads, t0 = js(d, "return [__bf.loads, __bf.t0];")

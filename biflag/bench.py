@@ -132,12 +132,13 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     }
 
 
-def training_costs(generations: int = 2000, seed: int = 11) -> dict[str, Any]:
+def training_costs(generations: int = 2000, seed: int = 11, kT: float = 0.01) -> dict[str, Any]:
     """One training run (R_b = 5, S, population 100, one thread) trained twice: fast (the default)
     and through neat-python's own speciation and phenotypes (`train(fast=False)`, the code
-    before biflag 0.5). For each: the whole run's seconds, and per generation the compiled
-    evaluation (ms, and ns per swimmer-step) and everything else (ms). Also whether the two
-    runs' files are the same (they must be)."""
+    before biflag 0.5); then, fast, the same run under thermal noise kT ("thermal"). For each:
+    the whole run's seconds, and per generation the compiled evaluation (ms, and ns per
+    swimmer-step) and everything else (ms). Also whether the first two runs' files are the
+    same (they must be)."""
     from biflag import training
 
     spec = RunSpec(rb=5.0, mode="S", seed=seed, generations=generations)
@@ -151,14 +152,14 @@ def training_costs(generations: int = 2000, seed: int = 11) -> dict[str, Any]:
         finally:
             evaluation[0] += time.perf_counter() - t0
 
-    figures: dict[str, Any] = {"training_generations": generations}
+    figures: dict[str, Any] = {"training_generations": generations, "thermal_kT": kT}
     try:
         training.train(replace(spec, generations=2), out / "warm-up", threads=1, progress=False)
         training.population_integrals = timed
-        for name, fast in (("fast", True), ("stock", False)):
+        for name, run, fast in (("fast", spec, True), ("stock", spec, False), ("thermal", replace(spec, kT=kT), True)):
             evaluation[0] = 0.0
             t0 = time.perf_counter()
-            training.train(spec, out / name, threads=1, progress=False, fast=fast)
+            training.train(run, out / name, threads=1, progress=False, fast=fast)
             total = time.perf_counter() - t0
             figures |= {
                 f"{name}_run_seconds": total,
@@ -195,6 +196,8 @@ def format_report(r: dict[str, Any]) -> str:
             f"  per generation: evaluation {r['fast_evaluation_ms']:.1f} ms "
             f"({r['fast_evaluation_ns_per_step']:.1f} ns per swimmer-step), everything else "
             f"{r['fast_outside_ms']:.1f} ms (neat-python's own: {r['stock_outside_ms']:.1f} ms)",
+            f"  the same run under thermal noise (kT = {r['thermal_kT']:g}): {r['thermal_run_seconds']:.1f} s, evaluation "
+            f"{r['thermal_evaluation_ns_per_step']:.1f} ns per swimmer-step",
             f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
         ]
     )

@@ -6,6 +6,6 @@ from biflag.params import Params, Units
 #: (SIMD lanes), with the same results as 0.1's scalar loop, about twice as fast.
 #: 0.3: exp written out so that the network vectorizes (same bits again); fewer checkpoint writes,
 #: which now count in a run's wall time.
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = ["Params", "Units", "__version__"]

@@ -234,8 +234,8 @@ def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
     if "reward_args" in wanted:  # as RunSpec keeps them: with their defaults
         wanted["reward_args"] = reward_arguments(str(wanted["reward"]), wanted["reward_args"])
     specs = ((run, run.spec) for run in (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_*seed*")))
-    found = [run for _, run in sorted((s.seed, run) for run, s in specs
-                                      if all(getattr(s, k) == v for k, v in wanted.items()))]
+    matching = [(s.seed, run) for run, s in specs if all(getattr(s, k) == v for k, v in wanted.items())]
+    found = [run for _, run in sorted(matching, key=lambda pair: pair[0])]
     if not found:
         extra = "".join(f" --{k.replace('_', '-')} {v}" for k, v in spec.items() if k != "reward_args")
         raise MissingResult(

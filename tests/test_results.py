@@ -161,3 +161,10 @@ def test_a_garbled_manifest_is_named(copy):
     (copy / MANIFEST).write_text("not a checksum line\n")
     with pytest.raises(ValueError, match="MANIFEST.sha256, line 1: not a sha256sum line"):
         results.available(copy)
+
+
+def test_runs_of_several_reward_arguments_share_seeds_and_come_sorted_by_seed():
+    study = results.DATA / "rewards"
+    found = results.runs(5.0, "S", study, reward="speed-dipole")
+    seeds = [r.spec.seed for r in found]
+    assert len(seeds) > len(set(seeds)) and seeds == sorted(seeds)  # several bounds X per seed

@@ -17,7 +17,7 @@ import functools
 import io
 import textwrap
 import threading
-from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -139,6 +139,16 @@ class _Panel:
             status, picture = self._update(self)
             self.status.value, self.image.value = status, picture
 
+    def between_moves(self, work: Iterable[Callable[[], object]]) -> None:
+        """Do each piece of work in a daemon thread, one at a time under the panel's lock, so that a
+        move waits for at most one piece (work must not draw: the figure is the moves' alone)."""
+        def run() -> None:
+            for piece in work:
+                with self._lock:
+                    piece()
+
+        threading.Thread(target=run, daemon=True).start()
+
 
 def _slider(value: float, low: float, high: float, step: float, name: str, unit: str) -> w.FloatSlider:
     """A float slider whose label names the quantity and its unit, e.g. 'l_a [R_f]'."""
@@ -159,8 +169,9 @@ def _stroke(policy, params: Params, jitter: float) -> tuple[gaits.Gait | None, s
     return g, ""
 
 
-def _metrics_html(g: gaits.Gait) -> str:
-    u, m = Units(), g.metrics
+def _metrics_html(m: Mapping[str, float]) -> str:
+    """A gait's stroke metrics, in physical units where the paper gives them."""
+    u = Units()
     return (f"v = <b>{u.um_per_s(m['speed']):.1f} µm/s</b> ({m['speed']:.5f} R_f/τ), "
             f"f = <b>{u.hertz(m['frequency']):.1f} 1/s</b>, P/P0 = {m['power_ratio']:.2f}, "
             f"efficiency {100 * m['efficiency']:.3f} %")
@@ -265,7 +276,7 @@ def policy_explorer(rb: float = 5.0, starts: Mapping[float, tuple[float, float, 
         orbit.set_data(*(g.arm_orbit[:, [0, 2]].T if g else ([], [])))
         notice.set_text("" if g else "no stroke:\n" + textwrap.fill(why, 45))
         notice.set_visible(g is None)
-        status = _metrics_html(g) if g else f"<b>no stroke</b> for these parameters: {why}"
+        status = _metrics_html(g.metrics) if g else f"<b>no stroke</b> for these parameters: {why}"
         return status, canvas.render(params.R_b, moving)
 
     return _Panel([list(controls.values())[:3], list(controls.values())[3:]], update, fig,
@@ -289,17 +300,20 @@ class _RunView(NamedTuple):
     """What the run browser shows of a run, read and simulated once."""
 
     run: results.Run
-    gait: gaits.Gait
+    orbit: np.ndarray  # the last stroke period in the body frame, (m, 3, 2)
+    metrics: dict[str, float]  # the gait's stroke metrics
     record: dict
     best: np.ndarray  # best fitness per generation
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=None)
 def _run_view(data_dir: Path, rb: float, mode: str, seed: int) -> _RunView | None:
-    """A shipped run, its gait, best genome and training curve; None if data/ holds no such run."""
+    """A shipped run, its last stroke, best genome and training curve (a few kB); None if data/ holds no such run."""
     run = _shipped(data_dir, rb, mode).get(seed)
-    return _RunView(run, gaits.Gait.from_trajectory(run.trajectory()), run.best_record,
-                    run.history["best"]) if run else None
+    if run is None:
+        return None
+    g = gaits.Gait.from_trajectory(run.trajectory())
+    return _RunView(run, g.body_frame[g.period()], g.metrics, run.best_record, run.history["best"])
 
 
 _config = functools.lru_cache(maxsize=2)(load_config)
@@ -380,7 +394,11 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                 artist.set_visible(False)
             title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
             return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, (mode, seed))
-        run, g, record, best = view
+        run, orbit, metrics, record, best = view
+        if shown.get("rb") != rb:  # the other runs of this body size, prepared while the user looks at this one
+            shown["rb"] = rb
+            panel.between_moves(functools.partial(_run_view, data_dir, rb, m, s)
+                                for m in ("S", "N") for s in _seeds(data_dir, rb, m))
         for artist in (curve, *paths, *beads):
             artist.set_visible(True)
         if shown.get("run") != run.folder:
@@ -391,20 +409,18 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
                 plotting.draw_network(net, genome_from_dict(record), _config(mode), mode)
             curve.set_data(np.arange(len(best)), best)
             curve.set_color(plotting.MODE_COLOURS[mode])
-            orbit = g.body_frame[g.period()]
             for k, line in zip((1, 2), paths):
                 line.set_data(*orbit[:, k].T)
             for bead, r in zip(beads, run.spec.params.radii):
                 bead.set_radius(r)
             _body_frame_limits(gait_ax, run.spec.params)
-            gait_title.set_text(f"gait: v = {Units().um_per_s(g.metrics['speed']):.1f} µm/s")
+            gait_title.set_text(f"gait: v = {Units().um_per_s(metrics['speed']):.1f} µm/s")
             title.set_text(f"run {run.folder.name}: best fitness {record['fitness']:.5f} "
                            f"(generation {record['generation']})")
-        orbit = g.body_frame[g.period()]
         for bead, xy in zip(beads, orbit[frame * (len(orbit) - 1) // _FRAMES]):
             bead.set_center(xy)
         return (f"showing <b>{run.folder.name}</b> (seeds {min(available)}-{max(available)} shipped); "
-                + _metrics_html(g), canvas.render(rb, beads, [*net.patches, *net.texts, net.title, *moving[:-3]],
+                + _metrics_html(metrics), canvas.render(rb, beads, [*net.patches, *net.texts, net.title, *moving[:-3]],
                                                   run.folder))
 
     panel = _Panel([[controls["R_b"], controls["mode"], controls["seed"]], [controls["frame"], play]], update, fig)

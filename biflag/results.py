@@ -36,6 +36,7 @@ from biflag.storage import (
     genome_from_dict,
     manifest_files,
     read_csv,
+    read_csv_columns,
     read_json,
     read_manifest,
     sha256,
@@ -166,8 +167,8 @@ class Run:
 
     @property
     def history(self) -> dict[str, np.ndarray]:
-        rows = read_csv(self.file("history.csv"))
-        return {key: np.array([float(r[key]) for r in rows]) for key in HISTORY_COLUMNS}
+        columns = read_csv_columns(self.file("history.csv"))
+        return {key: np.array([float(x) for x in columns[key]]) for key in HISTORY_COLUMNS}
 
     @property
     def best_record(self) -> dict:

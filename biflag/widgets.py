@@ -17,7 +17,7 @@ import functools
 import io
 import textwrap
 import threading
-from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -138,16 +138,6 @@ class _Panel:
         with self._lock:
             status, picture = self._update(self)
             self.status.value, self.image.value = status, picture
-
-    def between_moves(self, work: Iterable[Callable[[], object]]) -> None:
-        """Do each piece of work in a daemon thread, one at a time under the panel's lock, so that a
-        move waits for at most one piece (work must not draw: the figure is the moves' alone)."""
-        def run() -> None:
-            for piece in work:
-                with self._lock:
-                    piece()
-
-        threading.Thread(target=run, daemon=True).start()
 
 
 def _slider(value: float, low: float, high: float, step: float, name: str, unit: str) -> w.FloatSlider:
@@ -395,10 +385,6 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
             title.set_text(f"no shipped run R_b = {rb:g}, {mode}, seed {seed} in {data_dir}")
             return f"<b>no run</b> R_b = {rb:g}, {mode}, seed {seed}", canvas.render(rb, [], moving, (mode, seed))
         run, orbit, metrics, record, best = view
-        if shown.get("rb") != rb:  # the other runs of this body size, prepared while the user looks at this one
-            shown["rb"] = rb
-            panel.between_moves(functools.partial(_run_view, data_dir, rb, m, s)
-                                for m in ("S", "N") for s in _seeds(data_dir, rb, m))
         for artist in (curve, *paths, *beads):
             artist.set_visible(True)
         if shown.get("run") != run.folder:

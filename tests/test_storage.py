@@ -36,3 +36,14 @@ def test_csv_round_trip(tmp_path):
     rows = [{"x": 1, "y": "a"}, {"x": 2, "y": "b"}]
     storage.write_csv(tmp_path / "t.csv", rows, ["x", "y"])
     assert storage.read_csv(tmp_path / "t.csv") == [{"x": "1", "y": "a"}, {"x": "2", "y": "b"}]
+    assert storage.read_csv_columns(tmp_path / "t.csv") == {"x": ["1", "2"], "y": ["a", "b"]}
+    storage.write_csv(tmp_path / "empty.csv", [], ["x", "y"])
+    assert storage.read_csv_columns(tmp_path / "empty.csv") == {"x": [], "y": []}
+
+
+def test_csv_columns_name_a_short_row(tmp_path):
+    (tmp_path / "t.csv").write_text("x,y\n1,a\n2\n")
+    with pytest.raises(ValueError, match=r"t.csv, line 3: 1 fields under a header of 2"):
+        storage.read_csv_columns(tmp_path / "t.csv")
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        storage.read_csv_columns(tmp_path / "missing.csv")

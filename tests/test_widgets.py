@@ -1,7 +1,6 @@
 """The explorers build, draw a complete picture without a display, and redraw in place when a control moves."""
 
 import io
-import time
 
 import ipywidgets as w
 import numpy as np
@@ -70,19 +69,3 @@ def test_run_browser_names_the_run_and_spans_the_shipped_seeds():
     controls["frame"].value = 30
     assert box.image.value != before and _opaque(box.image.value)
 
-
-def test_run_browser_prepares_the_other_runs_of_a_body_size_between_moves():
-    box = widgets.run_browser(results.DATA)
-    controls = _controls(box)
-    rb = next(r for _, r in controls["R_b"].options if r != controls["R_b"].value)
-    keys = [(results.DATA, rb, m, s) for m in ("S", "N") for s in widgets._seeds(results.DATA, rb, m)]
-    controls["R_b"].value = rb  # shows one run of rb, and starts preparing the others in the background
-    size, still_since, deadline = -1, time.monotonic(), time.monotonic() + 60
-    while time.monotonic() - still_since < 1.0 and time.monotonic() < deadline:  # until the cache stops growing
-        if widgets._run_view.cache_info().currsize != size:
-            size, still_since = widgets._run_view.cache_info().currsize, time.monotonic()
-        time.sleep(0.05)
-    misses = widgets._run_view.cache_info().misses
-    for key in keys:
-        widgets._run_view(*key)
-    assert widgets._run_view.cache_info().misses == misses  # every one was ready

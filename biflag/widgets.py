@@ -325,10 +325,15 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
     rb, mode = (rb, mode) if (rb, mode) in present else present[0]
     seeds = _seeds(data_dir, rb, mode)
-    for r, m in present:  # every (R_b, mode)'s runs loaded and checked now, and the starting R_b's simulated
-        for seed in _seeds(data_dir, r, m):
-            if r == rb:
+    for r, m in present:  # every (R_b, mode)'s runs loaded and checked now (kept), the starting R_b's simulated
+        seeds_here = _seeds(data_dir, r, m)
+        if r == rb:
+            for seed in seeds_here:
                 _run_view(data_dir, rb, m, seed)
+
+    def best_seed(m: str) -> int:
+        """The seed of `results.best_run(rb, m)`, from the views just made (its files are not read again)."""
+        return max(_seeds(data_dir, rb, m), key=lambda s: _run_view(data_dir, rb, m, s).record["fitness"])
     best_fitness = max(float(r["best_fitness"]) for r in read_csv(data_dir / "index.csv"))
     label = {"style": {"description_width": "initial"}}
     controls = {
@@ -337,7 +342,7 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
         "mode": w.ToggleButtons(options=["S", "N"], value=mode, description="mode",
                                 tooltips=["symmetric: one force for both body-flagellum arms",
                                           "non-symmetric: each arm its own force"]),
-        "seed": w.BoundedIntText(results.best_run(rb, mode, data_dir).spec.seed, min=min(seeds), max=max(seeds),
+        "seed": w.BoundedIntText(best_seed(mode), min=min(seeds), max=max(seeds),
                                  description="seed", **label),
         "frame": w.IntSlider(0, min=0, max=_FRAMES, description=f"frame [T/{_FRAMES}]", **label),
     }
@@ -412,7 +417,7 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
 
     def show_best(m: str) -> None:
         with panel.quiet():
-            controls["mode"].value, controls["seed"].value = m, results.best_run(rb, m, data_dir).spec.seed
+            controls["mode"].value, controls["seed"].value = m, best_seed(m)
         panel.redraw()
 
     other = "N" if mode == "S" else "S"

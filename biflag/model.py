@@ -26,7 +26,7 @@ from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
 from biflag.hydro import check_no_overlap, pair_mobility
 from biflag.params import Params, thermal_kicks
 from biflag.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
-from biflag.rewards import Integrals
+from biflag.rewards import Integrals, taper
 from biflag.trajectory import Trajectory
 
 
@@ -209,14 +209,14 @@ def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
 
 @jit
 def _advance(
-    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray,
+    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, taper: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> None:
     """Advance the swimmer of every lane of S (policies net) nsteps Euler steps.
 
     Per step: arm lengths, active forces from the policy, `_lane_mechanics`, the sums
-    of the power sum_i F_i . v_i and the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
-    (same definitions as `metrics`), then x += dt v. With kT > 0 the thermal
+    of the power sum_i F_i . v_i, of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
+    (same definitions as `metrics`) and of taper[step] * p, then x += dt v. With kT > 0 the thermal
     displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
     computed at the step's start and added after it; with kT = 0 this is skipped and
     the step is the paper's, operation for operation. A lane whose velocities (or
@@ -249,8 +249,10 @@ def _advance(
             v1x, v1y, v2x, v2y, v3x, v3y = v
             F1x, F1y, F2x, F2y, F3x, F3y = F
             S[lanes.POWER, l] += F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
-            S[lanes.DIPOLE, l] += (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
-                                   + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
+            p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
+                 + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
+            S[lanes.DIPOLE, l] += p
+            S[lanes.TAPERED_DIPOLE, l] += taper[step] * p
             # selects, not branches, so that the loop vectorizes
             failed = S[lanes.FAILED, l]
             finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
@@ -302,21 +304,22 @@ def _record_run(
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
     S = lanes.new_state(pos, members, net.n)
-    _advance(S, net, m, rec_vel.shape[0], kicks, rec_pos, rec_vel, rec_force, rec_active)
+    _advance(S, net, m, rec_vel.shape[0], kicks, np.zeros(rec_vel.shape[0]), rec_pos, rec_vel, rec_force, rec_active)
     return int(S[lanes.FAILED, 0]), int(S[lanes.COLLIDED, 0])
 
 
 @jit_parallel
 def _population_run(
     pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
-    kicks: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray, collided: np.ndarray,
+    kicks: np.ndarray, taper: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
+    collided: np.ndarray,
 ) -> None:
     """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
 
     Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's
-    sums of the power and the dipole over the steps; failed[p] is -1, or the step at
+    sums of the power, the dipole and the dipole weighted by taper (steps,) over the steps; failed[p] is -1, or the step at
     which it stopped; collided[p] is -1, or the step at which its beads touched.
     """
     no_record = np.empty((0, 3, 2))
@@ -328,12 +331,13 @@ def _population_run(
             members[l] = order[min(lo + l, hi - 1)]
         net = lane_policies(packed, members)
         S = lanes.new_state(pos, members, net.n)
-        _advance(S, net, m, nsteps, kicks[realization[g]], no_record, no_record, no_record, np.empty((0, 3)))
+        _advance(S, net, m, nsteps, kicks[realization[g]], taper, no_record, no_record, no_record, np.empty((0, 3)))
         for l in range(hi - lo):
             p = members[l]
             lanes.store_positions(S, l, pos, p)
             sums[p, 0] = S[lanes.POWER, l]
             sums[p, 1] = S[lanes.DIPOLE, l]
+            sums[p, 2] = S[lanes.TAPERED_DIPOLE, l]
             failed[p] = int(S[lanes.FAILED, l])
             collided[p] = int(S[lanes.COLLIDED, l])
 
@@ -482,7 +486,7 @@ def population_integrals(
     pos = np.array(np.broadcast_to(pos0, (len(policies), 3, 2)))
     for p in pos0.reshape(-1, 3, 2):
         check_no_overlap(p, params.radii)
-    sums = np.zeros((len(policies), 2))
+    sums = np.zeros((len(policies), 3))
     failed, collided = np.empty(len(policies), dtype=np.int64), np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
@@ -491,13 +495,14 @@ def population_integrals(
     if realization.shape != (len(policies),) or not np.all((0 <= realization) & (realization < len(kicks))):
         raise ValueError(f"realization must give each of the {len(policies)} swimmers one of {len(kicks)} kicks")
     order, starts, group_realization = _lane_groups(policies, realization, numba.get_num_threads())
-    _population_run(pos, pack(policies), order, starts, group_realization, kicks, mechanics(params), steps, sums,
-                    failed, collided)
+    _population_run(pos, pack(policies), order, starts, group_realization, kicks, taper(steps), mechanics(params),
+                    steps, sums, failed, collided)
     bad = np.flatnonzero((failed >= 0) & (collided < 0))
     if bad.size:
         raise FloatingPointError(f"swimmer {bad[0]}: bead velocities became NaN or infinite at step {failed[bad[0]]}")
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
-        work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt, collided=collided,
+        work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt, tapered_dipole=sums[:, 2] * params.dt,
+        collided=collided,
     )

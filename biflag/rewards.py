@@ -17,6 +17,7 @@ some_parameter=0.5`); they are checked when the run is specified.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 from collections.abc import Callable
@@ -38,6 +39,7 @@ class Integrals:
     drift: np.ndarray  # y1(T_T) - y1(0)
     work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
     dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
+    tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt (`taper`: the window's ends weigh little)
     collided: np.ndarray | None = None  # under thermal noise: the step at which two beads touched (and the
     # swimmer stopped, keeping what it had integrated), or -1
 
@@ -59,6 +61,11 @@ class Integrals:
     def mean_dipole(self) -> np.ndarray:
         return self.dipole / self.duration
 
+    @property
+    def stroke_dipole(self) -> np.ndarray:
+        """The taper-weighted mean of p: the strokes' mean dipole, nearly blind to where the window cuts them."""
+        return self.tapered_dipole / self.duration
+
     @classmethod
     def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
         """The same integrals from a recorded trajectory's first `steps` steps (one swimmer)."""
@@ -67,7 +74,26 @@ class Integrals:
         dipole = np.einsum("nd,nd->n", F[:, 0], r[:steps, 0] - (r[:steps, 1] + r[:steps, 2]) / 2)
         dt = traj.params.dt
         return cls(traj.params, steps, np.array([r[steps, 0, 0] - r[0, 0, 0]]), np.array([r[steps, 0, 1] - r[0, 0, 1]]),
-                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]))
+                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]),
+                   np.array([(taper(steps) * dipole).sum() * dt]))
+
+
+@functools.cache
+def taper(steps: int) -> np.ndarray:
+    """Hann weights 2 sin^2(pi (n + 1/2) / steps) of the window's steps n (mean 1; read-only, cached).
+
+    A plain mean of the force dipole over the window depends on where the window cuts
+    the last stroke: p swings by tens of units within a stroke, and with 7 strokes in
+    the window at R_b = 8 the cut moves the mean by about +-3. The speed-dipole runs
+    exploited that: they met a bound on the window's mean with strokes whose own mean
+    stayed positive. The Hann taper vanishes at both ends, so the start's transient and
+    the cut stroke weigh next to nothing, and the leakage of a periodic p into the mean
+    falls off as the cube of the number of strokes in the window (about 1e-3 of p's
+    swing for 7).
+    """
+    weights = 2.0 * np.sin(np.pi * (np.arange(steps) + 0.5) / steps) ** 2
+    weights.flags.writeable = False
+    return weights
 
 
 Reward = Callable[..., np.ndarray]
@@ -123,6 +149,16 @@ def speed_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.n
     best trained speed (~0.015): leaving the constraint never pays.
     """
     return w.speed - penalty * np.maximum(w.mean_dipole - dipole_max, 0.0)
+
+
+@reward("speed-stroke-dipole")
+def speed_stroke_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.ndarray:
+    """As speed-dipole, with the bound on the strokes' dipole (`Integrals.stroke_dipole`, tapered) instead.
+
+    speed-dipole's plain window mean can be met by where the window cuts the strokes
+    rather than by the strokes themselves (`taper`); this one cannot.
+    """
+    return w.speed - penalty * np.maximum(w.stroke_dipole - dipole_max, 0.0)
 
 
 def reward_defaults(name: str) -> dict[str, float]:

@@ -67,11 +67,11 @@ def test_population_call_equals_single_runs_and_is_thread_independent(evolved, r
     assert np.array_equal(one.displacement.view(np.int64), np.array(single).view(np.int64))  # signs of zero too
 
 
-_INTEGRALS = ("displacement", "drift", "work", "dipole")
+_INTEGRALS = ("displacement", "drift", "work", "dipole", "tapered_dipole")
 
 
 def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
-    """Work and dipole summed in the lane loop = the same sums over the recorded steps (to rounding)."""
+    """Work and dipoles summed in the lane loop = the same sums over the recorded steps (to rounding)."""
     genomes, config = evolved["S"]
     p = Params(R_b=4.5)
     policies = [compile_genome(g, config, "S") for g in genomes[:5]] + [sign_policy(-4.0, 7.0, 1.5)]
@@ -80,9 +80,10 @@ def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
     for i, policy in enumerate(policies):
         recorded = Integrals.of_trajectory(simulate(policy, p, 1500, pos0=pos0), 1500)
         assert kernel.displacement[i] == recorded.displacement[0]
-        for name in ("drift", "work", "dipole"):
+        for name in ("drift", "work", "dipole", "tapered_dipole"):
             np.testing.assert_allclose(getattr(kernel, name)[i], getattr(recorded, name)[0], rtol=1e-10, atol=1e-12)
-    assert kernel.work.min() > 0 and np.abs(kernel.dipole).max() > 1  # both really integrated
+    assert kernel.work.min() > 0 and np.abs(kernel.dipole).max() > 1  # really integrated
+    assert np.all(kernel.tapered_dipole != kernel.dipole)  # and really weighted
 
 
 def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, rng):

@@ -16,7 +16,8 @@ P = Params(R_b=5.0)
 
 
 def _integrals(**values):
-    base = dict(displacement=np.array([1.0]), drift=np.array([0.0]), work=np.array([1.0]), dipole=np.array([0.0]))
+    base = dict(displacement=np.array([1.0]), drift=np.array([0.0]), work=np.array([1.0]), dipole=np.array([0.0]),
+                tapered_dipole=np.array([0.0]))
     return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**base, **values}.items()})
 
 
@@ -74,6 +75,43 @@ def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():
     w = _integrals(displacement=[T, T, T], dipole=[1.0 * T, 3.0 * T, 5.0 * T], work=[1, 1, 1], drift=[0, 0, 0])
     f = rewards.fitness("speed-dipole", w, {"dipole_max": 1.0, "penalty": 0.5})
     np.testing.assert_allclose(f, [1.0, 0.0, -1.0])
+
+
+def test_stroke_dipole_penalty_reads_the_tapered_dipole():
+    T = _integrals().duration
+    w = _integrals(displacement=[T, T], dipole=[-5.0 * T, 5.0 * T], tapered_dipole=[3.0 * T, -3.0 * T], work=[1, 1],
+                   drift=[0, 0])
+    f = rewards.fitness("speed-stroke-dipole", w, {"dipole_max": 1.0, "penalty": 0.5})
+    np.testing.assert_allclose(f, [0.0, 1.0])
+
+
+def test_taper_is_a_unit_mean_hann_window():
+    for steps in (2, 7, 10_000):
+        w = rewards.taper(steps)
+        assert w.shape == (steps,) and w.min() >= 0 and w.mean() == pytest.approx(1.0, rel=1e-12)
+        np.testing.assert_allclose(w, w[::-1], atol=1e-12)  # symmetric
+        assert w[0] < 5 / steps**2 and not w.flags.writeable  # 2 sin^2(pi / 2n) ~ pi^2 / (2 n^2) at the ends
+
+
+@pytest.mark.parametrize("strokes", [6.3, 7.5, 11.8])
+def test_taper_hides_where_the_window_cuts_a_periodic_dipole(strokes):
+    """A periodic p with mean 1 and swing 50: the plain window mean moves with the cut, the tapered one hardly.
+
+    A sinusoid's leakage into the Hann-weighted mean is |sin(pi k)| / (pi k |k^2 - 1|)
+    of its amplitude for k cycles in the window (the Hann window's transform), a bound
+    for every phase; the plain mean's is |sin(pi k)| / (pi k).
+    """
+    n = 10_000
+    t = (np.arange(n) + 0.5) / n
+    worst_plain = worst_tapered = 0.0
+    for phase in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+        p = 1.0 + 50.0 * np.sin(2 * np.pi * strokes * t + phase)
+        worst_plain = max(worst_plain, abs(p.mean() - 1.0))
+        worst_tapered = max(worst_tapered, abs((rewards.taper(n) * p).mean() - 1.0))
+    k = strokes
+    bound = 50.0 * abs(math.sin(math.pi * k)) / (math.pi * k * (k * k - 1))
+    assert worst_tapered <= bound * 1.01 + 1e-9
+    assert worst_plain > 20 * worst_tapered and worst_plain > 0.5
 
 
 @pytest.mark.parametrize("name, args, message", [

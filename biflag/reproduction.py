@@ -278,7 +278,8 @@ def noise_study(tables: Path = FIGURES) -> str:
 def rewards_study(tables: Path = FIGURES) -> str:
     """The section on other rewards, from the tables notebook 09 writes (`make paper`)."""
     efficiency, front = tables / "rewards_efficiency.csv", tables / "rewards_dipole_front.csv"
-    if not efficiency.exists() and not front.exists():
+    windows = tables / "rewards_dipole_windows.csv"
+    if not efficiency.exists() and not front.exists() and not windows.exists():
         return ("No runs trained for other rewards are shipped yet (`make sweep-rewards`, then"
                 " `python -m biflag.results runs/rewards data/rewards`), or `make paper` has not run.\n")
     lines = []
@@ -292,10 +293,20 @@ def rewards_study(tables: Path = FIGURES) -> str:
                            f"{100 * float(r['speed_trained_efficiency']):.3f} %", f"{float(r['speed']):.5f}",
                            f"{float(r['speed_trained_speed']):.5f}", f"{float(r['power_ratio']):.3f}",
                            f"{float(r['dipole_mean']):+.2f}"] for r in rows if r.get("efficiency")])]
+    if windows.exists():
+        rows = read_csv(windows)
+        groups = sorted({(float(r["rb"]), float(r["dipole_max"])) for r in rows}, key=lambda g: (g[0], -g[1]))
+        lines += ["What a bound X on the dipole constrained in the first runs (`speed-dipole`: the plain mean of p"
+                  " over the training window), mean over each bound's runs: the plain and the tapered window mean,"
+                  " and the strokes' p_bar after the transient.", ""]
+        lines += [_table(["R_b", "X", "runs", "window mean", "tapered window mean", "strokes' p_bar",
+                          "strokes above X"], [_window_row(rb, x, [
+                              r for r in rows if (float(r["rb"]), float(r["dipole_max"])) == (rb, x)])
+                                               for rb, x in groups]), ""]
     if front.exists():
         rows = read_csv(front)
-        lines += ["Strokes trained for speed under a bound X on the mean force dipole (best run per bound), and the"
-                  " analytic family's optimum under the same bound:", ""]
+        lines += ["Strokes trained for speed under a bound X on the strokes' mean force dipole (`speed-stroke-dipole`,"
+                  " best run per bound), and the analytic family's optimum under the same bound:", ""]
         lines += [_table(["R_b", "X", "p_bar", "speed", "analytic p_bar", "analytic speed"],
                          [[f"{float(r['rb']):g}", f"{float(r['dipole_max']):g}", *(
                              f"{float(r[k]):{'+.2f' if 'dipole' in k else '.5f'}}" if r.get(k) else "no stroke"
@@ -305,6 +316,15 @@ def rewards_study(tables: Path = FIGURES) -> str:
         if name.startswith("fig_rewards") and (FIGURES / f"{name}.png").exists():
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
     return "\n".join(lines)
+
+
+def _window_row(rb: float, dipole_max: float, runs: list[dict]) -> list[str]:
+    """One row of the window-dipole table: a bound's runs, averaged."""
+    window, tapered = (sum(float(r[key]) for r in runs) / len(runs) for key in ("window_dipole", "tapered_dipole"))
+    strokes = [float(r["stroke_dipole"]) for r in runs if r["stroke_dipole"]]
+    return [f"{rb:g}", f"{dipole_max:g}", str(len(runs)), f"{window:+.2f}", f"{tapered:+.2f}",
+            f"{sum(strokes) / len(strokes):+.2f}" if strokes else "no stroke",
+            f"{sum(s > dipole_max for s in strokes)} of {len(runs)}"]
 
 
 def render(data: Path = results.DATA) -> str:

@@ -29,3 +29,18 @@ def test_stroke_rows_put_the_speed_trained_best_beside_the_efficiency_trained_be
         assert r["efficiency"] == stroke_metrics(trained.trajectory())["efficiency"]
         quiet = stroke_metrics(results.best_run(r["rb"], r["mode"]).trajectory())
         assert r["speed_trained_efficiency"] == quiet["efficiency"] != r["efficiency"]
+
+
+@pytest.mark.skipif(not other_rewards.trained(STUDY, "speed-dipole"), reason="data/rewards holds no speed-dipole runs")
+def test_the_tapered_window_dipole_is_the_strokes_the_plain_one_is_not():
+    """Why speed-stroke-dipole exists: over the same training window, the tapered mean of p is the strokes' p_bar
+    after the transient (within 0.1: the taper's leakage, about 1e-3 of p's swing of ~50, and the slow drift of a
+    few strokes between the window and the later steps), while the plain mean, which the speed-dipole runs were
+    trained to bound, misses it by more than 1 at R_b = 8, where it met the bound X without the strokes meeting it."""
+    rows = [r for r in other_rewards.window_dipoles(STUDY, "speed-dipole") if r["stroke_dipole"] is not None]
+    assert len(rows) >= 10
+    for r in rows:
+        assert abs(r["tapered_dipole"] - r["stroke_dipole"]) < 0.1, r
+    at_8 = [r for r in rows if r["rb"] == 8.0]
+    assert max(r["stroke_dipole"] - r["window_dipole"] for r in at_8) > 1.0
+    assert all(r["stroke_dipole"] > r["dipole_max"] for r in at_8 if r["dipole_max"] <= 1.5)

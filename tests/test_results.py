@@ -89,6 +89,16 @@ def test_cost_gives_each_version_and_scales_the_timed_sweep():
     assert "at this pace" not in short and "at this pace" not in unstratified  # not the paper's sweep: no 240
 
 
+def test_rewards_section_averages_each_bounds_window_dipoles(tmp_path):
+    rows = [{"rb": 8.0, "mode": "S", "reward": "speed-dipole", "dipole_max": -2.0, "seed": s, "window_dipole": w,
+             "tapered_dipole": t, "stroke_dipole": p} for s, w, t, p in ((0, -2.1, 1.7, 1.68), (1, -2.3, -2.5, None),
+                                                                       (2, -2.5, 1.3, 1.31))]
+    storage.write_csv(tmp_path / "rewards_dipole_windows.csv", rows, list(rows[0]))
+    text = reproduction.rewards_study(tmp_path)
+    assert "| 8 | -2 | 3 | -2.30 | +0.17 | +1.50 | 2 of 3 |" in text  # no stroke in run 1: not in p_bar's mean
+    assert "speed-stroke-dipole" not in text  # no front table without its CSV
+
+
 def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):
     rows = [{"rb": 5.0, "mode": "S", "seed": run.spec.seed, "best_fitness": run.best_record["fitness"],
              "final_best": run.final_record["fitness"]} for run in results.runs(5.0, "S", shipped)]

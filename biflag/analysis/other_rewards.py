@@ -7,6 +7,8 @@
   at least as well.
 * `dipole_front`: for each bound X on the mean force dipole, the fastest stroke that
   keeps p_bar <= X, from the trained runs and from the analytic family.
+* `window_dipoles`: what a bound on the dipole constrained in each run, the plain and
+  the tapered mean over the training window, beside its strokes' p_bar.
 """
 
 from __future__ import annotations
@@ -16,10 +18,14 @@ from pathlib import Path
 
 from biflag import results
 from biflag.analysis.policy_maps import optimise_analytic
-from biflag.metrics import stroke_metrics
+from biflag.metrics import dipole_mean, stroke_metrics
 from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS, Params
+from biflag.params import ANALYSIS_STEPS, TRAINING_STEPS, Params
+from biflag.rewards import Integrals
 from biflag.storage import read_csv
+
+#: The dipole-bound reward of the study: the strokes' dipole, which the window's cut cannot game.
+DIPOLE_REWARD = "speed-stroke-dipole"
 
 
 def trained(data: Path, reward: str) -> list[tuple[float, str, dict[str, float]]]:
@@ -67,28 +73,50 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
 
 
 def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
-                 start: tuple[float, float, float] = (-5.0, 8.0, 1.5)) -> list[dict]:
+                 start: tuple[float, float, float] = (-5.0, 8.0, 1.5), reward: str = DIPOLE_REWARD) -> list[dict]:
     """For each dipole bound trained at R_b: the best run's stroke (speed, p_bar) and the analytic family's optimum."""
     rows = []
-    for r_b, m, args in trained(data, "speed-dipole"):
+    for r_b, m, args in trained(data, reward):
         if (r_b, m) != (rb, mode):
             continue
-        best = results.best_run(rb, mode, data, reward="speed-dipole", reward_args=args)
-        analytic = analytic_optimum(rb, "speed-dipole", args, start, evaluations)
-        rows.append({"rb": rb, "mode": mode, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
+        best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
+        analytic = analytic_optimum(rb, reward, args, start, evaluations)
+        rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
                      **{k: v for k, v in _metrics(best).items() if k in ("speed", "dipole_mean", "efficiency")},
                      "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean")})
     return sorted(rows, key=lambda r: -r["dipole_max"])
 
 
-def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S") -> results.Run | None:
-    """The speed-dipole run whose stroke swims fastest forward with p_bar < 0, None if there is none."""
+def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S", reward: str = DIPOLE_REWARD
+                   ) -> results.Run | None:
+    """The run (trained for `reward`) whose stroke swims fastest forward with p_bar < 0, None if there is none."""
     best, best_speed = None, 0.0
-    for rb, m, args in trained(data, "speed-dipole"):
+    for rb, m, args in trained(data, reward):
         if rb not in rbs or m != mode:
             continue
-        for run in results.runs(rb, mode, data, reward="speed-dipole", reward_args=args):
+        for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
             metrics = _metrics(run)
             if metrics and metrics["dipole_mean"] < 0 and metrics["speed"] > best_speed:
                 best, best_speed = run, metrics["speed"]
     return best
+
+
+def window_dipoles(data: Path, reward: str, mode: str = "S") -> list[dict]:
+    """Every run trained for `reward` (a dipole bound X): the mean dipole over its training window, plain
+    (what speed-dipole bounds) and tapered (what speed-stroke-dipole bounds), and its strokes' p_bar after
+    the transient (`metrics.dipole_mean`; None without a periodic stroke)."""
+    rows = []
+    for rb, m, args in trained(data, reward):
+        if m != mode:
+            continue
+        for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
+            traj = run.trajectory()
+            window = Integrals.of_trajectory(traj, TRAINING_STEPS)
+            try:
+                stroke = dipole_mean(traj)
+            except ValueError:
+                stroke = None
+            rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"],
+                         "seed": run.spec.seed, "window_dipole": float(window.mean_dipole[0]),
+                         "tapered_dipole": float(window.stroke_dipole[0]), "stroke_dipole": stroke})
+    return rows

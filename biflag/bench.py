@@ -191,12 +191,14 @@ def format_report(r: dict[str, Any]) -> str:
             f"one generation's evaluation (100 x 10^4 steps, {r['generation_threads']} threads): "
             f"{r['generation_seconds'] * 1e3:.1f} ms",
             f"a training run (R_b = 5, S, {r['training_generations']} generations, 1 thread): "
-            f"{r['fast_run_seconds']:.1f} s (neat-python's own speciation and phenotypes: {r['stock_run_seconds']:.1f} s, "
+            f"{r['fast_run_seconds']:.1f} s (neat-python's own speciation and phenotypes: "
+            f"{r['stock_run_seconds']:.1f} s, "
             f"{r['stock_run_seconds'] / r['fast_run_seconds']:.2f} x; same run: {r['fast_equals_stock']})",
             f"  per generation: evaluation {r['fast_evaluation_ms']:.1f} ms "
             f"({r['fast_evaluation_ns_per_step']:.1f} ns per swimmer-step), everything else "
             f"{r['fast_outside_ms']:.1f} ms (neat-python's own: {r['stock_outside_ms']:.1f} ms)",
-            f"  the same run under thermal noise (kT = {r['thermal_kT']:g}): {r['thermal_run_seconds']:.1f} s, evaluation "
+            f"  the same run under thermal noise (kT = {r['thermal_kT']:g}): {r['thermal_run_seconds']:.1f} s, "
+            f"evaluation "
             f"{r['thermal_evaluation_ns_per_step']:.1f} ns per swimmer-step",
             f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
         ]

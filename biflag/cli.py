@@ -214,7 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     run_args.add_argument("--reward-arg", action="append", default=[], metavar="NAME=VALUE",
                           help="a parameter of the reward (repeatable)")
     run_args.add_argument("--dipole-max", type=float, default=None,
-                          help="speed-dipole and speed-stroke-dipole rewards: the largest mean force dipole without penalty")
+                          help="speed-dipole and speed-stroke-dipole rewards: the largest mean force dipole "
+                               "without penalty")
     run_args.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 

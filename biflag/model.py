@@ -318,9 +318,10 @@ def _population_run(
 
     Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
-    realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's
-    sums of the power, the dipole and the dipole weighted by taper (steps,) over the steps; failed[p] is -1, or the step at
-    which it stopped; collided[p] is -1, or the step at which its beads touched.
+    realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's sums over
+    the steps of the power, the dipole and the dipole weighted by taper (steps,);
+    failed[p] is -1, or the step at which it stopped; collided[p] is -1, or the step at
+    which its beads touched.
     """
     no_record = np.empty((0, 3, 2))
     for g in prange(starts.shape[0] - 1):

@@ -145,8 +145,9 @@ def phenotype(genome: neat.DefaultGenome, config: neat.Config, layers: dict[tupl
     for layer in node_layers:
         for node in layer:
             ng = genome.nodes[node]
-            node_evals.append((node, gc.activation_defs.get(ng.activation), gc.aggregation_function_defs.get(ng.aggregation),
-                               ng.bias, ng.response, inputs.get(node, [])))
+            node_evals.append((node, gc.activation_defs.get(ng.activation),
+                               gc.aggregation_function_defs.get(ng.aggregation), ng.bias, ng.response,
+                               inputs.get(node, [])))
     return FeedForwardNetwork(gc.input_keys, gc.output_keys, node_evals)
 
 

@@ -258,8 +258,9 @@ def policy_explorer(rb: float = 5.0, starts: Mapping[float, tuple[float, float, 
         set_layout(params)
         switch.set_xdata([values["l_b"]] * 2)
         body.set_radius(params.R_b)
+        # plain text: mathtext costs a parse on every move
         title.set_text(f"R_b = {params.R_b:g},  l_a = {values['l_a']:g},  l_b = {values['l_b']:g},  "
-                       f"c_a = {values['c_a']:g},  start {values['start']}")  # plain text: mathtext costs a parse a move
+                       f"c_a = {values['c_a']:g},  start {values['start']}")
         shape = g.body_frame[g.period()] if g else np.full((0, 3, 2), np.nan)
         for k, line in zip((1, 2), lines):
             line.set_data(*shape[:, k].T)

@@ -64,14 +64,18 @@ sweep-timing: $(STAMP)
 	rm -rf runs/timing
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 2 --out runs/timing --record data/sweep_timing.json
 
-## make sweep-rewards: the runs of notebook 09 (efficiency; speed under a dipole bound), into runs/rewards
+## make sweep-rewards: the runs of notebook 09 (the strokes' efficiency; speed under a bound on the strokes'
+## dipole), then the first runs, of the window's plain means, that it shows were won by the transient and the
+## window's cut (efficiency, speed-dipole), into runs/rewards
 ## (SWEEP_ARGS="--scheduler tcp://HOST:8786" sends them to a running Dask cluster)
 DIPOLE_BOUNDS := 3 1.5 0 -1 -2
 sweep-rewards: $(STAMP)
-	$(BIN)/biflag sweep --rb 5 3 4 6 7 8 --mode S --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
-	$(BIN)/biflag sweep --rb 5 --mode N --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
-	for x in $(DIPOLE_BOUNDS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 5 --reward speed-dipole \
-	  --dipole-max $$x --out runs/rewards $(SWEEP_ARGS) || exit 1; done
+	$(BIN)/biflag sweep --rb 5 3 4 6 7 8 --mode S --seeds 10 --reward stroke-efficiency --out runs/rewards $(SWEEP_ARGS)
+	$(BIN)/biflag sweep --rb 5 --mode N --seeds 10 --reward stroke-efficiency --out runs/rewards $(SWEEP_ARGS)
+	for x in $(DIPOLE_BOUNDS); do for reward in speed-stroke-dipole speed-dipole; do \
+	  $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 5 --reward $$reward --dipole-max $$x --out runs/rewards \
+	  $(SWEEP_ARGS) || exit 1; done; done
+	$(BIN)/biflag sweep --rb 5 3 4 6 --mode S --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
 
 ## make sweep-noise: the runs of notebook 08 (trained under thermal noise), into runs/noise
 ## kT / (f_max R_f): >= 30 % speed loss of the noise-free policies (their beads collide), ~10 %, room temperature

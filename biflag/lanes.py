@@ -11,7 +11,8 @@ module alone knows which row holds what:
     F12, F13, F23            active arm forces: the policy's outputs
     ACC                      scratch row of the network's weighted sums
     POWER, DIPOLE            running sums over the steps of sum_i F_i . v_i and of the force dipole p
-    TAPERED_DIPOLE           running sum of p weighted by the window's taper (`rewards.taper`)
+    TAPERED_DIPOLE, _SHIFT, _POWER   running sums weighted by the window's taper (`rewards.taper`): of p,
+                             of the body's x displacement per step, of the power
     KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
     MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
     NODES, NODES + 1, ...    the network's nodes, as many rows as the group's largest network
@@ -35,8 +36,8 @@ POWER, DIPOLE = 14, 15
 KICK = 16
 MOBILITY = 22
 COLLIDED = 43
-TAPERED_DIPOLE = 44
-NODES = 45
+TAPERED_DIPOLE, TAPERED_SHIFT, TAPERED_POWER = 44, 45, 46
+NODES = 47
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
 _INPUT_SLOTS = 3

@@ -215,8 +215,9 @@ def _advance(
     """Advance the swimmer of every lane of S (policies net) nsteps Euler steps.
 
     Per step: arm lengths, active forces from the policy, `_lane_mechanics`, the sums
-    of the power sum_i F_i . v_i, of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
-    (same definitions as `metrics`) and of taper[step] * p, then x += dt v. With kT > 0 the thermal
+    of the power sum_i F_i . v_i and of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
+    (same definitions as `metrics`), then x += dt v; beside them the sums of p, the
+    power and the body's x displacement weighted by taper[step]. With kT > 0 the thermal
     displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
     computed at the step's start and added after it; with kT = 0 this is skipped and
     the step is the paper's, operation for operation. A lane whose velocities (or
@@ -248,7 +249,9 @@ def _advance(
             v, F = _lane_mechanics(S, l, m)
             v1x, v1y, v2x, v2y, v3x, v3y = v
             F1x, F1y, F2x, F2y, F3x, F3y = F
-            S[lanes.POWER, l] += F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
+            power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
+            S[lanes.POWER, l] += power
+            S[lanes.TAPERED_POWER, l] += taper[step] * power
             p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
                  + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
             S[lanes.DIPOLE, l] += p
@@ -259,7 +262,9 @@ def _advance(
             failed = failed if finite else (failed_now if failed < 0.0 else failed)
             S[lanes.FAILED, l] = failed
             alive = failed < 0.0
-            S[lanes.X1, l] = S[lanes.X1, l] + dt * v1x if alive else S[lanes.X1, l]
+            x1 = S[lanes.X1, l]
+            S[lanes.X1, l] = x1 + dt * v1x if alive else x1
+            S[lanes.TAPERED_SHIFT, l] += taper[step] * (S[lanes.X1, l] - x1)
             S[lanes.Y1, l] = S[lanes.Y1, l] + dt * v1y if alive else S[lanes.Y1, l]
             S[lanes.X2, l] = S[lanes.X2, l] + dt * v2x if alive else S[lanes.X2, l]
             S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
@@ -273,9 +278,11 @@ def _advance(
                     total += S[lanes.KICK + i, l]
                 failed = failed if abs(total) < math.inf else (failed_now if failed < 0.0 else failed)
                 S[lanes.FAILED, l] = failed
+                x1 = S[lanes.X1, l]
                 for i in range(6):
                     S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
                         lanes.X1 + i, l]
+                S[lanes.TAPERED_SHIFT, l] += taper[step] * (S[lanes.X1, l] - x1)
                 # Beads that touch end the swimmer: the arms' restoring forces (stiffness k) cannot stop a
                 # strong enough kick, and Rotne-Prager does not describe overlapping beads.
                 d12 = (S[lanes.X1, l] - S[lanes.X2, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y2, l]) ** 2
@@ -319,7 +326,8 @@ def _population_run(
     Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's sums over
-    the steps of the power, the dipole and the dipole weighted by taper (steps,);
+    the steps of the power, the dipole, and the dipole, the power and the body's x
+    displacement weighted by taper (steps,);
     failed[p] is -1, or the step at which it stopped; collided[p] is -1, or the step at
     which its beads touched.
     """
@@ -339,6 +347,8 @@ def _population_run(
             sums[p, 0] = S[lanes.POWER, l]
             sums[p, 1] = S[lanes.DIPOLE, l]
             sums[p, 2] = S[lanes.TAPERED_DIPOLE, l]
+            sums[p, 3] = S[lanes.TAPERED_POWER, l]
+            sums[p, 4] = S[lanes.TAPERED_SHIFT, l]
             failed[p] = int(S[lanes.FAILED, l])
             collided[p] = int(S[lanes.COLLIDED, l])
 
@@ -487,7 +497,7 @@ def population_integrals(
     pos = np.array(np.broadcast_to(pos0, (len(policies), 3, 2)))
     for p in pos0.reshape(-1, 3, 2):
         check_no_overlap(p, params.radii)
-    sums = np.zeros((len(policies), 3))
+    sums = np.zeros((len(policies), 5))
     failed, collided = np.empty(len(policies), dtype=np.int64), np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
@@ -505,5 +515,5 @@ def population_integrals(
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
         work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt, tapered_dipole=sums[:, 2] * params.dt,
-        collided=collided,
+        tapered_work=sums[:, 3] * params.dt, tapered_displacement=sums[:, 4], collided=collided,
     )

@@ -40,6 +40,8 @@ class Integrals:
     work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
     dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
     tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt (`taper`: the window's ends weigh little)
+    tapered_work: np.ndarray  # integral of taper(t) sum_i F_i . v_i dt
+    tapered_displacement: np.ndarray  # sum over the steps of taper(t) (x1(t + dt) - x1(t))
     collided: np.ndarray | None = None  # under thermal noise: the step at which two beads touched (and the
     # swimmer stopped, keeping what it had integrated), or -1
 
@@ -66,6 +68,16 @@ class Integrals:
         """The taper-weighted mean of p: the strokes' mean dipole, nearly blind to where the window cuts them."""
         return self.tapered_dipole / self.duration
 
+    @property
+    def stroke_speed(self) -> np.ndarray:
+        """The taper-weighted mean speed along x: the strokes' speed, without the start's transient."""
+        return self.tapered_displacement / self.duration
+
+    @property
+    def stroke_power(self) -> np.ndarray:
+        """The taper-weighted mean power."""
+        return self.tapered_work / self.duration
+
     @classmethod
     def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
         """The same integrals from a recorded trajectory's first `steps` steps (one swimmer)."""
@@ -73,23 +85,26 @@ class Integrals:
         power = np.einsum("nbd,nbd->n", F, v)
         dipole = np.einsum("nd,nd->n", F[:, 0], r[:steps, 0] - (r[:steps, 1] + r[:steps, 2]) / 2)
         dt = traj.params.dt
+        w = taper(steps)
         return cls(traj.params, steps, np.array([r[steps, 0, 0] - r[0, 0, 0]]), np.array([r[steps, 0, 1] - r[0, 0, 1]]),
-                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]),
-                   np.array([(taper(steps) * dipole).sum() * dt]))
+                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]), np.array([(w * dipole).sum() * dt]),
+                   np.array([(w * power).sum() * dt]), np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]))
 
 
 @functools.cache
 def taper(steps: int) -> np.ndarray:
     """Hann weights 2 sin^2(pi (n + 1/2) / steps) of the window's steps n (mean 1; read-only, cached).
 
-    A plain mean of the force dipole over the window depends on where the window cuts
-    the last stroke: p swings by tens of units within a stroke, and with 7 strokes in
-    the window at R_b = 8 the cut moves the mean by about +-3. The speed-dipole runs
-    exploited that: they met a bound on the window's mean with strokes whose own mean
-    stayed positive. The Hann taper vanishes at both ends, so the start's transient and
-    the cut stroke weigh next to nothing, and the leakage of a periodic p into the mean
-    falls off as the cube of the number of strokes in the window (about 1e-3 of p's
-    swing for 7).
+    A plain mean over the window holds the start's transient and depends on where the
+    window cuts the last stroke. Rewards built on plain means were won that way: p
+    swings by tens of units within a stroke, and with 7 strokes in the window at R_b = 8
+    the cut moves its mean by about +-3, so the speed-dipole runs met their bound with
+    strokes whose own p_bar stayed positive; and the transient moves the body at little
+    cost, so the efficiency runs' window efficiency (0.31 % at R_b = 4) was half again
+    their strokes' (0.19 %). The Hann taper vanishes at both ends, so the transient and
+    the cut stroke weigh next to nothing, and the leakage of a periodic signal into the
+    mean falls off as the cube of the number of strokes in the window (about 1e-3 of
+    its swing for 7).
     """
     weights = 2.0 * np.sin(np.pi * (np.arange(steps) + 0.5) / steps) ** 2
     weights.flags.writeable = False
@@ -130,8 +145,21 @@ def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -
     speeds and 3 times the one-shot drift, rules the drift out, and penalty = 100 makes
     it score below zero. A swimmer that spends no power does not move: 0, not 0/0.
     """
-    p = w.params
-    v, power = w.speed, w.mean_power
+    return _lighthill(w.params, w.speed, w.mean_power, min_speed, penalty)
+
+
+@reward("stroke-efficiency")
+def stroke_efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -> np.ndarray:
+    """As efficiency, from the strokes' speed and power (`Integrals.stroke_speed`, `stroke_power`: tapered).
+
+    The window's plain means hold the start's transient, which moves the body at little
+    cost; efficiency runs won by it with slow strokes (`taper`). This one cannot.
+    """
+    return _lighthill(w.params, w.stroke_speed, w.stroke_power, min_speed, penalty)
+
+
+def _lighthill(p: Params, v: np.ndarray, power: np.ndarray, min_speed: float, penalty: float) -> np.ndarray:
+    """6 pi eta v |v| sum_i R_i / power (0 where no power is spent), minus penalty * (min_speed - v) below min_speed."""
     spent = power > 0
     lighthill = 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum())
     return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0) - penalty * np.maximum(min_speed - v, 0.0)

@@ -14,6 +14,7 @@ from biflag.hydro import in_plane_divergence, mobility_matrix
 from biflag.model import Collision, population_integrals, simulate, thermal_displacements
 from biflag.params import ROOM_KT, Params, Units, thermal_kicks
 from biflag.policies import compile_genome, passive, sign_policy
+from biflag.rewards import Integrals
 
 HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
 
@@ -134,12 +135,14 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     perm = rng.permutation(len(policies))
     shuffled = population_integrals([policies[i] for i in perm], p, pos0[perm], 400, kicks=kicks,
                                     realization=realization[perm])
-    for name in ("displacement", "drift", "work", "dipole"):
+    for name in ("displacement", "drift", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
         assert np.array_equal(getattr(one, name), getattr(two, name))
         assert np.array_equal(getattr(one, name)[perm], getattr(shuffled, name))
-    single = [simulate(pol, p, 400, pos0=x, kicks=kicks[r]).positions[-1, 0, 0] - x[0, 0]
-              for pol, x, r in zip(policies, pos0, realization)]
-    assert np.array_equal(one.displacement, np.array(single))
+    trajectories = [simulate(pol, p, 400, pos0=x, kicks=kicks[r]) for pol, x, r in zip(policies, pos0, realization)]
+    assert np.array_equal(one.displacement, np.array([t.positions[-1, 0, 0] - x[0, 0]
+                                                      for t, x in zip(trajectories, pos0)]))
+    recorded = [Integrals.of_trajectory(t, 400) for t in trajectories]  # the kicks' displacements tapered too
+    np.testing.assert_allclose(one.tapered_displacement, [w.tapered_displacement[0] for w in recorded], rtol=1e-12)
     quiet = population_integrals(policies, replace(p, kT=0.0), pos0, 400)
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
 

@@ -17,7 +17,7 @@ P = Params(R_b=5.0)
 
 def _integrals(**values):
     base = dict(displacement=np.array([1.0]), drift=np.array([0.0]), work=np.array([1.0]), dipole=np.array([0.0]),
-                tapered_dipole=np.array([0.0]))
+                tapered_dipole=np.array([0.0]), tapered_work=np.array([1.0]), tapered_displacement=np.array([1.0]))
     return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**base, **values}.items()})
 
 
@@ -68,6 +68,20 @@ def test_window_efficiency_of_a_periodic_stroke_is_the_stroke_metric():
     assert tolerance < 0.25  # a test that can still fail
     assert window == pytest.approx(m["efficiency"], rel=tolerance)
     assert metrics.fitness(settled, 30_000, reward="efficiency") != metrics.fitness(settled, 30_000)
+
+
+def test_stroke_efficiency_over_the_window_is_the_strokes_the_plain_window_is_not():
+    """From the initial shape, transient included: the tapered window gives the strokes' efficiency after the
+    transient (stroke metrics of later steps) to 1e-3. The taper leaks 1 / (pi k (k^2 - 1)) ~ 1.5e-4 of a periodic
+    signal's swing into its mean for k ~ 13 strokes in the window, and the body's speed and the power swing by a
+    few times their means within a stroke. The plain window efficiency, which the transient inflates, misses it."""
+    full = simulate(sign_policy(-5.0, 8.0, 1.5), P, TRANSIENT + 10_000)
+    m = metrics.stroke_metrics(full)
+    w = Integrals.of_trajectory(full, 10_000)
+    assert m["periods"] >= 13
+    assert rewards.fitness("stroke-efficiency", w)[0] == pytest.approx(m["efficiency"], rel=1e-3)
+    assert w.stroke_speed[0] == pytest.approx(m["speed"], rel=1e-3)
+    assert abs(rewards.fitness("efficiency", w)[0] / m["efficiency"] - 1) > 0.05
 
 
 def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():

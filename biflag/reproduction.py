@@ -8,6 +8,7 @@ convergence of S against N, and what the sweep cost on this machine.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -278,15 +279,25 @@ def noise_study(tables: Path = FIGURES) -> str:
 def rewards_study(tables: Path = FIGURES) -> str:
     """The section on other rewards, from the tables notebook 09 writes (`make paper`)."""
     efficiency, front = tables / "rewards_efficiency.csv", tables / "rewards_dipole_front.csv"
-    windows = tables / "rewards_dipole_windows.csv"
-    if not efficiency.exists() and not front.exists() and not windows.exists():
+    windows, efficiency_windows = tables / "rewards_dipole_windows.csv", tables / "rewards_efficiency_windows.csv"
+    if not any(path.exists() for path in (efficiency, front, windows, efficiency_windows)):
         return ("No runs trained for other rewards are shipped yet (`make sweep-rewards`, then"
                 " `python -m biflag.results runs/rewards data/rewards`), or `make paper` has not run.\n")
     lines = []
+    if efficiency_windows.exists():
+        rows = read_csv(efficiency_windows)
+        lines += ["What the first efficiency runs (`efficiency`: the plain means of speed and power over the training"
+                  " window) measured, mean over each body size's runs: the window's plain and tapered efficiency,"
+                  " and the strokes' after the transient.", ""]
+        lines += [_table(["R_b", "runs", "window", "tapered window", "strokes'"], [
+            [f"{rb:g}", str(len(group)), *(_percent(_mean(group, key)) for key in (
+                "window_efficiency", "tapered_efficiency", "stroke_efficiency"))]
+            for rb, group in _by_rb(rows)]), ""]
     if efficiency.exists():
         rows = read_csv(efficiency)
-        lines += ["Best efficiency-trained network of each body size against the paper's speed-trained one"
-                  " (stroke metrics after the transient). The paper: up to ~0.3 %; Tam & Hosoi: up to 0.8 %.", ""]
+        lines += ["Best network trained for the strokes' efficiency (`stroke-efficiency`) of each body size against"
+                  " the paper's speed-trained one (stroke metrics after the transient). The paper: up to ~0.3 %;"
+                  " Tam & Hosoi: up to 0.8 %.", ""]
         lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "speed",
                           "speed-trained speed", "P/P0", "p_bar"],
                          [[f"{float(r['rb']):g}", r["mode"], r["runs"], f"{100 * float(r['efficiency']):.3f} %",
@@ -318,12 +329,25 @@ def rewards_study(tables: Path = FIGURES) -> str:
     return "\n".join(lines)
 
 
+def _mean(rows: list[dict], key: str) -> float:
+    """Mean of a CSV column over the rows that have a value (NaN if none)."""
+    values = [float(r[key]) for r in rows if r[key]]
+    return sum(values) / len(values) if values else math.nan
+
+
+def _percent(value: float) -> str:
+    return "no stroke" if math.isnan(value) else f"{100 * value:.3f} %"
+
+
+def _by_rb(rows: list[dict]) -> list[tuple[float, list[dict]]]:
+    return [(rb, [r for r in rows if float(r["rb"]) == rb]) for rb in sorted({float(r["rb"]) for r in rows})]
+
+
 def _window_row(rb: float, dipole_max: float, runs: list[dict]) -> list[str]:
     """One row of the window-dipole table: a bound's runs, averaged."""
-    window, tapered = (sum(float(r[key]) for r in runs) / len(runs) for key in ("window_dipole", "tapered_dipole"))
     strokes = [float(r["stroke_dipole"]) for r in runs if r["stroke_dipole"]]
-    return [f"{rb:g}", f"{dipole_max:g}", str(len(runs)), f"{window:+.2f}", f"{tapered:+.2f}",
-            f"{sum(strokes) / len(strokes):+.2f}" if strokes else "no stroke",
+    return [f"{rb:g}", f"{dipole_max:g}", str(len(runs)), f"{_mean(runs, 'window_dipole'):+.2f}",
+            f"{_mean(runs, 'tapered_dipole'):+.2f}", f"{_mean(runs, 'stroke_dipole'):+.2f}" if strokes else "no stroke",
             f"{sum(s > dipole_max for s in strokes)} of {len(runs)}"]
 
 

@@ -37,10 +37,24 @@ def test_the_tapered_window_dipole_is_the_strokes_the_plain_one_is_not():
     after the transient (within 0.1: the taper's leakage, about 1e-3 of p's swing of ~50, and the slow drift of a
     few strokes between the window and the later steps), while the plain mean, which the speed-dipole runs were
     trained to bound, misses it by more than 1 at R_b = 8, where it met the bound X without the strokes meeting it."""
-    rows = [r for r in other_rewards.window_dipoles(STUDY, "speed-dipole") if r["stroke_dipole"] is not None]
+    rows = [r for r in other_rewards.windows(STUDY, "speed-dipole") if r["stroke_dipole"] is not None]
     assert len(rows) >= 10
     for r in rows:
         assert abs(r["tapered_dipole"] - r["stroke_dipole"]) < 0.1, r
     at_8 = [r for r in rows if r["rb"] == 8.0]
     assert max(r["stroke_dipole"] - r["window_dipole"] for r in at_8) > 1.0
     assert all(r["stroke_dipole"] > r["dipole_max"] for r in at_8 if r["dipole_max"] <= 1.5)
+
+
+@pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")
+def test_the_tapered_window_efficiency_is_the_strokes_the_plain_one_is_not():
+    """Why stroke-efficiency exists: the tapered window efficiency is the strokes' (to 1 %: the taper's leakage and
+    the slow drift, as above), the plain one, inflated by the start's transient, exceeds it by more than 20 % in
+    the slow strokes NEAT found at R_b = 3 and 4; and each run's training fitness is its plain window efficiency."""
+    rows = [r for r in other_rewards.windows(STUDY, "efficiency") if r["stroke_efficiency"] is not None]
+    assert len(rows) >= 10
+    for r in rows:
+        assert r["tapered_efficiency"] == pytest.approx(r["stroke_efficiency"], rel=0.01)
+        assert r["fitness"] == pytest.approx(r["window_efficiency"], rel=1e-6)  # its speed stayed above the floor
+    slow = [r for r in rows if r["rb"] in (3.0, 4.0)]
+    assert slow and all(r["window_efficiency"] > 1.2 * r["stroke_efficiency"] for r in slow)

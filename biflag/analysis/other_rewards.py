@@ -7,8 +7,8 @@
   at least as well.
 * `dipole_front`: for each bound X on the mean force dipole, the fastest stroke that
   keeps p_bar <= X, from the trained runs and from the analytic family.
-* `window_dipoles`: what a bound on the dipole constrained in each run, the plain and
-  the tapered mean over the training window, beside its strokes' p_bar.
+* `windows`: what a reward measured in each run, plain and tapered means over the
+  training window, beside its strokes' metrics.
 """
 
 from __future__ import annotations
@@ -16,15 +16,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from biflag import results
+from biflag import results, rewards
 from biflag.analysis.policy_maps import optimise_analytic
-from biflag.metrics import dipole_mean, stroke_metrics
+from biflag.metrics import stroke_metrics
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS, TRAINING_STEPS, Params
 from biflag.rewards import Integrals
 from biflag.storage import read_csv
 
-#: The dipole-bound reward of the study: the strokes' dipole, which the window's cut cannot game.
+#: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
+EFFICIENCY_REWARD = "stroke-efficiency"
 DIPOLE_REWARD = "speed-stroke-dipole"
 
 
@@ -101,22 +102,24 @@ def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S", reward: st
     return best
 
 
-def window_dipoles(data: Path, reward: str, mode: str = "S") -> list[dict]:
-    """Every run trained for `reward` (a dipole bound X): the mean dipole over its training window, plain
-    (what speed-dipole bounds) and tapered (what speed-stroke-dipole bounds), and its strokes' p_bar after
-    the transient (`metrics.dipole_mean`; None without a periodic stroke)."""
+def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
+    """Every run trained for `reward`: its speed, efficiency and mean dipole over the training window as plain means
+    (what efficiency and speed-dipole reward) and as tapered ones (what stroke-efficiency and speed-stroke-dipole
+    reward), beside its strokes' after the transient (`metrics.stroke_metrics`; None without a periodic stroke)."""
     rows = []
     for rb, m, args in trained(data, reward):
         if m != mode:
             continue
         for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
-            traj = run.trajectory()
-            window = Integrals.of_trajectory(traj, TRAINING_STEPS)
-            try:
-                stroke = dipole_mean(traj)
-            except ValueError:
-                stroke = None
-            rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"],
-                         "seed": run.spec.seed, "window_dipole": float(window.mean_dipole[0]),
-                         "tapered_dipole": float(window.stroke_dipole[0]), "stroke_dipole": stroke})
+            w = Integrals.of_trajectory(run.trajectory(), TRAINING_STEPS)
+            strokes = _metrics(run)
+            rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": run.spec.seed,
+                         "fitness": run.best_record["fitness"],
+                         "window_speed": float(w.speed[0]), "tapered_speed": float(w.stroke_speed[0]),
+                         "stroke_speed": strokes.get("speed"),
+                         "window_efficiency": float(rewards.fitness("efficiency", w, {"min_speed": 0.0})[0]),
+                         "tapered_efficiency": float(rewards.fitness("stroke-efficiency", w, {"min_speed": 0.0})[0]),
+                         "stroke_efficiency": strokes.get("efficiency"),
+                         "window_dipole": float(w.mean_dipole[0]), "tapered_dipole": float(w.stroke_dipole[0]),
+                         "stroke_dipole": strokes.get("dipole_mean")})
     return rows

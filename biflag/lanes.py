@@ -13,6 +13,7 @@ module alone knows which row holds what:
     POWER, DIPOLE            running sums over the steps of sum_i F_i . v_i and of the force dipole p
     TAPERED_DIPOLE, _SHIFT, _POWER   running sums weighted by the window's taper (`rewards.taper`): of p,
                              of the body's x displacement per step, of the power
+    X1_BEFORE                x1 at the start of the step (for TAPERED_SHIFT)
     KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
     MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
     NODES, NODES + 1, ...    the network's nodes, as many rows as the group's largest network
@@ -37,7 +38,8 @@ KICK = 16
 MOBILITY = 22
 COLLIDED = 43
 TAPERED_DIPOLE, TAPERED_SHIFT, TAPERED_POWER = 44, 45, 46
-NODES = 47
+X1_BEFORE = 47
+NODES = 48
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
 _INPUT_SLOTS = 3
@@ -63,6 +65,7 @@ def new_state(pos: np.ndarray, members: np.ndarray, n_nodes: int) -> np.ndarray:
         for b in range(3):
             S[X1 + 2 * b, l] = pos[members[l], b, 0]
             S[Y1 + 2 * b, l] = pos[members[l], b, 1]
+        S[X1_BEFORE, l] = S[X1, l]
         S[FAILED, l] = -1.0
         S[COLLIDED, l] = -1.0
     return S

@@ -207,6 +207,18 @@ def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
                 S[lanes.KICK + i, l] += S[lanes.tri(i, k), l] * scaled
 
 
+@jit_inline
+def _tapered_shift(S: np.ndarray, weight: float) -> None:
+    """Add weight times the body's x displacement since the last call (row X1_BEFORE) to row TAPERED_SHIFT.
+
+    Its own loop: one more row written in the step's lane loop and LLVM no longer
+    vectorizes that loop (too many run-time aliasing checks), which doubled its time.
+    """
+    for l in range(S.shape[1]):
+        S[lanes.TAPERED_SHIFT, l] += weight * (S[lanes.X1, l] - S[lanes.X1_BEFORE, l])
+        S[lanes.X1_BEFORE, l] = S[lanes.X1, l]
+
+
 @jit
 def _advance(
     S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, taper: np.ndarray,
@@ -233,6 +245,7 @@ def _advance(
     dt = m.dt
     for step in range(nsteps):
         failed_now = float(step)
+        weight = taper[step]  # a scalar: read inside the lane loops, the array would need aliasing checks there
         _arm_lengths(S)
         lane_forces(S, net, m.f_max)
         if record:
@@ -251,20 +264,18 @@ def _advance(
             F1x, F1y, F2x, F2y, F3x, F3y = F
             power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
             S[lanes.POWER, l] += power
-            S[lanes.TAPERED_POWER, l] += taper[step] * power
+            S[lanes.TAPERED_POWER, l] += weight * power
             p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
                  + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
             S[lanes.DIPOLE, l] += p
-            S[lanes.TAPERED_DIPOLE, l] += taper[step] * p
+            S[lanes.TAPERED_DIPOLE, l] += weight * p
             # selects, not branches, so that the loop vectorizes
             failed = S[lanes.FAILED, l]
             finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
             failed = failed if finite else (failed_now if failed < 0.0 else failed)
             S[lanes.FAILED, l] = failed
             alive = failed < 0.0
-            x1 = S[lanes.X1, l]
-            S[lanes.X1, l] = x1 + dt * v1x if alive else x1
-            S[lanes.TAPERED_SHIFT, l] += taper[step] * (S[lanes.X1, l] - x1)
+            S[lanes.X1, l] = S[lanes.X1, l] + dt * v1x if alive else S[lanes.X1, l]
             S[lanes.Y1, l] = S[lanes.Y1, l] + dt * v1y if alive else S[lanes.Y1, l]
             S[lanes.X2, l] = S[lanes.X2, l] + dt * v2x if alive else S[lanes.X2, l]
             S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
@@ -278,11 +289,9 @@ def _advance(
                     total += S[lanes.KICK + i, l]
                 failed = failed if abs(total) < math.inf else (failed_now if failed < 0.0 else failed)
                 S[lanes.FAILED, l] = failed
-                x1 = S[lanes.X1, l]
                 for i in range(6):
                     S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
                         lanes.X1 + i, l]
-                S[lanes.TAPERED_SHIFT, l] += taper[step] * (S[lanes.X1, l] - x1)
                 # Beads that touch end the swimmer: the arms' restoring forces (stiffness k) cannot stop a
                 # strong enough kick, and Rotne-Prager does not describe overlapping beads.
                 d12 = (S[lanes.X1, l] - S[lanes.X2, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y2, l]) ** 2
@@ -292,6 +301,7 @@ def _advance(
                 collided = touch & (S[lanes.FAILED, l] < 0.0)
                 S[lanes.COLLIDED, l] = failed_now if collided else S[lanes.COLLIDED, l]
                 S[lanes.FAILED, l] = failed_now if collided else S[lanes.FAILED, l]
+        _tapered_shift(S, weight)
         if record and S[lanes.FAILED, 0] >= 0.0:
             return
     if record:

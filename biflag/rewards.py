@@ -2,9 +2,10 @@
 
 The population kernel (`model.population_integrals`) returns per swimmer the
 `Integrals` of one training window of T_T = steps * dt: the body's displacement, the
-work done on the fluid and the time integral of the force dipole. A reward is one
-function of them, registered under a name that `RunSpec.reward` and
-`biflag train --reward NAME` use:
+work done on the fluid and the time integral of the force dipole, each also weighted
+by the window's `taper` (the strokes' means, without the start's transient and the
+cut last stroke). A reward is one function of them, registered under a name that
+`RunSpec.reward` and `biflag train --reward NAME` use:
 
     @reward("my-reward")
     def my_reward(w: Integrals, some_parameter: float) -> np.ndarray:

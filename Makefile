@@ -64,9 +64,10 @@ sweep-timing: $(STAMP)
 	rm -rf runs/timing
 	$(BIN)/biflag sweep --rb 3 4 5 6 7 8 --mode S N --seeds 2 --out runs/timing --record data/sweep_timing.json
 
-## make sweep-rewards: the runs of notebook 09 (the strokes' efficiency; speed under a bound on the strokes'
-## dipole), then the first runs, of the window's plain means, that it shows were won by the transient and the
-## window's cut (efficiency, speed-dipole), into runs/rewards
+## make sweep-rewards: the runs of notebook 09 into runs/rewards: for the strokes' efficiency; for speed under a
+## bound on the strokes' dipole, each bound beside the first runs' bound on the window's plain mean (speed-dipole);
+## last the first runs for the window's plain efficiency (efficiency). The notebook shows how the first runs were
+## won by the start's transient and the window's cut.
 ## (SWEEP_ARGS="--scheduler tcp://HOST:8786" sends them to a running Dask cluster)
 DIPOLE_BOUNDS := 3 1.5 0 -1 -2
 sweep-rewards: $(STAMP)

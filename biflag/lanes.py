@@ -11,8 +11,8 @@ module alone knows which row holds what:
     F12, F13, F23            active arm forces: the policy's outputs
     ACC                      scratch row of the network's weighted sums
     POWER, DIPOLE            running sums over the steps of sum_i F_i . v_i and of the force dipole p
-    TAPERED_DIPOLE, _SHIFT, _POWER   running sums weighted by the window's taper (`rewards.taper`): of p,
-                             of the body's x displacement per step, of the power
+    TAPERED_POWER, _DIPOLE   running sums of the power and of p weighted by the window's taper
+    TAPERED_SHIFT            running sum of the body's x displacement per step, weighted likewise
     X1_BEFORE                x1 at the start of the step (for TAPERED_SHIFT)
     KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
     MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
@@ -37,7 +37,7 @@ POWER, DIPOLE = 14, 15
 KICK = 16
 MOBILITY = 22
 COLLIDED = 43
-TAPERED_DIPOLE, TAPERED_SHIFT, TAPERED_POWER = 44, 45, 46
+TAPERED_POWER, TAPERED_DIPOLE, TAPERED_SHIFT = 44, 45, 46
 X1_BEFORE = 47
 NODES = 48
 

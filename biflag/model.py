@@ -221,7 +221,7 @@ def _tapered_shift(S: np.ndarray, weight: float) -> None:
 
 @jit
 def _advance(
-    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, taper: np.ndarray,
+    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, weights: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> None:
     """Advance the swimmer of every lane of S (policies net) nsteps Euler steps.
@@ -229,7 +229,8 @@ def _advance(
     Per step: arm lengths, active forces from the policy, `_lane_mechanics`, the sums
     of the power sum_i F_i . v_i and of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
     (same definitions as `metrics`), then x += dt v; beside them the sums of p, the
-    power and the body's x displacement weighted by taper[step]. With kT > 0 the thermal
+    power and the body's x displacement weighted by weights[step] (the window's taper).
+    A lane's sums stop with the lane (from the step after it failed). With kT > 0 the thermal
     displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
     computed at the step's start and added after it; with kT = 0 this is skipped and
     the step is the paper's, operation for operation. A lane whose velocities (or
@@ -245,7 +246,7 @@ def _advance(
     dt = m.dt
     for step in range(nsteps):
         failed_now = float(step)
-        weight = taper[step]  # a scalar: read inside the lane loops, the array would need aliasing checks there
+        weight = weights[step]  # a scalar: read inside the lane loops, the array would need aliasing checks there
         _arm_lengths(S)
         lane_forces(S, net, m.f_max)
         if record:
@@ -262,15 +263,18 @@ def _advance(
             v, F = _lane_mechanics(S, l, m)
             v1x, v1y, v2x, v2y, v3x, v3y = v
             F1x, F1y, F2x, F2y, F3x, F3y = F
+            # selects, not branches, so that the loop vectorizes
+            failed = S[lanes.FAILED, l]
+            running = failed < 0.0  # a stopped lane (beads touched, or not finite) adds nothing more
             power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
+            power = power if running else 0.0
             S[lanes.POWER, l] += power
             S[lanes.TAPERED_POWER, l] += weight * power
             p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
                  + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
+            p = p if running else 0.0
             S[lanes.DIPOLE, l] += p
             S[lanes.TAPERED_DIPOLE, l] += weight * p
-            # selects, not branches, so that the loop vectorizes
-            failed = S[lanes.FAILED, l]
             finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
             failed = failed if finite else (failed_now if failed < 0.0 else failed)
             S[lanes.FAILED, l] = failed
@@ -321,14 +325,15 @@ def _record_run(
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
     S = lanes.new_state(pos, members, net.n)
-    _advance(S, net, m, rec_vel.shape[0], kicks, np.zeros(rec_vel.shape[0]), rec_pos, rec_vel, rec_force, rec_active)
+    no_weights = np.zeros(rec_vel.shape[0])  # a record keeps no sums: `Integrals.of_trajectory` makes them
+    _advance(S, net, m, rec_vel.shape[0], kicks, no_weights, rec_pos, rec_vel, rec_force, rec_active)
     return int(S[lanes.FAILED, 0]), int(S[lanes.COLLIDED, 0])
 
 
 @jit_parallel
 def _population_run(
     pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
-    kicks: np.ndarray, taper: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
+    kicks: np.ndarray, weights: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
     collided: np.ndarray,
 ) -> None:
     """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
@@ -337,7 +342,7 @@ def _population_run(
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's sums over
     the steps of the power, the dipole, and the dipole, the power and the body's x
-    displacement weighted by taper (steps,);
+    displacement weighted by weights (steps,) (columns: `_SUMS`);
     failed[p] is -1, or the step at which it stopped; collided[p] is -1, or the step at
     which its beads touched.
     """
@@ -350,18 +355,18 @@ def _population_run(
             members[l] = order[min(lo + l, hi - 1)]
         net = lane_policies(packed, members)
         S = lanes.new_state(pos, members, net.n)
-        _advance(S, net, m, nsteps, kicks[realization[g]], taper, no_record, no_record, no_record, np.empty((0, 3)))
+        _advance(S, net, m, nsteps, kicks[realization[g]], weights, no_record, no_record, no_record, np.empty((0, 3)))
         for l in range(hi - lo):
             p = members[l]
             lanes.store_positions(S, l, pos, p)
-            sums[p, 0] = S[lanes.POWER, l]
-            sums[p, 1] = S[lanes.DIPOLE, l]
-            sums[p, 2] = S[lanes.TAPERED_DIPOLE, l]
-            sums[p, 3] = S[lanes.TAPERED_POWER, l]
-            sums[p, 4] = S[lanes.TAPERED_SHIFT, l]
+            for c in range(len(_SUMS)):
+                sums[p, c] = S[_SUMS[c], l]
             failed[p] = int(S[lanes.FAILED, l])
             collided[p] = int(S[lanes.COLLIDED, l])
 
+
+#: The lane rows `_population_run` returns per swimmer, in this order (the columns of its `sums`).
+_SUMS = (lanes.POWER, lanes.DIPOLE, lanes.TAPERED_POWER, lanes.TAPERED_DIPOLE, lanes.TAPERED_SHIFT)
 
 #: A group's lanes are padded to a multiple of the SIMD width LLVM uses for doubles
 #: on AVX2 machines (4: 256 bits), which spares the loops most scalar remainders; a
@@ -507,7 +512,7 @@ def population_integrals(
     pos = np.array(np.broadcast_to(pos0, (len(policies), 3, 2)))
     for p in pos0.reshape(-1, 3, 2):
         check_no_overlap(p, params.radii)
-    sums = np.zeros((len(policies), 5))
+    sums = np.zeros((len(policies), len(_SUMS)))
     failed, collided = np.empty(len(policies), dtype=np.int64), np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
@@ -521,9 +526,10 @@ def population_integrals(
     bad = np.flatnonzero((failed >= 0) & (collided < 0))
     if bad.size:
         raise FloatingPointError(f"swimmer {bad[0]}: bead velocities became NaN or infinite at step {failed[bad[0]]}")
+    power, dipole, tapered_power, tapered_dipole, tapered_shift = sums.T
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
-        work=sums[:, 0] * params.dt, dipole=sums[:, 1] * params.dt, tapered_dipole=sums[:, 2] * params.dt,
-        tapered_work=sums[:, 3] * params.dt, tapered_displacement=sums[:, 4], collided=collided,
+        work=power * params.dt, dipole=dipole * params.dt, tapered_work=tapered_power * params.dt,
+        tapered_dipole=tapered_dipole * params.dt, tapered_displacement=tapered_shift, collided=collided,
     )

@@ -70,12 +70,12 @@ STUDY_FIGURES = [
      " at that kT against the noise-free policy, in the same realizations. Bottom: the analytic policy fitted to"
      " each."),
     ("fig_rewards_efficiency", "Other rewards: efficiency", "Efficiency, speed, P/P0 and frequency of the best"
-     " efficiency-trained S network, the paper's speed-trained one and the analytic policy optimised for"
-     " efficiency (CMA-ES); the paper's ~0.3 % and Tam & Hosoi's 0.8 % marked."),
+     " network trained for the strokes' efficiency (S; N as points), the paper's speed-trained one and the"
+     " analytic policy optimised for the same reward (CMA-ES); the paper's ~0.3 % and Tam & Hosoi's 0.8 % marked."),
     ("fig_rewards_orbits", "Other rewards: orbits", "Arm and force orbits of the efficiency-trained and the"
      " speed-trained stroke."),
-    ("fig_rewards_dipole_front", "Other rewards: pusher or puller", "Speed against the mean force dipole of the"
-     " strokes trained under a bound X on it, the analytic family's optimum under the same bound, and the"
+    ("fig_rewards_dipole_front", "Other rewards: pusher or puller", "Speed against the strokes' mean force dipole"
+     " for the networks trained under a bound X on it, the analytic family's optimum under the same bound, and the"
      " speed-trained pusher."),
     ("fig_rewards_puller_flow", "Other rewards: the puller's flow", "Stroke-averaged flow of the fastest puller"
      " next to the speed-trained pusher's."),
@@ -286,16 +286,16 @@ def rewards_study(tables: Path = FIGURES) -> str:
     lines = []
     if efficiency_windows.exists():
         rows = read_csv(efficiency_windows)
-        lines += ["What the first efficiency runs (`efficiency`: the plain means of speed and power over the training"
-                  " window) measured, mean over each body size's runs: the window's plain and tapered efficiency,"
-                  " and the strokes' after the transient.", ""]
+        lines += [f"What the first efficiency runs ({_named(rows)}: the plain means of speed and power over the"
+                  " training window) measured, mean over each body size's runs: the window's plain and tapered"
+                  " efficiency, and the strokes' after the transient.", ""]
         lines += [_table(["R_b", "runs", "window", "tapered window", "strokes'"], [
             [f"{rb:g}", str(len(group)), *(_percent(_mean(group, key)) for key in (
                 "window_efficiency", "tapered_efficiency", "stroke_efficiency"))]
             for rb, group in _by_rb(rows)]), ""]
     if efficiency.exists():
         rows = read_csv(efficiency)
-        lines += ["Best network trained for the strokes' efficiency (`stroke-efficiency`) of each body size against"
+        lines += [f"Best network trained for the strokes' efficiency ({_named(rows)}) of each body size against"
                   " the paper's speed-trained one (stroke metrics after the transient). The paper: up to ~0.3 %;"
                   " Tam & Hosoi: up to 0.8 %.", ""]
         lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "speed",
@@ -307,7 +307,7 @@ def rewards_study(tables: Path = FIGURES) -> str:
     if windows.exists():
         rows = read_csv(windows)
         groups = sorted({(float(r["rb"]), float(r["dipole_max"])) for r in rows}, key=lambda g: (g[0], -g[1]))
-        lines += ["What a bound X on the dipole constrained in the first runs (`speed-dipole`: the plain mean of p"
+        lines += [f"What a bound X on the dipole constrained in the first runs ({_named(rows)}: the plain mean of p"
                   " over the training window), mean over each bound's runs: the plain and the tapered window mean,"
                   " and the strokes' p_bar after the transient.", ""]
         lines += [_table(["R_b", "X", "runs", "window mean", "tapered window mean", "strokes' p_bar",
@@ -316,8 +316,8 @@ def rewards_study(tables: Path = FIGURES) -> str:
                                                for rb, x in groups]), ""]
     if front.exists():
         rows = read_csv(front)
-        lines += ["Strokes trained for speed under a bound X on the strokes' mean force dipole (`speed-stroke-dipole`,"
-                  " best run per bound), and the analytic family's optimum under the same bound:", ""]
+        lines += ["Strokes trained for speed under a bound X on the strokes' mean force dipole"
+                  f" ({_named(rows)}, best run per bound), and the analytic family's optimum under the same bound:", ""]
         lines += [_table(["R_b", "X", "p_bar", "speed", "analytic p_bar", "analytic speed"],
                          [[f"{float(r['rb']):g}", f"{float(r['dipole_max']):g}", *(
                              f"{float(r[k]):{'+.2f' if 'dipole' in k else '.5f'}}" if r.get(k) else "no stroke"
@@ -335,6 +335,11 @@ def _mean(rows: list[dict], key: str) -> float:
     return sum(values) / len(values) if values else math.nan
 
 
+def _named(rows: list[dict]) -> str:
+    """The rewards the rows were trained for, as the table's header names them."""
+    return ", ".join(f"`{name}`" for name in sorted({r["reward"] for r in rows}))
+
+
 def _percent(value: float) -> str:
     return "no stroke" if math.isnan(value) else f"{100 * value:.3f} %"
 
@@ -348,7 +353,7 @@ def _window_row(rb: float, dipole_max: float, runs: list[dict]) -> list[str]:
     strokes = [float(r["stroke_dipole"]) for r in runs if r["stroke_dipole"]]
     return [f"{rb:g}", f"{dipole_max:g}", str(len(runs)), f"{_mean(runs, 'window_dipole'):+.2f}",
             f"{_mean(runs, 'tapered_dipole'):+.2f}", f"{_mean(runs, 'stroke_dipole'):+.2f}" if strokes else "no stroke",
-            f"{sum(s > dipole_max for s in strokes)} of {len(runs)}"]
+            f"{sum(s > dipole_max for s in strokes)} of {len(strokes)}"]
 
 
 def render(data: Path = results.DATA) -> str:

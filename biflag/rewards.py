@@ -40,11 +40,11 @@ class Integrals:
     drift: np.ndarray  # y1(T_T) - y1(0)
     work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
     dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
-    tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt (`taper`: the window's ends weigh little)
-    tapered_work: np.ndarray  # integral of taper(t) sum_i F_i . v_i dt
+    tapered_work: np.ndarray  # integral of taper(t) sum_i F_i . v_i dt (`taper`: the window's ends weigh little)
+    tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt
     tapered_displacement: np.ndarray  # sum over the steps of taper(t) (x1(t + dt) - x1(t))
     collided: np.ndarray | None = None  # under thermal noise: the step at which two beads touched (and the
-    # swimmer stopped, keeping what it had integrated), or -1
+    # swimmer stopped, keeping what it had integrated up to that step), or -1
 
     @property
     def duration(self) -> float:
@@ -65,19 +65,19 @@ class Integrals:
         return self.dipole / self.duration
 
     @property
-    def stroke_dipole(self) -> np.ndarray:
-        """The taper-weighted mean of p: the strokes' mean dipole, nearly blind to where the window cuts them."""
-        return self.tapered_dipole / self.duration
-
-    @property
-    def stroke_speed(self) -> np.ndarray:
+    def tapered_speed(self) -> np.ndarray:
         """The taper-weighted mean speed along x: the strokes' speed, without the start's transient."""
         return self.tapered_displacement / self.duration
 
     @property
-    def stroke_power(self) -> np.ndarray:
-        """The taper-weighted mean power."""
+    def tapered_mean_power(self) -> np.ndarray:
+        """The taper-weighted mean power: the strokes'."""
         return self.tapered_work / self.duration
+
+    @property
+    def tapered_mean_dipole(self) -> np.ndarray:
+        """The taper-weighted mean of p: the strokes' mean dipole, nearly blind to where the window cuts them."""
+        return self.tapered_dipole / self.duration
 
     @classmethod
     def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
@@ -88,13 +88,15 @@ class Integrals:
         dt = traj.params.dt
         w = taper(steps)
         return cls(traj.params, steps, np.array([r[steps, 0, 0] - r[0, 0, 0]]), np.array([r[steps, 0, 1] - r[0, 0, 1]]),
-                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]), np.array([(w * dipole).sum() * dt]),
-                   np.array([(w * power).sum() * dt]), np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]))
+                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]), np.array([(w * power).sum() * dt]),
+                   np.array([(w * dipole).sum() * dt]), np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]))
 
 
 @functools.cache
 def taper(steps: int) -> np.ndarray:
-    """Hann weights 2 sin^2(pi (n + 1/2) / steps) of the window's steps n (mean 1; read-only, cached).
+    """Hann weights 2 sin^2(pi (n + 1/2) / steps) of the window's steps n (read-only, cached).
+
+    Their mean is 1 for steps >= 2 (a single step gets 2).
 
     A plain mean over the window holds the start's transient and depends on where the
     window cuts the last stroke. Rewards built on plain means were won that way: p
@@ -151,12 +153,12 @@ def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -
 
 @reward("stroke-efficiency")
 def stroke_efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -> np.ndarray:
-    """As efficiency, from the strokes' speed and power (`Integrals.stroke_speed`, `stroke_power`: tapered).
+    """As efficiency, from the strokes' speed and power (`Integrals.tapered_speed`, `tapered_mean_power`).
 
     The window's plain means hold the start's transient, which moves the body at little
     cost; efficiency runs won by it with slow strokes (`taper`). This one cannot.
     """
-    return _lighthill(w.params, w.stroke_speed, w.stroke_power, min_speed, penalty)
+    return _lighthill(w.params, w.tapered_speed, w.tapered_mean_power, min_speed, penalty)
 
 
 def _lighthill(p: Params, v: np.ndarray, power: np.ndarray, min_speed: float, penalty: float) -> np.ndarray:
@@ -182,12 +184,12 @@ def speed_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.n
 
 @reward("speed-stroke-dipole")
 def speed_stroke_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) -> np.ndarray:
-    """As speed-dipole, with the bound on the strokes' dipole (`Integrals.stroke_dipole`, tapered) instead.
+    """As speed-dipole, with the bound on the strokes' dipole (`Integrals.tapered_mean_dipole`) instead.
 
     speed-dipole's plain window mean can be met by where the window cuts the strokes
     rather than by the strokes themselves (`taper`); this one cannot.
     """
-    return w.speed - penalty * np.maximum(w.stroke_dipole - dipole_max, 0.0)
+    return w.speed - penalty * np.maximum(w.tapered_mean_dipole - dipole_max, 0.0)
 
 
 def reward_defaults(name: str) -> dict[str, float]:

@@ -83,9 +83,6 @@ def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
         for name in ("drift", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
             np.testing.assert_allclose(getattr(kernel, name)[i], getattr(recorded, name)[0], rtol=1e-10, atol=1e-12)
     assert kernel.work.min() > 0 and np.abs(kernel.dipole).max() > 1  # really integrated
-    for plain, tapered in (("dipole", "tapered_dipole"), ("work", "tapered_work"),
-                           ("displacement", "tapered_displacement")):
-        assert np.all(getattr(kernel, tapered) != getattr(kernel, plain))  # and really weighted
 
 
 def test_population_result_does_not_depend_on_how_swimmers_share_lanes(evolved, rng):

@@ -14,7 +14,7 @@ from biflag.hydro import in_plane_divergence, mobility_matrix
 from biflag.model import Collision, population_integrals, simulate, thermal_displacements
 from biflag.params import ROOM_KT, Params, Units, thermal_kicks
 from biflag.policies import compile_genome, passive, sign_policy
-from biflag.rewards import Integrals
+from biflag.rewards import Integrals, taper
 
 HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
 
@@ -142,7 +142,9 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     assert np.array_equal(one.displacement, np.array([t.positions[-1, 0, 0] - x[0, 0]
                                                       for t, x in zip(trajectories, pos0)]))
     recorded = [Integrals.of_trajectory(t, 400) for t in trajectories]  # the kicks' displacements tapered too
-    np.testing.assert_allclose(one.tapered_displacement, [w.tapered_displacement[0] for w in recorded], rtol=1e-12)
+    scale = [np.abs(taper(400) * np.diff(t.positions[:, 0, 0])).sum() for t in trajectories]  # kicks cancel: atol
+    np.testing.assert_allclose(one.tapered_displacement, [w.tapered_displacement[0] for w in recorded], rtol=0,
+                               atol=1e-13 * max(scale))
     quiet = population_integrals(policies, replace(p, kT=0.0), pos0, 400)
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
 
@@ -157,7 +159,8 @@ def test_beads_that_touch_stop_the_swimmer_and_are_reported():
     assert w.collided[0] == caught.value.step and w.collided[1] == -1  # the held-open triangle keeps its distance
     frozen = population_integrals([sign_policy(-5.0, 8.0, 1.5)], p, p.initial_positions(), caught.value.step + 1,
                                   kicks=thermal_kicks([1], 5000))
-    assert frozen.displacement[0] == w.displacement[0]  # nothing moves after the collision
+    for name in ("displacement", "work", "dipole"):  # nothing moves, nothing is integrated after the collision
+        assert getattr(frozen, name)[0] == getattr(w, name)[0]
 
 
 def test_same_seed_same_noise_and_different_seeds_differ():

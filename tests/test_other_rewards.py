@@ -49,12 +49,14 @@ def test_the_tapered_window_dipole_is_the_strokes_the_plain_one_is_not():
 @pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")
 def test_the_tapered_window_efficiency_is_the_strokes_the_plain_one_is_not():
     """Why stroke-efficiency exists: the tapered window efficiency is the strokes' (to 1 %: the taper's leakage and
-    the slow drift, as above), the plain one, inflated by the start's transient, exceeds it by more than 20 % in
-    the slow strokes NEAT found at R_b = 3 and 4; and each run's training fitness is its plain window efficiency."""
+    the slow drift of a stroke between the window and the later steps the stroke metrics average, 3e-3 at most in
+    the first 40 runs), the plain one, inflated by the start's transient, exceeds it by more than 20 % in the slow
+    strokes NEAT found at R_b = 3 and 4; and each run's training fitness is its plain window efficiency (the same
+    sums in another order)."""
     rows = [r for r in other_rewards.windows(STUDY, "efficiency") if r["stroke_efficiency"] is not None]
     assert len(rows) >= 10
     for r in rows:
         assert r["tapered_efficiency"] == pytest.approx(r["stroke_efficiency"], rel=0.01)
-        assert r["fitness"] == pytest.approx(r["window_efficiency"], rel=1e-6)  # its speed stayed above the floor
+        assert r["fitness"] == pytest.approx(r["window_efficiency"], rel=1e-10)  # its speed stayed above the floor
     slow = [r for r in rows if r["rb"] in (3.0, 4.0)]
     assert slow and all(r["window_efficiency"] > 1.2 * r["stroke_efficiency"] for r in slow)

@@ -91,18 +91,19 @@ def test_cost_gives_each_version_and_scales_the_timed_sweep():
 
 def test_rewards_section_averages_each_bounds_window_dipoles(tmp_path):
     rows = [{"rb": 8.0, "mode": "S", "reward": "speed-dipole", "dipole_max": -2.0, "seed": s, "window_dipole": w,
-             "tapered_dipole": t, "stroke_dipole": p} for s, w, t, p in ((0, -2.1, 1.7, 1.68), (1, -2.3, -2.5, None),
-                                                                       (2, -2.5, 1.3, 1.31))]
+             "tapered_dipole": t, "stroke_dipole": p} for s, w, t, p in ((0, -2.1, 1.7, 1.62), (1, -2.3, -2.5, None),
+                                                                       (2, -2.5, 1.3, 1.3))]
     storage.write_csv(tmp_path / "rewards_dipole_windows.csv", rows, list(rows[0]))
     text = reproduction.rewards_study(tmp_path)
-    assert "| 8 | -2 | 3 | -2.30 | +0.17 | +1.50 | 2 of 3 |" in text  # no stroke in run 1: not in p_bar's mean
-    assert "speed-stroke-dipole" not in text  # no front table without its CSV
-    efficiency = [{"rb": rb, "window_efficiency": w, "tapered_efficiency": t, "stroke_efficiency": e}
-                  for rb, w, t, e in ((4.0, 0.0031, 0.0019, 0.0019), (4.0, 0.0033, 0.0021, 0.0020),
+    assert "| 8 | -2 | 3 | -2.30 | +0.17 | +1.46 | 2 of 2 |" in text  # no stroke in run 1: not in p_bar's mean
+    assert "speed-stroke-dipole" not in text and "(`speed-dipole`: the plain mean" in text  # no front table yet
+    efficiency = [{"rb": rb, "reward": "efficiency", "window_efficiency": w, "tapered_efficiency": t,
+                   "stroke_efficiency": e}
+                  for rb, w, t, e in ((4.0, 0.0031, 0.0019, 0.0018), (4.0, 0.0033, 0.0021, 0.0020),
                                       (3.0, 0.002, 0.001, ""))]
     storage.write_csv(tmp_path / "rewards_efficiency_windows.csv", efficiency, list(efficiency[0]))
     text = reproduction.rewards_study(tmp_path)
-    assert "| 3 | 1 | 0.200 % | 0.100 % | no stroke |" in text and "| 4 | 2 | 0.320 % | 0.200 % | 0.195 % |" in text
+    assert "| 3 | 1 | 0.200 % | 0.100 % | no stroke |" in text and "| 4 | 2 | 0.320 % | 0.200 % | 0.190 % |" in text
     assert text.index("| 3 | 1 |") < text.index("| 4 | 2 |") < text.index("| 8 | -2 | 3 |")
 
 

@@ -16,9 +16,10 @@ P = Params(R_b=5.0)
 
 
 def _integrals(**values):
-    base = dict(displacement=np.array([1.0]), drift=np.array([0.0]), work=np.array([1.0]), dipole=np.array([0.0]),
-                tapered_dipole=np.array([0.0]), tapered_work=np.array([1.0]), tapered_displacement=np.array([1.0]))
-    return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**base, **values}.items()})
+    """Integrals with these values; a tapered one not given is its plain one (so every field has one shape)."""
+    plain = {**dict(displacement=[1.0], drift=[0.0], work=[1.0], dipole=[0.0]), **values}
+    tapered = {f"tapered_{k}": plain[k] for k in ("displacement", "work", "dipole")}
+    return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**tapered, **plain}.items()})
 
 
 def test_speed_is_the_papers_fitness_bit_for_bit():
@@ -80,7 +81,7 @@ def test_stroke_efficiency_over_the_window_is_the_strokes_the_plain_window_is_no
     w = Integrals.of_trajectory(full, 10_000)
     assert m["periods"] >= 13
     assert rewards.fitness("stroke-efficiency", w)[0] == pytest.approx(m["efficiency"], rel=1e-3)
-    assert w.stroke_speed[0] == pytest.approx(m["speed"], rel=1e-3)
+    assert w.tapered_speed[0] == pytest.approx(m["speed"], rel=1e-3)
     assert abs(rewards.fitness("efficiency", w)[0] / m["efficiency"] - 1) > 0.05
 
 

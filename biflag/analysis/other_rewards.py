@@ -5,8 +5,8 @@
 * `analytic_optimum`: the paper's analytic (sign) policy optimised with CMA-ES for a
   reward, as a check of NEAT: a network, which can use forces below f_max, should do
   at least as well.
-* `dipole_front`: for each bound X on the mean force dipole, the fastest stroke that
-  keeps p_bar <= X, from the trained runs and from the analytic family.
+* `dipole_front`: for each bound X on the strokes' mean force dipole (speed-stroke-dipole),
+  the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family.
 * `windows`: what a reward measured in each run, plain and tapered means over the
   training window, beside its strokes' metrics.
 """
@@ -20,7 +20,7 @@ from biflag import results, rewards
 from biflag.analysis.policy_maps import optimise_analytic
 from biflag.metrics import stroke_metrics
 from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS, TRAINING_STEPS, Params
+from biflag.params import ANALYSIS_STEPS, Params
 from biflag.rewards import Integrals
 from biflag.storage import read_csv
 
@@ -111,15 +111,19 @@ def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
         if m != mode:
             continue
         for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
-            w = Integrals.of_trajectory(run.trajectory(), TRAINING_STEPS)
-            strokes = _metrics(run)
+            traj = run.trajectory()
+            w = Integrals.of_trajectory(traj, min(run.spec.steps, traj.steps))
+            try:
+                strokes = stroke_metrics(traj)
+            except ValueError:  # no periodic stroke
+                strokes = {}
             rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": run.spec.seed,
                          "fitness": run.best_record["fitness"],
-                         "window_speed": float(w.speed[0]), "tapered_speed": float(w.stroke_speed[0]),
+                         "window_speed": float(w.speed[0]), "tapered_speed": float(w.tapered_speed[0]),
                          "stroke_speed": strokes.get("speed"),
                          "window_efficiency": float(rewards.fitness("efficiency", w, {"min_speed": 0.0})[0]),
                          "tapered_efficiency": float(rewards.fitness("stroke-efficiency", w, {"min_speed": 0.0})[0]),
                          "stroke_efficiency": strokes.get("efficiency"),
-                         "window_dipole": float(w.mean_dipole[0]), "tapered_dipole": float(w.stroke_dipole[0]),
+                         "window_dipole": float(w.mean_dipole[0]), "tapered_dipole": float(w.tapered_mean_dipole[0]),
                          "stroke_dipole": strokes.get("dipole_mean")})
     return rows

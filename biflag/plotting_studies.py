@@ -159,6 +159,55 @@ def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
     return fig
 
 
+def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: Rows) -> Figure:
+    """How the first rewards were won by the window, not the strokes: (a) one run's running means of p(t) over its
+    training window, plain and tapered (p itself swings far wider, see the title), which end at its window means,
+    beside the bound and the strokes' p_bar; (b) per speed-dipole run, the plain window mean and the strokes'
+    p_bar against the bound X; (c) per efficiency run, the plain and the tapered window efficiency against the
+    strokes'."""
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(16, 4))
+    t, p, w = series["time"], series["p"], series["weights"]
+    n = np.arange(1, len(p) + 1)
+    a.plot(t, np.cumsum(p) / n, color="tab:blue", lw=1, label="plain running mean")
+    a.plot(t, np.cumsum(w * p) / np.maximum(np.cumsum(w), 1e-300), color="tab:green", lw=1,
+           label="tapered running mean")
+    for value, colour, style, label in ((series["dipole_max"], "k", "-", "bound X"),
+                                        (series["window_mean"], "tab:blue", "--", "plain window mean"),
+                                        (series["tapered_mean"], "tab:green", "--", "tapered window mean"),
+                                        (series["stroke_mean"], "tab:red", ":", "strokes' $\\bar p$")):
+        if value is not None:
+            a.axhline(value, color=colour, ls=style, lw=1.2, label=f"{label}: {value:+.2f}")
+    levels = [v for v in (series["dipole_max"], series["window_mean"], series["tapered_mean"], series["stroke_mean"])
+              if v is not None]
+    a.set_ylim(min(levels) - 4, max(levels) + 4)
+    a.set_title(f"p(t) itself spans {p.min():+.0f} to {p.max():+.0f}", fontsize=9)
+    a.set_xlabel("time in the training window")
+    a.set_ylabel("mean force dipole so far")
+    a.legend(fontsize=7, loc="upper right")
+    xs = [r["dipole_max"] for r in dipoles]
+    b.plot(xs, [r["window_dipole"] for r in dipoles], "o", mfc="none", color="tab:blue", label="plain window mean")
+    shown = [r for r in dipoles if r["stroke_dipole"] is not None]
+    b.plot([r["dipole_max"] for r in shown], [r["stroke_dipole"] for r in shown], "o", color="tab:red",
+           label="strokes' $\\bar p$")
+    if xs:
+        b.plot([min(xs), max(xs)], [min(xs), max(xs)], "k-", lw=0.8, label="= X")
+    b.set_xlabel("bound X (speed-dipole)")
+    b.set_ylabel("mean force dipole")
+    b.legend(fontsize=7)
+    shown = [r for r in efficiencies if r["stroke_efficiency"] is not None]
+    strokes = [100 * r["stroke_efficiency"] for r in shown]
+    c.plot(strokes, [100 * r["window_efficiency"] for r in shown], "o", mfc="none", color="tab:blue",
+           label="plain window (the fitness)")
+    c.plot(strokes, [100 * r["tapered_efficiency"] for r in shown], "x", color="tab:green", label="tapered window")
+    if strokes:
+        c.plot([min(strokes), max(strokes)], [min(strokes), max(strokes)], "k-", lw=0.8, label="= strokes'")
+    c.set_xlabel("strokes' efficiency (%)")
+    c.set_ylabel("window efficiency (%)")
+    c.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def fig_orbits(gaits: Mapping[str, object]) -> Figure:
     """The (l12, l23) arm orbit and the (f12, f23) force orbit of one period, for each labelled gait."""
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))

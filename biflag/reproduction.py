@@ -69,6 +69,11 @@ STUDY_FIGURES = [
     ("fig_noise_training", "Thermal noise: trained under noise", "Top: fitness under noise of the policy trained"
      " at that kT against the noise-free policy, in the same realizations. Bottom: the analytic policy fitted to"
      " each."),
+    ("fig_rewards_windows", "Other rewards: what the first runs' window measured", "(a) The running means of the"
+     " force dipole over the training window of the speed-dipole run whose strokes exceed its bound the most:"
+     " plain (ending at what it bounded) and tapered, beside the strokes' p_bar after the transient."
+     " (b) Every speed-dipole run: the plain window mean and the strokes' p_bar against the bound. (c) Every"
+     " efficiency run: the plain (its fitness) and the tapered window efficiency against the strokes'."),
     ("fig_rewards_efficiency", "Other rewards: efficiency", "Efficiency, speed, P/P0 and frequency of the best"
      " network trained for the strokes' efficiency (S; N as points), the paper's speed-trained one and the"
      " analytic policy optimised for the same reward (CMA-ES); the paper's ~0.3 % and Tam & Hosoi's 0.8 % marked."),

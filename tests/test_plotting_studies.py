@@ -1,5 +1,7 @@
 """The studies' figures (notebooks 08, 09) draw what they are given."""
 
+import numpy as np
+
 from biflag import plotting, plotting_studies
 
 
@@ -21,3 +23,19 @@ def test_efficiency_figure_draws_s_as_lines_and_n_as_points(tmp_path):
     assert "N, trained for efficiency" not in {line.get_label() for line in
                                                plotting_studies.fig_efficiency(rows[:3], analytic).axes[0].lines}
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "eff"))
+
+
+def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
+    t = np.linspace(0, 100, 500)
+    series = {"time": t, "p": 30 * np.sin(t), "weights": 2 * np.sin(np.pi * t / 100) ** 2, "window_mean": -2.1,
+              "tapered_mean": 1.7, "stroke_mean": 1.68, "dipole_max": -2.0}
+    dipoles = [{"dipole_max": x, "window_dipole": x - 0.3, "stroke_dipole": x + 3} for x in (-2.0, 0.0, 3.0)]
+    efficiencies = [{"window_efficiency": 0.003, "tapered_efficiency": 0.002, "stroke_efficiency": e}
+                    for e in (0.002, None)]
+    fig = plotting_studies.fig_window_means(series, dipoles, efficiencies)
+    a, b, c = (ax for ax in fig.axes if ax.get_xlabel())
+    assert {"plain window mean: -2.10", "strokes' $\\bar p$: +1.68", "tapered running mean"} <= {
+        line.get_label() for line in a.lines}
+    assert a.get_ylim()[0] < -2.1 and a.get_ylim()[1] > 1.7 and "spans -30 to +30" in a.get_title()
+    assert len(b.lines[1].get_xdata()) == 3 and len(c.lines[0].get_xdata()) == 1  # the run without a stroke left out
+    assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "windows"))

@@ -8,7 +8,8 @@
 * `dipole_front`: for each bound X on the strokes' mean force dipole (speed-stroke-dipole),
   the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family.
 * `windows`: what a reward measured in each run, plain and tapered means over the
-  training window, beside its strokes' metrics.
+  training window, beside its strokes' metrics; `dipole_series`: one run's p(t) over
+  its window, with both means.
 """
 
 from __future__ import annotations
@@ -16,12 +17,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from biflag import results, rewards
 from biflag.analysis.policy_maps import optimise_analytic
-from biflag.metrics import stroke_metrics
+from biflag.metrics import force_dipole, stroke_metrics
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS, Params
-from biflag.rewards import Integrals
+from biflag.rewards import Integrals, taper
 from biflag.storage import read_csv
 
 #: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
@@ -127,3 +130,18 @@ def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
                          "window_dipole": float(w.mean_dipole[0]), "tapered_dipole": float(w.tapered_mean_dipole[0]),
                          "stroke_dipole": strokes.get("dipole_mean")})
     return rows
+
+
+def dipole_series(run: results.Run) -> dict:
+    """A run's force dipole p(t) over its training window (time, p, the taper's weights), its plain and tapered
+    window means and its strokes' p_bar after the transient (None without a periodic stroke)."""
+    traj = run.trajectory()
+    steps = min(run.spec.steps, traj.steps)
+    w = Integrals.of_trajectory(traj, steps)
+    try:
+        stroke = stroke_metrics(traj)["dipole_mean"]
+    except ValueError:
+        stroke = None
+    return {"time": np.arange(steps) * traj.params.dt, "p": force_dipole(traj)[:steps], "weights": taper(steps),
+            "window_mean": float(w.mean_dipole[0]), "tapered_mean": float(w.tapered_mean_dipole[0]),
+            "stroke_mean": stroke, "dipole_max": run.spec.reward_args.get("dipole_max")}

@@ -44,20 +44,22 @@ class SweepError(RuntimeError):
 MAX_RUNS = 10_000
 
 
-def run_task(spec: dict[str, Any], out: str) -> dict[str, Any]:
+def run_task(spec: dict[str, Any], out: str, name: str) -> dict[str, Any]:
     """Worker side: train (or finish, or skip) one run in a child process; return its summary, or {"error": line}.
 
-    A failure is returned, not raised, so that Dask neither retries it nor logs it.
+    The child trains and prints the run's summary; the worker only passes it on, so a
+    long-lived worker that imported an older biflag (without a reward added since, say)
+    still runs what the child's biflag knows. A failure is returned, not raised, so that
+    Dask neither retries it nor logs it.
     """
     proc = subprocess.run([sys.executable, "-m", "biflag.sweep", json.dumps(spec), out], capture_output=True, text=True)
-    name = RunSpec.from_dict(spec).name
     if proc.returncode != 0:
         lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
         return {"error": f"{name}: {lines[-1].removeprefix('biflag: error: ')}"}
     try:
-        return run_summary(Path(out) / name)
-    except (ValueError, OSError) as exc:
-        return {"error": f"{name}: {exc}"}
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return {"error": f"{name}: the run's process printed no summary"}
 
 
 def sweep_specs(rbs: list[float], modes: list[str], seeds: int, **run: Any) -> list[RunSpec]:
@@ -82,7 +84,7 @@ def task_key(spec: RunSpec, out: str) -> str:
 def submit(client: Client, specs: list[RunSpec], out: Path) -> list[Future]:
     """Submit one task per run (Dask reschedules a task whose worker dies; see `run_task` for failures)."""
     out = str(Path(out).resolve())
-    return [client.submit(run_task, s.to_dict(), out, key=task_key(s, out), pure=False) for s in specs]
+    return [client.submit(run_task, s.to_dict(), out, s.name, key=task_key(s, out), pure=False) for s in specs]
 
 
 def connect(scheduler: str | None = None, timeout: float = 10) -> Client:
@@ -136,9 +138,11 @@ def record_timing(path: Path, specs: list[RunSpec], rows: list[dict[str, Any]], 
     })
 
 
-if __name__ == "__main__":  # the child process of run_task: one run, one numba thread; a failure is one line
+if __name__ == "__main__":  # the child process of run_task: one run, one numba thread, its summary printed last
     try:
-        train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, threads=1, progress=False)
+        spec = RunSpec.from_dict(json.loads(sys.argv[1]))
+        train(spec, Path(sys.argv[2]), resume=True, threads=1, progress=False)
+        print(json.dumps(run_summary(Path(sys.argv[2]) / spec.name)))
     except (RunError, ValueError) as exc:
         sys.exit(f"biflag: error: {exc}")
     except OSError as exc:

@@ -79,6 +79,20 @@ def test_a_run_that_fails_is_reported_once_not_retried(tmp_path, client):
     assert (tmp_path / specs[1].name / "metadata.json").exists()  # the other run was trained
 
 
+def test_a_worker_need_not_know_the_runs_reward(tmp_path, monkeypatch):
+    """A long-lived worker may have imported an older biflag: the run's own process trains and summarises it."""
+    from biflag import rewards
+    from biflag.sweep import run_task
+
+    spec = RunSpec(rb=5.0, mode="S", seed=0, reward="efficiency", **{**RUN, "generations": 2, "steps": 300})
+    task = spec.to_dict(), str(tmp_path), spec.name  # made by the client, which knows the reward
+    monkeypatch.delitem(rewards.REWARDS, "efficiency")  # this process, the worker, no longer knows it
+    row = run_task(*task)
+    monkeypatch.undo()
+    assert "error" not in row and row == run_summary(tmp_path / spec.name)
+    assert row["reward"] == "efficiency" and row["generations"] == 2
+
+
 def test_a_killed_scheduler_ends_the_sweep_with_one_line(tmp_path):
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     scheduler = subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",

@@ -153,12 +153,19 @@ def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -
 
 @reward("stroke-efficiency")
 def stroke_efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -> np.ndarray:
-    """As efficiency, from the strokes' speed and power (`Integrals.tapered_speed`, `tapered_mean_power`).
+    """As efficiency, from the strokes' speed and power (`Integrals.tapered_speed`, `tapered_mean_power`), with the
+    floor on the lesser of the plain and the tapered speed.
 
     The window's plain means hold the start's transient, which moves the body at little
-    cost; efficiency runs won by it with slow strokes (`taper`). This one cannot.
+    cost; efficiency runs won by it with slow strokes (`taper`). The tapered means do
+    not, but they weigh the window's middle twice: with the floor on the tapered speed
+    alone, NEAT timed the one-shot drift (see `efficiency`) into the middle of the window
+    and won with an "efficiency" of 8 % at a tapered speed of 0.0029 (plain 0.0018). A
+    stroke must reach the floor on both.
     """
-    return _lighthill(w.params, w.tapered_speed, w.tapered_mean_power, min_speed, penalty)
+    v = w.tapered_speed
+    efficient = _lighthill(w.params, v, w.tapered_mean_power, min_speed=-math.inf, penalty=0.0)
+    return efficient - penalty * np.maximum(min_speed - np.minimum(v, w.speed), 0.0)
 
 
 def _lighthill(p: Params, v: np.ndarray, power: np.ndarray, min_speed: float, penalty: float) -> np.ndarray:

@@ -85,6 +85,20 @@ def test_stroke_efficiency_over_the_window_is_the_strokes_the_plain_window_is_no
     assert abs(rewards.fitness("efficiency", w)[0] / m["efficiency"] - 1) > 0.05
 
 
+def test_stroke_efficiency_floor_holds_for_the_plain_and_the_tapered_speed():
+    """The one-shot drift timed into the window's middle: tapered speed at the floor, plain speed well below it."""
+    T = _integrals().duration
+    drift = _integrals(displacement=[0.0018 * T], tapered_displacement=[0.0031 * T], work=[0.0158 * T])  # ~8 %
+    stroke = _integrals(displacement=[0.011 * T], tapered_displacement=[0.010 * T], work=[0.3 * T])
+    plain = rewards.fitness("stroke-efficiency", drift, {"min_speed": 0.0})[0]
+    assert plain > 0.05  # "efficient", hardly moving
+    assert rewards.fitness("stroke-efficiency", drift)[0] == pytest.approx(plain - 100 * (0.003 - 0.0018), rel=1e-12)
+    assert rewards.fitness("stroke-efficiency", drift)[0] < 0 < rewards.fitness("stroke-efficiency", stroke)[0]
+    slow_middle = _integrals(displacement=[0.004 * T], tapered_displacement=[0.002 * T], work=[1e-4 * T])
+    assert rewards.fitness("stroke-efficiency", slow_middle)[0] < rewards.fitness(
+        "stroke-efficiency", slow_middle, {"min_speed": 0.0})[0]  # the floor on the tapered speed too
+
+
 def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():
     T = _integrals().duration
     w = _integrals(displacement=[T, T, T], dipole=[1.0 * T, 3.0 * T, 5.0 * T], work=[1, 1, 1], drift=[0, 0, 0])

@@ -211,16 +211,13 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
 
 
 def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
-    """Copy each figure's PNG (the paper's and the studies') from `make paper`'s output into the committed folder,
-    and remove a committed one that the notebooks no longer draw (a study whose runs are not shipped yet);
-    the names copied."""
+    """Copy each figure's PNG (the paper's and the studies') from `make paper`'s output into the committed folder;
+    the names copied. Nothing is removed: without `make paper`, `source` is empty."""
     copied = []
     for name, *_ in CAPTIONS + STUDY_FIGURES:
         if (source / f"{name}.png").exists():
             write_atomic(target / f"{name}.png", (source / f"{name}.png").read_bytes())
             copied.append(name)
-        else:
-            (target / f"{name}.png").unlink(missing_ok=True)
     return copied
 
 

@@ -107,15 +107,15 @@ def test_rewards_section_averages_each_bounds_window_dipoles(tmp_path):
     assert text.index("| 3 | 1 |") < text.index("| 4 | 2 |") < text.index("| 8 | -2 | 3 |")
 
 
-def test_publish_mirrors_the_figures_the_notebooks_drew(tmp_path):
+def test_publish_copies_the_figures_the_notebooks_drew_and_removes_nothing(tmp_path):
     source, target = tmp_path / "figures", tmp_path / "published"
     source.mkdir()
     target.mkdir()
     (source / "fig_rewards_windows.png").write_bytes(b"new")
-    (target / "fig_rewards_efficiency.png").write_bytes(b"stale")  # no longer drawn
-    (target / "notes.txt").write_text("not a figure")
+    (target / "fig1_model.png").write_bytes(b"committed")  # not drawn this time (make paper not run): kept
     assert reproduction.publish(source, target) == ["fig_rewards_windows"]
-    assert sorted(p.name for p in target.iterdir()) == ["fig_rewards_windows.png", "notes.txt"]
+    assert (target / "fig_rewards_windows.png").read_bytes() == b"new"
+    assert (target / "fig1_model.png").read_bytes() == b"committed"
 
 
 def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):

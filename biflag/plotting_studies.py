@@ -171,15 +171,13 @@ def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: 
     a.plot(t, np.cumsum(p) / n, color="tab:blue", lw=1, label="plain running mean")
     a.plot(t, np.cumsum(w * p) / np.maximum(np.cumsum(w), 1e-300), color="tab:green", lw=1,
            label="tapered running mean")
-    for value, colour, style, label in ((series["dipole_max"], "k", "-", "bound X"),
-                                        (series["window_mean"], "tab:blue", "--", "plain window mean"),
-                                        (series["tapered_mean"], "tab:green", "--", "tapered window mean"),
-                                        (series["stroke_mean"], "tab:red", ":", "strokes' $\\bar p$")):
-        if value is not None:
-            a.axhline(value, color=colour, ls=style, lw=1.2, label=f"{label}: {value:+.2f}")
-    levels = [v for v in (series["dipole_max"], series["window_mean"], series["tapered_mean"], series["stroke_mean"])
-              if v is not None]
-    a.set_ylim(min(levels) - 4, max(levels) + 4)
+    levels = [(series[key], colour, style, label) for key, colour, style, label in (
+        ("dipole_max", "k", "-", "bound X"), ("window_mean", "tab:blue", "--", "plain window mean"),
+        ("tapered_mean", "tab:green", "--", "tapered window mean"),
+        ("stroke_mean", "tab:red", ":", "strokes' $\\bar p$")) if series[key] is not None]
+    for value, colour, style, label in levels:
+        a.axhline(value, color=colour, ls=style, lw=1.2, label=f"{label}: {value:+.2f}")
+    a.set_ylim(min(v for v, *_ in levels) - 4, max(v for v, *_ in levels) + 4)
     a.set_title(f"p(t) itself spans {p.min():+.0f} to {p.max():+.0f}", fontsize=9)
     a.set_xlabel("time in the training window")
     a.set_ylabel("mean force dipole so far")

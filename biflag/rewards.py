@@ -148,7 +148,7 @@ def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -
     speeds and 3 times the one-shot drift, rules the drift out, and penalty = 100 makes
     it score below zero. A swimmer that spends no power does not move: 0, not 0/0.
     """
-    return _lighthill(w.params, w.speed, w.mean_power, min_speed, penalty)
+    return _lighthill(w.params, w.speed, w.mean_power) - _below_floor(w.speed, min_speed, penalty)
 
 
 @reward("stroke-efficiency")
@@ -164,15 +164,20 @@ def stroke_efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 1
     stroke must reach the floor on both.
     """
     v = w.tapered_speed
-    efficient = _lighthill(w.params, v, w.tapered_mean_power, min_speed=-math.inf, penalty=0.0)
-    return efficient - penalty * np.maximum(min_speed - np.minimum(v, w.speed), 0.0)
+    return (_lighthill(w.params, v, w.tapered_mean_power)
+            - _below_floor(np.minimum(v, w.speed), min_speed, penalty))
 
 
-def _lighthill(p: Params, v: np.ndarray, power: np.ndarray, min_speed: float, penalty: float) -> np.ndarray:
-    """6 pi eta v |v| sum_i R_i / power (0 where no power is spent), minus penalty * (min_speed - v) below min_speed."""
+def _lighthill(p: Params, v: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """6 pi eta v |v| sum_i R_i / power (0 where no power is spent)."""
     spent = power > 0
     lighthill = 6 * math.pi * p.eta * v * np.abs(v) * float(p.radii.sum())
-    return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0) - penalty * np.maximum(min_speed - v, 0.0)
+    return np.where(spent, lighthill / np.where(spent, power, 1.0), 0.0)
+
+
+def _below_floor(v: np.ndarray, min_speed: float, penalty: float) -> np.ndarray:
+    """penalty * (min_speed - v) where v is below min_speed, else 0."""
+    return penalty * np.maximum(min_speed - v, 0.0)
 
 
 @reward("speed-dipole")

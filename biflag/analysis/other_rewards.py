@@ -26,6 +26,7 @@ from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS, Params
 from biflag.rewards import Integrals, taper
 from biflag.storage import read_csv
+from biflag.trajectory import Trajectory
 
 #: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
 EFFICIENCY_REWARD = "stroke-efficiency"
@@ -44,10 +45,21 @@ def trained(data: Path, reward: str) -> list[tuple[float, str, dict[str, float]]
 
 
 def _metrics(run: results.Run) -> dict:
+    return _stroke_metrics(run.trajectory())
+
+
+def _stroke_metrics(traj: Trajectory) -> dict:
+    """`stroke_metrics`, or {} without a periodic stroke."""
     try:
-        return stroke_metrics(run.trajectory())
-    except ValueError:  # no periodic stroke
+        return stroke_metrics(traj)
+    except ValueError:
         return {}
+
+
+def _window(run: results.Run) -> tuple[Trajectory, Integrals, dict]:
+    """A run's trajectory, the integrals of its training window and its stroke metrics (`_stroke_metrics`)."""
+    traj = run.trajectory()
+    return traj, Integrals.of_trajectory(traj, min(run.spec.steps, traj.steps)), _stroke_metrics(traj)
 
 
 def stroke_rows(data: Path, reward: str, quiet_data: Path = results.DATA) -> list[dict]:
@@ -114,12 +126,7 @@ def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
         if m != mode:
             continue
         for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
-            traj = run.trajectory()
-            w = Integrals.of_trajectory(traj, min(run.spec.steps, traj.steps))
-            try:
-                strokes = stroke_metrics(traj)
-            except ValueError:  # no periodic stroke
-                strokes = {}
+            _, w, strokes = _window(run)
             rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": run.spec.seed,
                          "fitness": run.best_record["fitness"],
                          "window_speed": float(w.speed[0]), "tapered_speed": float(w.tapered_speed[0]),
@@ -135,13 +142,8 @@ def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
 def dipole_series(run: results.Run) -> dict:
     """A run's force dipole p(t) over its training window (time, p, the taper's weights), its plain and tapered
     window means and its strokes' p_bar after the transient (None without a periodic stroke)."""
-    traj = run.trajectory()
-    steps = min(run.spec.steps, traj.steps)
-    w = Integrals.of_trajectory(traj, steps)
-    try:
-        stroke = stroke_metrics(traj)["dipole_mean"]
-    except ValueError:
-        stroke = None
+    traj, w, strokes = _window(run)
+    steps = w.steps
     return {"time": np.arange(steps) * traj.params.dt, "p": force_dipole(traj)[:steps], "weights": taper(steps),
             "window_mean": float(w.mean_dipole[0]), "tapered_mean": float(w.tapered_mean_dipole[0]),
-            "stroke_mean": stroke, "dipole_max": run.spec.reward_args.get("dipole_max")}
+            "stroke_mean": strokes.get("dipole_mean"), "dipole_max": run.spec.reward_args.get("dipole_max")}

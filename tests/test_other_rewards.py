@@ -10,6 +10,7 @@ from biflag.params import Params
 from biflag.policies import sign_policy
 
 STUDY = results.DATA / "rewards"
+DIPOLE = other_rewards.DIPOLE_REWARD
 
 
 def test_analytic_optimum_for_efficiency_is_no_worse_than_its_start_and_reports_the_stroke():
@@ -60,3 +61,31 @@ def test_the_tapered_window_efficiency_is_the_strokes_the_plain_one_is_not():
         assert r["fitness"] == pytest.approx(r["window_efficiency"], rel=1e-10)  # its speed stayed above the floor
     slow = [r for r in rows if r["rb"] in (3.0, 4.0)]
     assert slow and all(r["window_efficiency"] > 1.2 * r["stroke_efficiency"] for r in slow)
+
+
+@pytest.mark.skipif(not (other_rewards.trained(STUDY, "speed-dipole") and other_rewards.trained(STUDY, DIPOLE)),
+                    reason="data/rewards holds runs of only one dipole reward")
+def test_fastest_puller_searches_the_named_reward_only_and_finds_its_fastest_puller():
+    """The two dipole rewards trained the same (R_b, bound) groups: each search returns a run of its own reward,
+    and no run of that reward swims forward faster with p_bar < 0 (brute force over every run of it)."""
+    for reward in ("speed-dipole", DIPOLE):
+        puller = other_rewards.fastest_puller(STUDY, [8.0], reward=reward)
+        assert puller is not None and puller.spec.reward == reward and puller.spec.rb == 8.0
+        found = stroke_metrics(puller.trajectory())
+        assert found["dipole_mean"] < 0 < found["speed"]
+        for _, _, args in [g for g in other_rewards.trained(STUDY, reward) if g[:2] == (8.0, "S")]:
+            for run in results.runs(8.0, "S", STUDY, reward=reward, reward_args=args):
+                m = other_rewards._stroke_metrics(run.trajectory())
+                assert not (m and m["dipole_mean"] < 0 and m["speed"] > found["speed"]), run.spec
+
+
+@pytest.mark.skipif(not other_rewards.trained(STUDY, "speed-dipole"), reason="data/rewards holds no speed-dipole runs")
+def test_dipole_front_reads_the_named_reward_at_each_of_its_bounds():
+    """The front of the first (plain-mean) reward: one row per bound it trained, each its best run by fitness."""
+    bounds = sorted({args["dipole_max"] for rb, mode, args in other_rewards.trained(STUDY, "speed-dipole")
+                     if (rb, mode) == (8.0, "S")}, reverse=True)
+    front = other_rewards.dipole_front(STUDY, 8.0, evaluations=8, reward="speed-dipole")
+    assert [r["dipole_max"] for r in front] == bounds and {r["reward"] for r in front} == {"speed-dipole"}
+    for r in front:
+        best = results.best_run(8.0, "S", STUDY, reward="speed-dipole", reward_args={"dipole_max": r["dipole_max"]})
+        assert r["seed"] == best.spec.seed

@@ -275,6 +275,12 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"] for r in read_csv(trained_file)])]
+        lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
+                  " noise-trained policy's beside the noise-free one's:", ""]
+        lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],
+                         [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}",
+                           *(f"{float(r[f'fit_{key}']):+.2f} ({float(r[f'quiet_fit_{key}']):+.2f})"
+                             for key in ("l_a", "l_b", "c_a"))] for r in read_csv(trained_file)])]
     else:
         lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
                   " `python -m biflag.results runs/noise data/noise`).", ""]

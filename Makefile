@@ -78,14 +78,19 @@ sweep-rewards: $(STAMP)
 	  $(SWEEP_ARGS) || exit 1; done; done
 	$(BIN)/biflag sweep --rb 5 3 4 6 --mode S --seeds 10 --reward efficiency --out runs/rewards $(SWEEP_ARGS)
 
-## make sweep-noise: the runs of notebook 08 (trained under thermal noise), into runs/noise
-## kT / (f_max R_f): >= 30 % speed loss of the noise-free policies (their beads collide), ~10 %, room temperature
-NOISE_LEVELS := 0.01 0.003 0.000414
+## make sweep-noise: the runs of notebook 08 (trained under thermal noise), into runs/noise.
+## kT / (f_max R_f) per body size, from the noise-free policies' losses (notebook 08's robustness table): >= 30 %
+## (their beads collide), ~10 % (7 % at R_b 5 at 0.003; at R_b 8 the loss rises from 4 % at 0.0013 to 28 % at
+## 0.003, hence 0.002 there), room temperature. S at R_b 8 was also trained at 0.003, before that table existed.
+NOISE_LEVELS_5 := 0.01 0.003 0.000414
+NOISE_LEVELS_8 := 0.01 0.002 0.000414
+NOISE_SWEEP = $(BIN)/biflag sweep --seeds 10 --out runs/noise $(SWEEP_ARGS)
 sweep-noise: $(STAMP)
-	for kT in $(NOISE_LEVELS); do $(BIN)/biflag sweep --rb 5 8 --mode S --seeds 10 --kT $$kT --out runs/noise \
-	  $(SWEEP_ARGS) || exit 1; done
-	for kT in $(NOISE_LEVELS); do $(BIN)/biflag sweep --rb 5 8 --mode N --seeds 10 --kT $$kT --out runs/noise \
-	  $(SWEEP_ARGS) || exit 1; done
+	for mode in S N; do \
+	  for kT in $(NOISE_LEVELS_5); do $(NOISE_SWEEP) --rb 5 --mode $$mode --kT $$kT || exit 1; done; \
+	  for kT in $(NOISE_LEVELS_8); do $(NOISE_SWEEP) --rb 8 --mode $$mode --kT $$kT || exit 1; done; \
+	done
+	$(NOISE_SWEEP) --rb 8 --mode S --kT 0.003
 
 clean:
 	rm -rf $(VENV) build

@@ -89,3 +89,17 @@ def test_dipole_front_reads_the_named_reward_at_each_of_its_bounds():
     for r in front:
         best = results.best_run(8.0, "S", STUDY, reward="speed-dipole", reward_args={"dipole_max": r["dipole_max"]})
         assert r["seed"] == best.spec.seed
+
+
+@pytest.mark.skipif(not other_rewards.trained(STUDY, DIPOLE), reason="data/rewards holds no speed-stroke-dipole runs")
+def test_the_analytic_front_continued_down_the_bounds_meets_each_and_reaches_pullers():
+    """Started from the speed optimum at every bound, CMA-ES ends without a periodic stroke from X = 1.5 down at
+    R_b = 5; continued from the looser bound's optimum it finds a stroke at each. Each meets its bound to 0.1 (the
+    tapered mean the reward bounds is within 0.044 of the strokes' p_bar in the shipped runs; 0.1 leaves room for the
+    penalty's soft edge), and the tightest is a puller swimming forward."""
+    front = other_rewards.dipole_front(STUDY, 5.0)
+    assert [r["dipole_max"] for r in front] == sorted((r["dipole_max"] for r in front), reverse=True)
+    for r in front:
+        assert r["analytic_speed"] and r["analytic_speed"] > 0, r
+        assert r["analytic_dipole_mean"] <= r["dipole_max"] + 0.1, r
+    assert front[-1]["dipole_max"] < 0 and front[-1]["analytic_dipole_mean"] < 0

@@ -6,7 +6,8 @@
   reward, as a check of NEAT: a network, which can use forces below f_max, should do
   at least as well.
 * `dipole_front`: for each bound X on the strokes' mean force dipole (speed-stroke-dipole),
-  the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family.
+  the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family
+  (its optimum continued from bound to bound).
 * `windows`: what a reward measured in each run, plain and tapered means over the
   training window, beside its strokes' metrics; `dipole_series`: one run's p(t) over
   its window, with both means.
@@ -89,18 +90,27 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
 
 
 def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
-                 start: tuple[float, float, float] = (-5.0, 8.0, 1.5), reward: str = DIPOLE_REWARD) -> list[dict]:
-    """For each dipole bound trained at R_b: the best run's stroke (speed, p_bar) and the analytic family's optimum."""
-    rows = []
-    for r_b, m, args in trained(data, reward):
-        if (r_b, m) != (rb, mode):
-            continue
+                 reward: str = DIPOLE_REWARD) -> list[dict]:
+    """For each dipole bound trained at R_b, tightest last: the best run's stroke (speed, p_bar) and the analytic
+    family's optimum under the same bound.
+
+    The analytic optima are continued down the bounds: the loosest starts from the family's speed optimum at this
+    R_b, each tighter one from the optimum of the bound before. From the speed optimum alone CMA-ES does not find
+    the pullers at R_b = 5 (X <= 1.5 ends in a policy without a periodic stroke), which the continuation reaches.
+    """
+    groups = sorted((args for r_b, m, args in trained(data, reward) if (r_b, m) == (rb, mode)),
+                    key=lambda args: -args["dipole_max"])
+    fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
+    start, rows = (fast.l_a, fast.l_b, fast.c_a), []
+    for args in groups:
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
         analytic = analytic_optimum(rb, reward, args, start, evaluations)
+        start = (analytic["l_a"], analytic["l_b"], analytic["c_a"])
         rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
                      **{k: v for k, v in _metrics(best).items() if k in ("speed", "dipole_mean", "efficiency")},
-                     "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean")})
-    return sorted(rows, key=lambda r: -r["dipole_max"])
+                     "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean"),
+                     **{f"analytic_{key}": analytic[key] for key in ("l_a", "l_b", "c_a")}})
+    return rows
 
 
 def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S", reward: str = DIPOLE_REWARD

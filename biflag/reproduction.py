@@ -269,12 +269,17 @@ def noise_study(tables: Path = FIGURES) -> str:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
     if trained_file.exists():
-        lines += ["Trained under noise, against the noise-free policy in the same realizations (paired):", ""]
-        lines += [_table(["R_b", "mode", "kT", "runs", "trained under noise", "noise-free policy", "gain"],
+        lines += ["Trained under noise, against the noise-free policy in the same realizations (paired): the best"
+                  " noise-trained run (picked in realizations held out from these) and every run's gain averaged"
+                  " over the runs, with how many of them are faster by more than two standard errors:", ""]
+        lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise", "noise-free policy", "its gain",
+                          "every run's gain", "runs faster"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
-                           f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"] for r in read_csv(trained_file)])]
+                           f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
+                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"]]
+                          for r in read_csv(trained_file)])]
         lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
                   " noise-trained policy's beside the noise-free one's:", ""]
         lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],

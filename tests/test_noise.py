@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from biflag import results
 from biflag.analysis import noise
 from biflag.params import Params
 from biflag.policies import sign_policy
@@ -58,7 +59,36 @@ def test_robustness_rows_at_zero_and_tiny_noise_agree():
 
 def test_head_to_head_pairs_realizations():
     """A policy against itself: identical fitness in every realization, so the paired difference is exactly 0."""
-    fits = noise.head_to_head({"a": (SIGN, P.initial_positions()), "b": (SIGN, P.initial_positions())},
-                              Params(R_b=5.0, kT=1e-3), realizations=6)
+    fits = noise.head_to_head({"a": SIGN, "b": SIGN}, Params(R_b=5.0, kT=1e-3), realizations=6)
     assert np.array_equal(fits["a"], fits["b"]) and np.std(fits["a"]) > 0
     assert noise.paired_difference(fits["a"], fits["b"]) == (0.0, 0.0)
+    later = noise.head_to_head({"a": SIGN}, Params(R_b=5.0, kT=1e-3), realizations=3, first=3)["a"]
+    assert np.array_equal(later, fits["a"][3:])  # realization r is the same draw whichever block it is read in
+
+
+NOISE_STUDY = results.DATA / "noise"
+
+
+@pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
+def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_comparison():
+    """The run compared is the best in realizations n .. 2n-1; the comparison, its gain and every run's gain (averaged
+    over the runs) are read in realizations 0 .. n-1, all from the paper's start."""
+    n, kT = 4, noise.trained_levels(NOISE_STUDY, 8.0, "S")[0]
+    row = noise.noise_training(NOISE_STUDY, [8.0], ["S"], realizations=n)[0]
+    params = Params(R_b=8.0, kT=kT)
+    runs = {str(r.spec.seed): r.policy() for r in results.runs(8.0, "S", NOISE_STUDY, kT=kT)}
+    quiet = results.best_run(8.0, "S").policy()
+    quiet_runs = [r.policy() for r in results.runs(8.0, "S")]
+    held_out = noise.head_to_head(runs, params, n, first=n)
+    compared = noise.head_to_head({**runs, "quiet": quiet}, params, n)
+    every_quiet = noise.head_to_head({str(i): p for i, p in enumerate(quiet_runs)}, params, n)
+    assert row["kT"] == kT and row["runs"] == len(runs) >= 2 and row["realizations"] == n
+    assert str(row["seed"]) == max(held_out, key=lambda s: held_out[s].mean())
+    assert row["trained"] == pytest.approx(compared[str(row["seed"])].mean(), rel=1e-12)
+    assert row["quiet"] == pytest.approx(compared["quiet"].mean(), rel=1e-12)
+    trained = [compared[s].mean() for s in runs]
+    untrained = [f.mean() for f in every_quiet.values()]
+    assert row["seeds_gain"] == pytest.approx(np.mean(trained) - np.mean(untrained), rel=1e-9)
+    se = [np.std(x, ddof=1) / np.sqrt(len(x)) for x in (trained, untrained)]
+    assert row["seeds_gain_se"] == pytest.approx(np.hypot(*se), rel=1e-9)
+    assert 0 <= row["seeds_faster"] <= len(runs)

@@ -43,9 +43,9 @@ KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 2):.3g}") for k in range(7))
 SLIP_HYSTERESIS = 0.75
 
 
-def evaluation_kicks(realizations: int, steps: int) -> np.ndarray:
-    """The evaluation realizations (realizations, steps, 6)."""
-    return np.stack([thermal_kicks([EVALUATION, r], steps) for r in range(realizations)])
+def evaluation_kicks(realizations: int, steps: int, first: int = 0) -> np.ndarray:
+    """The evaluation realizations first, ..., first + realizations - 1: (realizations, steps, 6)."""
+    return np.stack([thermal_kicks([EVALUATION, r], steps) for r in range(first, first + realizations)])
 
 
 def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
@@ -163,22 +163,23 @@ def sync_lost(rows: list[dict], max_slips: float = 0.01, min_locking: float = 0.
 
 
 def head_to_head(
-    contenders: dict[str, tuple[Policy, np.ndarray]], params: Params, realizations: int = 32,
-    steps: int = TRAINING_STEPS,
+    contenders: dict[str, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
+    first: int = 0, pos0: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Training fitness of each contender (policy, start positions) in the same realizations at params.kT.
+    """Training fitness of each contender in the same realizations at params.kT, from the same start.
 
-    Common random numbers: contender c's r-th swimmer meets realization r, as every
-    other contender's does, so differences between contenders are paired. Returns
-    each contender's fitness per realization, shape (realizations,).
+    Common random numbers: contender c's r-th swimmer meets evaluation realization
+    first + r, as every other contender's does, and all start from pos0 (default the
+    paper's shape, without jitter), so differences between contenders are paired.
+    Returns each contender's fitness per realization, shape (realizations,).
     """
-    kicks = evaluation_kicks(realizations, steps) if params.kT else None
+    kicks = evaluation_kicks(realizations, steps, first) if params.kT else None
     names = list(contenders)
-    policies = [contenders[n][0] for n in names for _ in range(realizations)]
-    pos0 = np.array([contenders[n][1] for n in names for _ in range(realizations)])
+    policies = [contenders[n] for n in names for _ in range(realizations)]
+    start = params.initial_positions() if pos0 is None else np.asarray(pos0, dtype=float)
     realization = np.tile(np.arange(realizations), len(names)) if params.kT else None
-    fit = rewards.fitness("speed", population_integrals(policies, params, pos0, steps, kicks=kicks,
-                                                        realization=realization))
+    fit = rewards.fitness("speed", population_integrals(policies, params, np.array([start] * len(policies)), steps,
+                                                        kicks=kicks, realization=realization))
     return {n: fit[i * realizations:(i + 1) * realizations] for i, n in enumerate(names)}
 
 
@@ -197,33 +198,47 @@ def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
 def noise_training(
     noise_data: Path, rbs: Sequence[float], modes: Sequence[str], realizations: int = 32, quiet_data: Path = DATA,
 ) -> list[dict]:
-    """Per (R_b, mode, kT trained at): the best noise-trained policy against the best noise-free one, under that kT.
+    """Per (R_b, mode, kT trained at): the noise-trained policies against the best noise-free one, under that kT.
 
-    Of the noise-trained runs, the one whose best genome does best in the evaluation
-    realizations is taken (a recorded fitness under noise is one lucky draw). Both
-    policies then meet the same realizations (`head_to_head`); gain is their paired
-    difference. The analytic policy (l_a, l_b, c_a) is fitted to each along its
-    noise-free stroke, to show how the learned policy moves with kT.
+    Every policy swims from the paper's start in the evaluation realizations 0 .. n-1
+    (`head_to_head`, n = `realizations`), so every difference is paired. The best
+    noise-trained run is chosen in realizations n .. 2n-1, held out from the comparison:
+    chosen in the same realizations, the best of ten would be credited with the luck of
+    its pick (a recorded fitness under noise is one lucky draw too). Columns:
+
+    * trained, quiet, gain: the chosen run, the noise-free policy and their paired
+      difference, mean and standard error over realizations;
+    * seeds_gain: the mean over the noise-trained runs less the mean over the noise-free
+      runs (every seed of the paper's sweep), its standard error over the runs of both:
+      what training under noise gives a typical run, not its best pick;
+    * seeds_faster: how many noise-trained runs beat the best noise-free policy by more
+      than two standard errors;
+    * fit_*, quiet_fit_*: the analytic policy (l_a, l_b, c_a) fitted to each along its
+      noise-free stroke, to show how the learned policy moves with kT.
     """
     out = []
     for rb in rbs:
         for mode in modes:
-            quiet = results.best_run(rb, mode, quiet_data)
-            quiet_fit = fit_analytic(quiet.policy(), Params(R_b=rb), pos0=quiet.initial_positions())
+            quiet = results.best_run(rb, mode, quiet_data).policy()
+            quiet_runs = {f"quiet {r.spec.seed}": r.policy() for r in results.runs(rb, mode, quiet_data)}
+            quiet_fit = fit_analytic(quiet, Params(R_b=rb))
             for kT in trained_levels(noise_data, rb, mode):
                 params = Params(R_b=rb, kT=kT)
-                candidates = {r.spec.seed: (r.policy(), r.initial_positions())
-                              for r in results.runs(rb, mode, noise_data, kT=kT)}
-                scores = head_to_head(candidates, params, realizations)
-                seed = max(scores, key=lambda s: scores[s].mean())
-                fits = head_to_head({"trained": candidates[seed], "quiet": (quiet.policy(), quiet.initial_positions())},
-                                    params, realizations)
-                fit = fit_analytic(candidates[seed][0], Params(R_b=rb), pos0=candidates[seed][1])
-                row = {"rb": rb, "mode": mode, "kT": kT, "seed": seed, "runs": len(candidates),
+                trained = {str(r.spec.seed): r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
+                held_out = head_to_head(trained, params, realizations, first=realizations)
+                seed = max(held_out, key=lambda s: held_out[s].mean())
+                fits = head_to_head({**trained, **quiet_runs, "quiet": quiet}, params, realizations)
+                row = {"rb": rb, "mode": mode, "kT": kT, "seed": int(seed), "runs": len(trained),
                        "realizations": realizations}
-                for name, values in fits.items():
+                for name, values in (("trained", fits[seed]), ("quiet", fits["quiet"])):
                     row[name], row[f"{name}_se"] = _mean_se(list(values))
-                row["gain"], row["gain_se"] = paired_difference(fits["trained"], fits["quiet"])
+                row["gain"], row["gain_se"] = paired_difference(fits[seed], fits["quiet"])
+                typical = [_mean_se([fits[s].mean() for s in group]) for group in (trained, quiet_runs)]
+                row["seeds_gain"] = typical[0][0] - typical[1][0]
+                row["seeds_gain_se"] = float(np.hypot(typical[0][1], typical[1][1]))
+                row["seeds_faster"] = sum(g > 2 * se for g, se in (paired_difference(fits[s], fits["quiet"])
+                                                                     for s in trained))
+                fit = fit_analytic(trained[seed], Params(R_b=rb))
                 for key in ("l_a", "l_b", "c_a"):
                     row[f"fit_{key}"], row[f"quiet_fit_{key}"] = getattr(fit, key), getattr(quiet_fit, key)
                 out.append(row)

@@ -28,33 +28,48 @@ def _noisy(rows: Rows) -> Rows:
 
 
 def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
-    """Fitness under noise relative to the noise-free one, against kT (one panel per mode); the fraction of
-    realizations whose beads collided below."""
+    """Against kT, one column per mode, relative to the noise-free values: the training fitness (every realization;
+    one whose beads touch stops there), the stroke-averaged speed and the stroke frequency (the realizations that
+    ran without a collision: open markers where some collided, none where all did), and the fraction of
+    realizations whose beads collided."""
     modes = sorted({m for _, m in robust}, reverse=True)
-    fig, axes = plt.subplots(2, len(modes), figsize=(5 * len(modes), 5.5), sharex=True, sharey="row", squeeze=False,
-                             gridspec_kw={"height_ratios": [3, 1]})
+    fig, axes = plt.subplots(4, len(modes), figsize=(5 * len(modes), 10), sharex=True, sharey="row", squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 2, 2, 1]})
     cmap = plt.get_cmap("viridis")
     rbs = sorted({rb for rb, _ in robust})
     for col, mode in enumerate(modes):
-        ax, below = axes[0, col], axes[1, col]
         for i, rb in enumerate(rbs):
             if (rb, mode) not in robust:
                 continue
             rows = robust[(rb, mode)]
-            v0 = next(r["fitness"] for r in rows if r["kT"] == 0)
+            quiet = next(r for r in rows if r["kT"] == 0)
             noisy = _noisy(rows)
             colour = cmap(i / max(len(rbs) - 1, 1))
             kT = [r["kT"] for r in noisy]
-            ax.errorbar(kT, [r["fitness"] / v0 for r in noisy], [r["fitness_se"] / v0 for r in noisy], marker="o",
-                        ms=3, capsize=2, color=colour, label=f"$R_b = {rb:g}$")
-            below.plot(kT, [r["collisions"] / r["realizations"] for r in noisy], marker="o", ms=3, color=colour)
-        ax.set_xscale("log")
-        ax.axhline(1, color="k", lw=0.6)
-        _room(ax)
-        ax.set_title(f"best {mode} policy (trained without noise)")
-        below.set_xlabel("$k_BT / (f_{max} R_f)$")
-    axes[0, 0].set_ylabel("fitness / noise-free fitness")
-    axes[1, 0].set_ylabel("beads collided")
+            axes[0, col].errorbar(kT, [r["fitness"] / quiet["fitness"] for r in noisy],
+                                  [r["fitness_se"] / quiet["fitness"] for r in noisy], marker="o", ms=3, capsize=2,
+                                  color=colour, label=f"$R_b = {rb:g}$")
+            for ax, key in ((axes[1, col], "speed"), (axes[2, col], "frequency")):
+                measured = [r for r in noisy if r["collisions"] < r["realizations"]]
+                ax.plot([r["kT"] for r in measured], [r[key] / quiet[key] for r in measured], color=colour, lw=1)
+                for censored in (False, True):
+                    part = [r for r in measured if bool(r["collisions"]) == censored]
+                    ax.errorbar([r["kT"] for r in part], [r[key] / quiet[key] for r in part],
+                                [r[f"{key}_se"] / quiet[key] for r in part], ls="none", marker="o", ms=3.5,
+                                capsize=2, color=colour, mfc="white" if censored else colour)
+            axes[3, col].plot(kT, [r["collisions"] / r["realizations"] for r in noisy], marker="o", ms=3,
+                              color=colour)
+        for ax in axes[:3, col]:
+            ax.axhline(1, color="k", lw=0.6)
+            _room(ax)
+        axes[0, col].set_xscale("log")
+        axes[0, col].set_title(f"best {mode} policy (trained without noise)")
+        axes[3, col].set_xlabel("$k_BT / (f_{max} R_f)$")
+    for ax, label in zip(axes[:, 0], ("fitness / noise-free", "stroke-averaged speed\n/ noise-free",
+                                      "stroke frequency\n/ noise-free", "beads collided")):
+        ax.set_ylabel(label)
+    axes[1, -1].annotate("open: of the realizations without a collision", (0.02, 0.04), xycoords="axes fraction",
+                         fontsize=7, color="0.4")
     axes[0, -1].legend(fontsize=8)
     fig.tight_layout()
     return fig

@@ -60,9 +60,11 @@ CAPTIONS = [
 
 #: The figures of the studies beyond the paper (notebooks 08, 09), published like the paper's.
 STUDY_FIGURES = [
-    ("fig_noise_speed", "Thermal noise: the noise-free policies under noise", "Training fitness under thermal"
-     " noise over the noise-free one, mean and standard error over the realizations (a swimmer whose beads touch"
-     " stops there); below, the fraction of realizations in which two beads touched."),
+    ("fig_noise_speed", "Thermal noise: the noise-free policies under noise", "Under thermal noise, over the"
+     " noise-free values, mean and standard error over the realizations: the training fitness (of every"
+     " realization; a swimmer whose beads touch stops there), the stroke-averaged speed and the stroke frequency"
+     " (of the realizations without a collision only: open markers where some collided, none where all did);"
+     " below, the fraction of realizations in which two beads touched."),
     ("fig_noise_synchrony", "Thermal noise: synchrony", "Phase locking |<exp(i dphi)>| of the two flagella and"
      " their phase slips per stroke against kT (realizations without a collision), and the distribution of the"
      " phase difference."),

@@ -92,3 +92,14 @@ def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_com
     se = [np.std(x, ddof=1) / np.sqrt(len(x)) for x in (trained, untrained)]
     assert row["seeds_gain_se"] == pytest.approx(np.hypot(*se), rel=1e-9)
     assert 0 <= row["seeds_faster"] <= len(runs)
+
+
+def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():
+    """A level where every realization collided has no stroke: it is no loss of synchrony, but where all collide."""
+    def row(kT, collisions, locking, slips):
+        return {"kT": kT, "realizations": 4, "collisions": collisions, "locking": locking, "slips_per_stroke": slips}
+    holding = [row(0.0, 0, 1.0, 0.0), row(1e-3, 1, 0.98, 0.0), row(1e-2, 4, float("nan"), float("nan"))]
+    assert noise.sync_lost(holding) is None and noise.all_collide(holding) == 1e-2
+    slipping = [*holding[:2], row(3e-3, 2, 0.9, 0.05), row(5e-3, 3, 0.3, 0.0), holding[2]]
+    assert noise.sync_lost(slipping) == 3e-3 and noise.sync_lost(slipping, max_slips=0.1) == 5e-3
+    assert noise.all_collide(holding[:2]) is None

@@ -39,3 +39,20 @@ def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
     assert a.get_ylim()[0] < -2.1 and a.get_ylim()[1] > 1.7 and "spans -30 to +30" in a.get_title()
     assert len(b.lines[1].get_xdata()) == 3 and len(c.lines[0].get_xdata()) == 1  # the run without a stroke left out
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "windows"))
+
+
+def test_noise_speed_figure_marks_censored_levels_open_and_leaves_out_levels_without_a_stroke(tmp_path):
+    def row(kT, collisions, speed):
+        return {"kT": kT, "realizations": 4, "collisions": collisions, "fitness": 0.01 - kT, "fitness_se": 1e-4,
+                "speed": speed, "speed_se": 1e-4, "frequency": 0.03, "frequency_se": 1e-4}
+    rows = [row(0.0, 0, 0.010), row(1e-3, 0, 0.009), row(3e-3, 2, 0.008), row(1e-2, 4, float("nan"))]
+    fig = plotting_studies.fig_noise_speed({(5.0, "S"): rows})
+    speed = fig.axes[1]
+    assert speed.get_ylabel().startswith("stroke-averaged speed")
+    points = [line for line in speed.lines if line.get_marker() == "o" and line.get_linestyle() == "None"
+              and len(line.get_xdata())]  # the measured points, not the error bars' caps
+    filled, hollow = ({tuple(line.get_xdata()): line.get_ydata() for line in points if
+                       (line.get_markerfacecolor() == "white") == open_} for open_ in (False, True))
+    assert list(filled) == [(1e-3,)] and np.allclose(filled[(1e-3,)], [0.9])
+    assert list(hollow) == [(3e-3,)]  # the all-collided 1e-2 is not drawn
+    assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "noise"))

@@ -35,9 +35,11 @@ from biflag.trajectory import Trajectory
 #: Entropy tag of the evaluation realizations (not a training seed).
 EVALUATION = 0xE7A1
 
-#: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced
-#: by half decades up to 0.4, where the paper's strokes lose about a third of their speed.
-KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 2):.3g}") for k in range(7))
+#: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced by
+#: quarter decades up to 0.013, where the beads of every learned stroke touch in every
+#: realization (their shortest gap, at the stroke's closest approach, is a fraction of R_f),
+#: and by half decades on to 0.4.
+KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(7), 8, 10, 12))
 
 #: A phase slip: the phase difference reaches the next whole turn by more than this (turns).
 SLIP_HYSTERESIS = 0.75
@@ -156,10 +158,18 @@ def robustness(
 
 
 def sync_lost(rows: list[dict], max_slips: float = 0.01, min_locking: float = 0.5) -> float | None:
-    """The lowest kT at which synchrony is lost (more than max_slips slips per stroke, locking below
-    min_locking, or no realization left without a collision); None if it holds at every level."""
-    lost = [r["kT"] for r in rows if not (r["slips_per_stroke"] <= max_slips and r["locking"] >= min_locking)]
+    """The lowest kT at which synchrony is lost (more than max_slips slips per stroke or locking below
+    min_locking) among the levels with realizations that ran without a collision; None if it holds at all of
+    them (`all_collide` says where that ends)."""
+    lost = [r["kT"] for r in rows if r["collisions"] < r["realizations"]
+            and not (r["slips_per_stroke"] <= max_slips and r["locking"] >= min_locking)]
     return min(lost) if lost else None
+
+
+def all_collide(rows: list[dict]) -> float | None:
+    """The lowest kT at which the beads touch in every realization (nothing left to measure a stroke on)."""
+    levels = [r["kT"] for r in rows if r["collisions"] == r["realizations"]]
+    return min(levels) if levels else None
 
 
 def head_to_head(

@@ -11,15 +11,19 @@ from biflag.policies import sign_policy
 
 STUDY = results.DATA / "rewards"
 DIPOLE = other_rewards.DIPOLE_REWARD
+EFFICIENCY = other_rewards.EFFICIENCY_REWARD
 
 
-def test_analytic_optimum_for_efficiency_is_no_worse_than_its_start_and_reports_the_stroke():
-    start, p = (-5.0, 8.0, 1.5), Params(R_b=5.0)
-    best = other_rewards.analytic_optimum(5.0, "efficiency", start=start, evaluations=32)
-    at_start = rewards.fitness("efficiency", population_integrals([sign_policy(*start)], p, p.initial_positions(),
-                                                                  10_000))[0]
-    assert best["fitness"] >= at_start
-    assert 0 < best["efficiency"] < 0.01 and best["speed"] > 0.003
+def test_analytic_optimum_for_efficiency_climbs_from_a_poor_start_and_reports_its_reward():
+    """From a sign policy of 0.17 % (l_a = -3, l_b = 9, c_a = 1.2 at R_b = 5) CMA-ES reaches the family's
+    efficiency optimum, 0.26 % (the notebook's, from the speed optimum with 480 evaluations); "fitness" is the
+    reward's, which over the window is the strokes' efficiency to 3e-3 (`windows`' test), not stroke_metrics' speed."""
+    start, p = (-3.0, 9.0, 1.2), Params(R_b=5.0)
+    at_start = rewards.fitness(EFFICIENCY, population_integrals([sign_policy(*start)], p, p.initial_positions(),
+                                                                10_000))[0]
+    best = other_rewards.analytic_optimum(5.0, EFFICIENCY, start=start, evaluations=160)
+    assert at_start < 0.0018 and best["efficiency"] > 0.0025
+    assert best["fitness"] == pytest.approx(best["efficiency"], rel=0.02)
 
 
 @pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")

@@ -70,7 +70,7 @@ def stroke_rows(data: Path, reward: str, quiet_data: Path = results.DATA) -> lis
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
         rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": best.spec.seed,
                      "runs": len(results.runs(rb, mode, data, reward=reward, reward_args=args)),
-                     "fitness": best.best_record["fitness"], **_metrics(best),
+                     **_metrics(best), "fitness": best.best_record["fitness"],  # the reward's, not the speed's
                      **{f"speed_trained_{k}": v for k, v in _metrics(results.best_run(rb, mode, quiet_data)).items()
                         if k in ("speed", "efficiency", "power_ratio", "frequency", "dipole_mean")}})
     return rows
@@ -86,7 +86,7 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
     except ValueError:
         m = {}
     return {"rb": rb, "reward": reward, **(reward_args or {}), "l_a": best.l_a, "l_b": best.l_b, "c_a": best.c_a,
-            "fitness": best.fitness, **m}
+            **m, "fitness": best.fitness}  # the reward's fitness, not stroke_metrics' (the speed's)
 
 
 def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,

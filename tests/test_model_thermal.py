@@ -38,8 +38,8 @@ def test_fluctuation_dissipation_at_a_frozen_shape(rng):
     """Covariance of the thermal displacements = 2 kT M dt, every entry within 4.5 sampling errors.
 
     For N samples of a Gaussian vector the sample covariance c_ij has standard error
-    sqrt((C_ii C_jj + C_ij^2) / N). 21 independent entries at 4.5 sigma: the chance that
-    any fails for a correct kernel is below 1e-4 (and the seed is fixed).
+    sqrt((C_ii C_jj + C_ij^2) / N). 21 entries at 4.5 sigma: the chance that any fails for
+    a correct kernel is at most 21 x 6.8e-6 = 1.4e-4 (a union bound; and the seed is fixed).
     """
     p = Params(R_b=5.0, kT=0.05)
     pos = p.initial_positions(0.3, rng)
@@ -150,7 +150,7 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
 
 
 def test_beads_that_touch_stop_the_swimmer_and_are_reported():
-    """The trained strokes squeeze the flagella to within ~0.1 R_f of the body: strong noise makes beads touch."""
+    """The learned strokes bring a flagellum within a fraction of R_f of the body: strong noise makes beads touch."""
     p = Params(R_b=5.0, kT=0.05)
     with pytest.raises(Collision, match="touched at step") as caught:
         simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, seed=1)

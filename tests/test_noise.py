@@ -46,6 +46,19 @@ def test_jitter_about_half_a_turn_is_no_slip():
     assert noise.count_slips(np.linspace(0, 2 * np.pi * 3, 5000)) == 3
 
 
+def test_a_wander_of_half_a_turn_and_back_is_no_slip_and_a_turn_with_jitter_is_one():
+    """The old count rounded where it started to a whole turn, so 0.2 -> 0.8 -> 0.2 turns counted two slips."""
+    rng = np.random.default_rng(1)
+    there_and_back = np.concatenate([np.linspace(0.2, 0.8, 500), np.linspace(0.8, 0.1, 500)])
+    assert noise.count_slips(2 * np.pi * there_and_back) == 0
+    jitter = 0.3 * rng.uniform(-1, 1, 3000)  # +-0.3 turns about the path, at every sample
+    one_turn = np.concatenate([np.zeros(1000), np.linspace(0, 1, 1000), np.ones(1000)]) + jitter
+    # over 100 samples the running mean's jitter is 0.3 / sqrt(3 x 100) = 0.017 turns, 1/15 of the 0.25 margin
+    assert noise.count_slips(2 * np.pi * one_turn, window=100) == 1
+    back_and_forth = np.concatenate([np.linspace(0, 1.05, 1000), np.linspace(1.05, -0.05, 1000)])
+    assert noise.count_slips(2 * np.pi * back_and_forth) == 2  # a whole turn gained, then a whole turn lost
+
+
 def test_robustness_rows_at_zero_and_tiny_noise_agree():
     rows = noise.robustness(SIGN, P, P.initial_positions(), kTs=(0.0, 1e-9), realizations=4)
     quiet, tiny = rows
@@ -103,3 +116,9 @@ def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():
     slipping = [*holding[:2], row(3e-3, 2, 0.9, 0.05), row(5e-3, 3, 0.3, 0.0), holding[2]]
     assert noise.sync_lost(slipping) == 3e-3 and noise.sync_lost(slipping, max_slips=0.1) == 5e-3
     assert noise.all_collide(holding[:2]) is None
+
+
+def test_the_running_mean_averages_exactly_its_window():
+    x = np.arange(10.0)[:, None]
+    assert noise._running_mean(x, 4)[5, 0] == np.mean([3, 4, 5, 6])  # samples i - 2 .. i + 1
+    assert noise._running_mean(x, 3)[5, 0] == 5.0 and noise._running_mean(x, 3)[0, 0] == 0.5  # shorter at the ends

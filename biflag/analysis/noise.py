@@ -41,8 +41,9 @@ EVALUATION = 0xE7A1
 #: and by half decades on to 0.4.
 KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(7), 8, 10, 12))
 
-#: A phase slip: the phase difference reaches the next whole turn by more than this (turns).
-SLIP_HYSTERESIS = 0.75
+#: A phase slip: the (stroke-averaged) phase difference has moved this many turns (below 1, so that a slip from
+#: one locked state to the next, exactly a turn, is not missed for its jitter).
+SLIP_TURNS = 0.75
 
 
 def evaluation_kicks(realizations: int, steps: int, first: int = 0) -> np.ndarray:
@@ -54,8 +55,8 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
     """Centred running mean along axis 0 over `window` samples (shorter at the ends)."""
     c = np.cumsum(np.concatenate([np.zeros((1, *x.shape[1:])), x]), axis=0)
     n = len(x)
-    lo = np.clip(np.arange(n) - window // 2, 0, n)
-    hi = np.clip(np.arange(n) + window // 2 + 1, 0, n)
+    lo = np.arange(n) - window // 2
+    lo, hi = np.clip(lo, 0, n), np.clip(lo + window, 0, n)
     return (c[hi] - c[lo]) / (hi - lo)[:, None]
 
 
@@ -80,14 +81,16 @@ def flagellum_phases(traj: Trajectory, period_steps: int, transient: int = TRANS
     return phases[0], phases[1]
 
 
-def count_slips(difference: np.ndarray) -> int:
-    """Phase slips in a phase difference (radians): whole turns gained or lost, with hysteresis."""
-    turns, level, slips = difference / (2 * np.pi), round(difference[0] / (2 * np.pi)), 0
+def count_slips(difference: np.ndarray, window: int = 1) -> int:
+    """Phase slips in a phase difference (radians): each time its running mean over `window` samples (a stroke
+    period in `synchrony`, so that noise within a stroke averages out) has moved SLIP_TURNS from where the start
+    or the last slip left it, which then moves by a whole turn. A wander of half a turn and back is no slip,
+    jitter about a slip's end no second."""
+    turns = _running_mean(difference[:, None] / (2 * np.pi), window)[:, 0]
+    level, slips = turns[0], 0
     for t in turns:
-        if t > level + SLIP_HYSTERESIS:
-            level, slips = level + 1, slips + 1
-        elif t < level - SLIP_HYSTERESIS:
-            level, slips = level - 1, slips + 1
+        if abs(t - level) >= SLIP_TURNS:
+            level, slips = level + np.sign(t - level), slips + 1
     return slips
 
 
@@ -97,7 +100,7 @@ def synchrony(traj: Trajectory, period_steps: int, transient: int = TRANSIENT) -
     duration = (traj.steps - transient) * traj.params.dt
     strokes = (phi2[-1] - phi2[0] + phi3[-1] - phi3[0]) / (4 * np.pi)
     difference = phi2 - phi3
-    slips = count_slips(difference)
+    slips = count_slips(difference, period_steps)
     return {
         "frequency": strokes / duration,
         "locking": float(np.abs(np.mean(np.exp(1j * difference)))),

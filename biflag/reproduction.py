@@ -266,7 +266,15 @@ def noise_study(tables: Path = FIGURES) -> str:
                       f"{min(float(r['locking']) for r in locked):.3f}" if locked else "-",
                       f"{max(float(r['slips_per_stroke']) for r in locked):.3f}" if locked else "-"])
     lines += [_table(["R_b", "mode", "fitness at 300 K", "beads first touch at kT", "lowest locking",
-                      "most slips per stroke"], table)]
+                      "most slips per stroke"], table), ""]
+    measured = [r for r in rows if float(r["kT"]) > 0 and int(r["collisions"]) < int(r["realizations"])]
+    if measured:
+        top = max(measured, key=lambda r: float(r["kT"]))
+        lines += [f"Synchrony: wherever a stroke is left to measure (up to kT = {float(top['kT']):.3g},"
+                  f" {u.kelvin(float(top['kT'])):.0f} K), the flagella stay locked (locking at least"
+                  f" {min(float(r['locking']) for r in measured):.3f}, at most"
+                  f" {max(float(r['slips_per_stroke']) for r in measured):.3f} slips per stroke): noise makes"
+                  " the beads touch before it breaks their synchrony.", ""]
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
@@ -281,7 +289,8 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
                            f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"]]
-                          for r in read_csv(trained_file)])]
+                          for r in read_csv(trained_file)]), ""]
+        lines += [_noise_answer(r) for r in read_csv(trained_file)] + [""]
         lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
                   " noise-trained policy's beside the noise-free one's:", ""]
         lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],
@@ -292,6 +301,18 @@ def noise_study(tables: Path = FIGURES) -> str:
         lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
                   " `python -m biflag.results runs/noise data/noise`).", ""]
     return "\n".join(lines)
+
+
+def _noise_answer(r: dict) -> str:
+    """Issue 12's third question in words for one (R_b, mode, kT): is the policy trained under noise faster?"""
+    def verdict(gain: float, se: float) -> str:
+        return "faster" if gain > 2 * se else "slower" if gain < -2 * se else "no different (within 2 s.e.)"
+    best, typical = (float(r["gain"]), float(r["gain_se"])), (float(r["seeds_gain"]), float(r["seeds_gain_se"]))
+    return (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
+            f" is {verdict(*best)} than the noise-free one ({best[0]:+.5f} +- {best[1]:.5f},"
+            f" {float(r['trained']) / float(r['quiet']):.2f} times its fitness); a typical run is {verdict(*typical)}"
+            f" ({typical[0]:+.5f} +- {typical[1]:.5f}), {r['seeds_faster']} of {r['runs']} runs faster than the"
+            " noise-free best.")
 
 
 def rewards_study(tables: Path = FIGURES) -> str:
@@ -316,12 +337,15 @@ def rewards_study(tables: Path = FIGURES) -> str:
         lines += [f"Best network trained for the strokes' efficiency ({_named(rows)}) of each body size against"
                   " the paper's speed-trained one (stroke metrics after the transient). The paper: up to ~0.3 %;"
                   " Tam & Hosoi: up to 0.8 %.", ""]
-        lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "speed",
-                          "speed-trained speed", "P/P0", "p_bar"],
-                         [[f"{float(r['rb']):g}", r["mode"], r["runs"], f"{100 * float(r['efficiency']):.3f} %",
-                           f"{100 * float(r['speed_trained_efficiency']):.3f} %", f"{float(r['speed']):.5f}",
-                           f"{float(r['speed_trained_speed']):.5f}", f"{float(r['power_ratio']):.3f}",
-                           f"{float(r['dipole_mean']):+.2f}"] for r in rows if r.get("efficiency")])]
+        rows = [r for r in rows if r.get("efficiency")]
+        lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "analytic optimum",
+                          "speed", "speed-trained speed", "frequency", "speed-trained frequency", "P/P0", "p_bar"],
+                         [[f"{float(r['rb']):g}", r["mode"], r["runs"], *(_percent(_float(r, key)) for key in (
+                             "efficiency", "speed_trained_efficiency", "analytic_efficiency")),
+                           f"{float(r['speed']):.5f}", f"{float(r['speed_trained_speed']):.5f}",
+                           f"{float(r['frequency']):.4f}", f"{float(r['speed_trained_frequency']):.4f}",
+                           f"{float(r['power_ratio']):.3f}", f"{float(r['dipole_mean']):+.2f}"] for r in rows]), ""]
+        lines += _efficiency_answers(rows)
     if windows.exists():
         rows = read_csv(windows)
         groups = sorted({(float(r["rb"]), float(r["dipole_max"])) for r in rows}, key=lambda g: (g[0], -g[1]))
@@ -340,11 +364,60 @@ def rewards_study(tables: Path = FIGURES) -> str:
                          [[f"{float(r['rb']):g}", f"{float(r['dipole_max']):g}", *(
                              f"{float(r[k]):{'+.2f' if 'dipole' in k else '.5f'}}" if r.get(k) else "no stroke"
                              for k in ("dipole_mean", "speed", "analytic_dipole_mean", "analytic_speed"))]
-                          for r in rows])]
+                          for r in rows]), ""]
+        lines += _puller_answers(rows)
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_rewards") and (FIGURES / f"{name}.png").exists():
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
     return "\n".join(lines)
+
+
+def _float(row: dict, key: str) -> float:
+    """A CSV cell as a number, NaN if empty or absent."""
+    return float(row[key]) if row.get(key) else math.nan
+
+
+def _efficiency_answers(rows: list[dict]) -> list[str]:
+    """Issue 13's first question in words: does the network beat the analytic optimum, and the best efficiency."""
+    lines = []
+    for r in rows:
+        net, analytic = _float(r, "efficiency"), _float(r, "analytic_efficiency")
+        if not math.isnan(analytic):
+            lines.append(f"- R_b = {float(r['rb']):g}: the network trained for efficiency reaches"
+                         f" {100 * net:.3f} %, {'above' if net > analytic else 'below'} the analytic optimum's"
+                         f" {100 * analytic:.3f} % ({100 * (net / analytic - 1):+.0f} %), at"
+                         f" {float(r['speed']) / float(r['speed_trained_speed']):.2f} of the speed-trained speed.")
+    best = max(rows, key=lambda r: _float(r, "efficiency"))
+    lines.append(f"- The most efficient stroke: {100 * float(best['efficiency']):.3f} % (R_b = {float(best['rb']):g},"
+                 f" {best['mode']}), against the paper's up to ~0.3 % and Tam & Hosoi's up to 0.8 %.")
+    return [*lines, ""]
+
+
+def _puller_answers(rows: list[dict]) -> list[str]:
+    """Issue 13's second question in words: the fastest forward puller at each R_b, at what cost in speed."""
+    lines = []
+    for rb, group in _by_rb(rows):
+        pullers = [r for r in group if _float(r, "dipole_mean") < 0 < _float(r, "speed")]
+        pusher = next((_float(r, "pusher_speed") for r in group), math.nan)
+        if not pullers:
+            lines.append(f"- R_b = {rb:g}: no trained stroke swims forward as a puller.")
+            continue
+        fastest = max(pullers, key=lambda r: float(r["speed"]))
+        lines.append(f"- R_b = {rb:g}: the model swims forward as a puller; the fastest, p_bar ="
+                     f" {float(fastest['dipole_mean']):+.2f} (bound X = {float(fastest['dipole_max']):g}), at"
+                     f" {float(fastest['speed']):.5f}, {float(fastest['speed']) / pusher:.2f} of the speed-trained"
+                     f" pusher's {pusher:.5f} (p_bar {_float(fastest, 'pusher_dipole_mean'):+.2f})"
+                     + _tightest(group, pusher) + ".")
+    return [*lines, ""]
+
+
+def _tightest(group: list[dict], pusher: float) -> str:
+    """The stroke under the tightest bound, if it swims forward."""
+    r = min(group, key=lambda r: float(r["dipole_max"]))
+    if not _float(r, "speed") > 0:
+        return ""
+    return (f"; under the tightest bound, X = {float(r['dipole_max']):g}: p_bar = {float(r['dipole_mean']):+.2f}"
+            f" at {float(r['speed']):.5f} ({float(r['speed']) / pusher:.2f})")
 
 
 def _mean(rows: list[dict], key: str) -> float:

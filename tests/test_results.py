@@ -123,6 +123,35 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 | 0.00830 +- 0.00054 | +0.00260 +- 0.00056 | +0.00190 +- 0.00030"
             " | 7 |") in text
     assert "| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) |" in text
+    assert "up to kT = 0.01, 7243 K), the flagella stay locked (locking at least 0.990, at most 0.000 slips" in text
+    assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the noise-free one (+0.00260"
+            " +- 0.00056, 1.31 times its fitness); a typical run is faster (+0.00190 +- 0.00030), 7 of 10") in text
+    trained[0].update(seeds_gain=-0.0004, seeds_gain_se=0.0003, gain=0.0001)
+    storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
+    assert "is no different (within 2 s.e.) than the noise-free one (+0.00010" in reproduction.noise_study(tmp_path)
+    assert "a typical run is no different (within 2 s.e.) (-0.00040" in reproduction.noise_study(tmp_path)
+
+
+def test_rewards_section_answers_both_questions_in_words(tmp_path):
+    efficiency = [{"rb": rb, "mode": "S", "reward": "stroke-efficiency", "runs": 10, "efficiency": e,
+                   "speed_trained_efficiency": 0.0024, "analytic_efficiency": a, "speed": 0.0117,
+                   "speed_trained_speed": 0.0130, "frequency": 0.0183, "speed_trained_frequency": 0.0200,
+                   "power_ratio": 0.57, "dipole_mean": 4.9}
+                  for rb, e, a in ((4.0, 0.0021, 0.0022), (5.0, 0.0028, 0.0026))]
+    storage.write_csv(tmp_path / "rewards_efficiency.csv", efficiency, list(efficiency[0]))
+    front = [{"rb": 5.0, "reward": "speed-stroke-dipole", "dipole_max": x, "dipole_mean": p, "speed": v,
+              "analytic_dipole_mean": "", "analytic_speed": "", "pusher_speed": 0.013, "pusher_dipole_mean": 5.16}
+             for x, p, v in ((3.0, 2.9, 0.0127), (-1.0, -1.01, 0.0104), (-2.0, -2.0, 0.0096))]
+    storage.write_csv(tmp_path / "rewards_dipole_front.csv", front, list(front[0]))
+    text = reproduction.rewards_study(tmp_path)
+    assert "| 4 | S | 10 | 0.210 % | 0.240 % | 0.220 % | 0.01170 | 0.01300 | 0.0183 | 0.0200 | 0.570 | +4.90 |" in text
+    assert "- R_b = 4: the network trained for efficiency reaches 0.210 %, below the analytic optimum's 0.220 %" in text
+    assert "- R_b = 5: the network trained for efficiency reaches 0.280 %, above the analytic optimum's 0.260 %" in text
+    assert "The most efficient stroke: 0.280 % (R_b = 5, S)" in text
+    assert ("- R_b = 5: the model swims forward as a puller; the fastest, p_bar = -1.01 (bound X = -1), at 0.01040,"
+            " 0.80 of the speed-trained pusher's 0.01300 (p_bar +5.16); under the tightest bound, X = -2: p_bar ="
+            " -2.00 at 0.00960 (0.74).") in text
+    assert "| 5 | -1 | -1.01 | 0.01040 | no stroke | no stroke |" in text
 
 
 def test_publish_copies_the_figures_the_notebooks_drew_and_removes_nothing(tmp_path):

@@ -24,8 +24,8 @@ from biflag.rewards import reward_arguments, reward_defaults
 from biflag.storage import read_csv, read_json
 
 HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
-INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "kT", "generations", "best_fitness", "final_best", "wall_time_s",
-                 "biflag"]
+INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "reward_args", "kT", "generations", "best_fitness", "final_best",
+                 "wall_time_s", "biflag"]
 
 #: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
 UNVERSIONED = "0.1.0"
@@ -174,7 +174,8 @@ def run_summary(folder: Path) -> dict[str, Any]:
     try:
         spec = RunSpec.from_dict(meta["spec"])
         return {
-            "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward, "kT": spec.kT,
+            "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward,
+            "reward_args": " ".join(f"{k}={v:g}" for k, v in sorted(spec.reward_args.items())), "kT": spec.kT,
             "generations": meta["generations_done"],
             "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
             "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),

@@ -53,3 +53,4 @@ def test_summary_records_the_reward(tmp_path):
     row = run_summary(train(spec, tmp_path, progress=False))
     assert row["reward"] == "efficiency" and json.loads((tmp_path / spec.name / "spec.json").read_text())[
         "reward"] == "efficiency"
+    assert row["reward_args"] == "min_speed=0.003 penalty=100"  # the defaults, as --reward-arg would take them

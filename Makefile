@@ -69,6 +69,8 @@ sweep-timing: $(STAMP)
 ## last the first runs for the window's plain efficiency (efficiency). The notebook shows how the first runs were
 ## won by the start's transient and the window's cut.
 ## (SWEEP_ARGS="--scheduler tcp://HOST:8786" sends them to a running Dask cluster)
+## The bounds start below the unconstrained pusher's p_bar (+5.2 at R_b 5, +3.8 at 8): a bound above it does not
+## bind, and its runs are the paper's speed-trained ones, which the front shows as its unconstrained end.
 DIPOLE_BOUNDS := 3 1.5 0 -1 -2
 sweep-rewards: $(STAMP)
 	$(BIN)/biflag sweep --rb 5 3 4 6 7 8 --mode S --seeds 10 --reward stroke-efficiency --out runs/rewards $(SWEEP_ARGS)

@@ -153,19 +153,25 @@ def efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -
 
 @reward("stroke-efficiency")
 def stroke_efficiency(w: Integrals, min_speed: float = 0.003, penalty: float = 100.0) -> np.ndarray:
-    """As efficiency, from the strokes' speed and power (`Integrals.tapered_speed`, `tapered_mean_power`), with the
-    floor on the lesser of the plain and the tapered speed.
+    """As efficiency, from the strokes' speed and power (`Integrals.tapered_speed`, `tapered_mean_power`), for
+    swimmers whose plain and tapered speeds both reach min_speed; below it, -penalty * (min_speed - v) of the lesser.
 
     The window's plain means hold the start's transient, which moves the body at little
     cost; efficiency runs won by it with slow strokes (`taper`). The tapered means do
     not, but they weigh the window's middle twice: with the floor on the tapered speed
     alone, NEAT timed the one-shot drift (see `efficiency`) into the middle of the window
     and won with an "efficiency" of 8 % at a tapered speed of 0.0029 (plain 0.0018). A
-    stroke must reach the floor on both.
+    stroke must reach the floor on both. Below the floor a swimmer is ranked by its speed
+    alone, with no credit for its efficiency: a one-shot deformation has no recovery
+    stroke to pay for, and at R_b = 3 one spanning the whole window (1.3 R_f, plain speed
+    0.0014) reached 20 %, more than the 0.16 its deficit cost under efficiency's rule;
+    it won 7 of the first 10 runs there. A one-shot reaching the floor would have to move
+    the body 2.9 R_f in the window, twice what the arms' whole range gave it.
     """
     v = w.tapered_speed
-    return (_lighthill(w.params, v, w.tapered_mean_power)
-            - _below_floor(np.minimum(v, w.speed), min_speed, penalty))
+    slowest = np.minimum(v, w.speed)
+    return np.where(slowest >= min_speed, _lighthill(w.params, v, w.tapered_mean_power),
+                    -_below_floor(slowest, min_speed, penalty))
 
 
 def _lighthill(p: Params, v: np.ndarray, power: np.ndarray) -> np.ndarray:

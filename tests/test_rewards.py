@@ -92,11 +92,23 @@ def test_stroke_efficiency_floor_holds_for_the_plain_and_the_tapered_speed():
     stroke = _integrals(displacement=[0.011 * T], tapered_displacement=[0.010 * T], work=[0.3 * T])
     plain = rewards.fitness("stroke-efficiency", drift, {"min_speed": 0.0})[0]
     assert plain > 0.05  # "efficient", hardly moving
-    assert rewards.fitness("stroke-efficiency", drift)[0] == pytest.approx(plain - 100 * (0.003 - 0.0018), rel=1e-12)
+    assert rewards.fitness("stroke-efficiency", drift)[0] == pytest.approx(-100 * (0.003 - 0.0018), rel=1e-12)
     assert rewards.fitness("stroke-efficiency", drift)[0] < 0 < rewards.fitness("stroke-efficiency", stroke)[0]
     slow_middle = _integrals(displacement=[0.004 * T], tapered_displacement=[0.002 * T], work=[1e-4 * T])
-    assert rewards.fitness("stroke-efficiency", slow_middle)[0] < rewards.fitness(
-        "stroke-efficiency", slow_middle, {"min_speed": 0.0})[0]  # the floor on the tapered speed too
+    assert rewards.fitness("stroke-efficiency", slow_middle)[0] == pytest.approx(-100 * (0.003 - 0.002), rel=1e-12)
+
+
+def test_below_the_stroke_efficiency_floor_only_speed_counts():
+    """The one-shot deformation that won R_b = 3 (plain speed 0.0014, tapered 0.0022, 'efficiency' 20 %) scores below
+    any swimmer at the floor, and below the floor the faster of two swimmers wins whatever their power."""
+    T = _integrals().duration
+    one_shot = _integrals(displacement=[0.00137 * T], tapered_displacement=[0.0022 * T], work=[0.00226 * T])
+    assert rewards.fitness("stroke-efficiency", one_shot, {"min_speed": 0.0})[0] > 0.1
+    assert rewards.fitness("stroke-efficiency", one_shot)[0] == pytest.approx(-100 * (0.003 - 0.00137), rel=1e-12)
+    slow = _integrals(displacement=[0.001 * T, 0.002 * T], tapered_displacement=[0.001 * T, 0.002 * T],
+                      work=[1e-6 * T, 10.0 * T])
+    cheap, costly = rewards.fitness("stroke-efficiency", slow)
+    assert cheap < costly < 0
 
 
 def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():

@@ -281,14 +281,16 @@ def noise_study(tables: Path = FIGURES) -> str:
     if trained_file.exists():
         lines += ["Trained under noise, against the noise-free policy in the same realizations (paired): the best"
                   " noise-trained run (picked in realizations held out from these) and every run's gain averaged"
-                  " over the runs, with how many of them are faster by more than two standard errors:", ""]
+                  " over the runs, with how many of them are faster by more than two standard errors, and in how"
+                  " many realizations the beads of the best and of the noise-free policy touched:", ""]
         lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise", "noise-free policy", "its gain",
-                          "every run's gain", "runs faster"],
+                          "every run's gain", "runs faster", "beads touched"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
-                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"]]
+                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"],
+                           f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
                           for r in read_csv(trained_file)]), ""]
         lines += [_noise_answer(r) for r in read_csv(trained_file)] + [""]
         lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"

@@ -72,10 +72,11 @@ def test_robustness_rows_at_zero_and_tiny_noise_agree():
 
 def test_head_to_head_pairs_realizations():
     """A policy against itself: identical fitness in every realization, so the paired difference is exactly 0."""
-    fits = noise.head_to_head({"a": SIGN, "b": SIGN}, Params(R_b=5.0, kT=1e-3), realizations=6)
+    fits = {n: c.fitness for n, c in noise.head_to_head({"a": SIGN, "b": SIGN}, Params(R_b=5.0, kT=1e-3),
+                                                          realizations=6).items()}
     assert np.array_equal(fits["a"], fits["b"]) and np.std(fits["a"]) > 0
     assert noise.paired_difference(fits["a"], fits["b"]) == (0.0, 0.0)
-    later = noise.head_to_head({"a": SIGN}, Params(R_b=5.0, kT=1e-3), realizations=3, first=3)["a"]
+    later = noise.head_to_head({"a": SIGN}, Params(R_b=5.0, kT=1e-3), realizations=3, first=3)["a"].fitness
     assert np.array_equal(later, fits["a"][3:])  # realization r is the same draw whichever block it is read in
 
 
@@ -92,9 +93,11 @@ def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_com
     runs = {str(r.spec.seed): r.policy() for r in results.runs(8.0, "S", NOISE_STUDY, kT=kT)}
     quiet = results.best_run(8.0, "S").policy()
     quiet_runs = [r.policy() for r in results.runs(8.0, "S")]
-    held_out = noise.head_to_head(runs, params, n, first=n)
-    compared = noise.head_to_head({**runs, "quiet": quiet}, params, n)
-    every_quiet = noise.head_to_head({str(i): p for i, p in enumerate(quiet_runs)}, params, n)
+    held_out = {s: c.fitness for s, c in noise.head_to_head(runs, params, n, first=n).items()}
+    contests = noise.head_to_head({**runs, "quiet": quiet}, params, n)
+    compared = {s: c.fitness for s, c in contests.items()}
+    every_quiet = {s: c.fitness for s, c in noise.head_to_head({str(i): p for i, p in enumerate(quiet_runs)},
+                                                                  params, n).items()}
     assert row["kT"] == kT and row["runs"] == len(runs) >= 2 and row["realizations"] == n
     assert str(row["seed"]) == max(held_out, key=lambda s: held_out[s].mean())
     assert row["trained"] == pytest.approx(compared[str(row["seed"])].mean(), rel=1e-12)
@@ -105,6 +108,7 @@ def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_com
     se = [np.std(x, ddof=1) / np.sqrt(len(x)) for x in (trained, untrained)]
     assert row["seeds_gain_se"] == pytest.approx(np.hypot(*se), rel=1e-9)
     assert 0 <= row["seeds_faster"] <= len(runs)
+    assert row["quiet_collided"] == contests["quiet"].collided.sum() and 0 <= row["trained_collided"] <= n
 
 
 def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():

@@ -113,15 +113,16 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
               for kT, f, c in ((0.0, 0.0130, 0), (4.14e-4, 0.0128, 0), (0.01, 0.004, 3))]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "No runs trained under noise" in reproduction.noise_study(tmp_path)
-    trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "runs": 10, "trained": 0.0109, "trained_se": 1.2e-4,
+    trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "runs": 10, "realizations": 32, "trained": 0.0109,
+                "trained_se": 1.2e-4,
                 "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026, "gain_se": 5.6e-4, "seeds_gain": 0.0019,
-                "seeds_gain_se": 3e-4, "seeds_faster": 7, "fit_l_a": -2.17,
+                "seeds_gain_se": 3e-4, "seeds_faster": 7, "trained_collided": 1, "quiet_collided": 20, "fit_l_a": -2.17,
                 "quiet_fit_l_a": -5.11, "fit_l_b": 8.4, "quiet_fit_l_b": 8.03, "fit_c_a": 1.13, "quiet_fit_c_a": 1.43}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
     text = reproduction.noise_study(tmp_path)  # 0.01 f_max R_f / k_B = 1e-19 J / 1.380649e-23 J/K = 7243 K
     assert "| 5 | S | 0.985 +- 0.008 | 0.01 (7243 K): 3 of 32 | 0.990 | 0.000 |" in text
     assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 | 0.00830 +- 0.00054 | +0.00260 +- 0.00056 | +0.00190 +- 0.00030"
-            " | 7 |") in text
+            " | 7 | 1 / 20 of 32 |") in text
     assert "| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) |" in text
     assert "up to kT = 0.01, 7243 K), the flagella stay locked (locking at least 0.990, at most 0.000 slips" in text
     assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the noise-free one (+0.00260"

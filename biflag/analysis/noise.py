@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -175,25 +176,33 @@ def all_collide(rows: list[dict]) -> float | None:
     return min(levels) if levels else None
 
 
+class Contest(NamedTuple):
+    """A contender's result in each realization of `head_to_head`."""
+
+    fitness: np.ndarray  # the training fitness, shape (realizations,)
+    collided: np.ndarray  # whether its beads touched (it stopped there), shape (realizations,)
+
+
 def head_to_head(
     contenders: dict[str, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
     first: int = 0, pos0: np.ndarray | None = None,
-) -> dict[str, np.ndarray]:
-    """Training fitness of each contender in the same realizations at params.kT, from the same start.
+) -> dict[str, Contest]:
+    """Each contender in the same realizations at params.kT, from the same start.
 
     Common random numbers: contender c's r-th swimmer meets evaluation realization
     first + r, as every other contender's does, and all start from pos0 (default the
     paper's shape, without jitter), so differences between contenders are paired.
-    Returns each contender's fitness per realization, shape (realizations,).
     """
     kicks = evaluation_kicks(realizations, steps, first) if params.kT else None
     names = list(contenders)
     policies = [contenders[n] for n in names for _ in range(realizations)]
     start = params.initial_positions() if pos0 is None else np.asarray(pos0, dtype=float)
     realization = np.tile(np.arange(realizations), len(names)) if params.kT else None
-    fit = rewards.fitness("speed", population_integrals(policies, params, np.array([start] * len(policies)), steps,
-                                                        kicks=kicks, realization=realization))
-    return {n: fit[i * realizations:(i + 1) * realizations] for i, n in enumerate(names)}
+    w = population_integrals(policies, params, np.array([start] * len(policies)), steps, kicks=kicks,
+                             realization=realization)
+    fit = rewards.fitness("speed", w)
+    block = [slice(i * realizations, (i + 1) * realizations) for i in range(len(names))]
+    return {n: Contest(fit[b], w.collided[b] >= 0) for n, b in zip(names, block)}
 
 
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -226,6 +235,7 @@ def noise_training(
       what training under noise gives a typical run, not its best pick;
     * seeds_faster: how many noise-trained runs beat the best noise-free policy by more
       than two standard errors;
+    * trained_collided, quiet_collided: in how many realizations the beads of each touched;
     * fit_*, quiet_fit_*: the analytic policy (l_a, l_b, c_a) fitted to each along its
       noise-free stroke, to show how the learned policy moves with kT.
     """
@@ -238,9 +248,11 @@ def noise_training(
             for kT in trained_levels(noise_data, rb, mode):
                 params = Params(R_b=rb, kT=kT)
                 trained = {str(r.spec.seed): r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
-                held_out = head_to_head(trained, params, realizations, first=realizations)
+                held_out = {s: c.fitness for s, c in head_to_head(trained, params, realizations,
+                                                                    first=realizations).items()}
                 seed = max(held_out, key=lambda s: held_out[s].mean())
-                fits = head_to_head({**trained, **quiet_runs, "quiet": quiet}, params, realizations)
+                contests = head_to_head({**trained, **quiet_runs, "quiet": quiet}, params, realizations)
+                fits = {name: c.fitness for name, c in contests.items()}
                 row = {"rb": rb, "mode": mode, "kT": kT, "seed": int(seed), "runs": len(trained),
                        "realizations": realizations}
                 for name, values in (("trained", fits[seed]), ("quiet", fits["quiet"])):
@@ -251,6 +263,8 @@ def noise_training(
                 row["seeds_gain_se"] = float(np.hypot(typical[0][1], typical[1][1]))
                 row["seeds_faster"] = sum(g > 2 * se for g, se in (paired_difference(fits[s], fits["quiet"])
                                                                      for s in trained))
+                row["trained_collided"] = int(contests[seed].collided.sum())
+                row["quiet_collided"] = int(contests["quiet"].collided.sum())
                 fit = fit_analytic(trained[seed], Params(R_b=rb))
                 for key in ("l_a", "l_b", "c_a"):
                     row[f"fit_{key}"], row[f"quiet_fit_{key}"] = getattr(fit, key), getattr(quiet_fit, key)

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from biflag import results, runfiles
-from biflag.analysis import circular, gaits, policy_maps, report
+from biflag.analysis import circular, gaits, noise, policy_maps, report
 from biflag.metrics import stroke_metrics
 from biflag.params import Params, Units
 from biflag.runfiles import RunSpec
@@ -267,24 +268,21 @@ def noise_study(tables: Path = FIGURES) -> str:
                       f"{max(float(r['slips_per_stroke']) for r in locked):.3f}" if locked else "-"])
     lines += [_table(["R_b", "mode", "fitness at 300 K", "beads first touch at kT", "lowest locking",
                       "most slips per stroke"], table), ""]
-    measured = [r for r in rows if float(r["kT"]) > 0 and int(r["collisions"]) < int(r["realizations"])]
-    if measured:
-        top = max(measured, key=lambda r: float(r["kT"]))
-        lines += [f"Synchrony: wherever a stroke is left to measure (up to kT = {float(top['kT']):.3g},"
-                  f" {u.kelvin(float(top['kT'])):.0f} K), the flagella stay locked (locking at least"
-                  f" {min(float(r['locking']) for r in measured):.3f}, at most"
-                  f" {max(float(r['slips_per_stroke']) for r in measured):.3f} slips per stroke): noise makes"
-                  " the beads touch before it breaks their synchrony.", ""]
+    lines += _synchrony_answer(rows)
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
-    if trained_file.exists():
+    if trained_file.exists() and _stale(trained_file, ("seeds_gain", "trained_collided")):
+        lines += [_stale(trained_file, ("seeds_gain", "trained_collided")), ""]
+    elif trained_file.exists():
         lines += ["Trained under noise, against the noise-free policy in the same realizations (paired): the best"
-                  " noise-trained run (picked in realizations held out from these) and every run's gain averaged"
-                  " over the runs, with how many of them are faster by more than two standard errors, and in how"
-                  " many realizations the beads of the best and of the noise-free policy touched:", ""]
+                  " noise-trained run (picked in realizations held out from these) and its gain; the typical gain"
+                  " (the mean over the noise-trained runs less the mean over every noise-free run, its standard"
+                  " error over the runs of both); how many noise-trained runs beat the noise-free best by more than"
+                  " two standard errors; and in how many realizations the beads of the best and of the noise-free"
+                  " policy touched:", ""]
         lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise", "noise-free policy", "its gain",
-                          "every run's gain", "runs faster", "beads touched"],
+                          "typical gain", "runs faster", "beads touched"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
@@ -305,6 +303,41 @@ def noise_study(tables: Path = FIGURES) -> str:
     return "\n".join(lines)
 
 
+def _stale(table: Path, columns: Sequence[str]) -> str:
+    """What to do if `table` lacks a column this report reads (an older notebook wrote it), else ""."""
+    header = next(iter(read_csv(table)), {})
+    missing = [c for c in columns if c not in header]
+    return (f"(`{table.name}` was written by an older notebook: it has no {', '.join(missing)}; run `make paper`)"
+            if missing else "")
+
+
+def _synchrony_answer(rows: list[dict]) -> list[str]:
+    """Issue 12's second question in words, per (R_b, mode): where synchrony is lost, if anywhere it can be
+    measured (`noise.sync_lost`), and where the beads touch in every realization (`noise.all_collide`)."""
+    numbers = [{"kT": float(r["kT"]), "realizations": int(r["realizations"]), "collisions": int(r["collisions"]),
+                "locking": _float(r, "locking"), "slips_per_stroke": _float(r, "slips_per_stroke"),
+                "key": (float(r["rb"]), r["mode"])} for r in rows]
+    groups = {key: [r for r in numbers if r["key"] == key] for key in sorted({r["key"] for r in numbers})}
+    lost = {key: noise.sync_lost(group) for key, group in groups.items()}
+    ends = [noise.all_collide(group) for group in groups.values()]
+    u = Units()
+    if all(kT is None for kT in lost.values()):
+        measured = [r for r in numbers if r["kT"] > 0 and r["collisions"] < r["realizations"]]
+        text = (f"Synchrony: in every (R_b, mode), at every level with a stroke left to measure, the flagella stay"
+                f" locked (locking at least {min(r['locking'] for r in measured):.3f}, at most"
+                f" {max(r['slips_per_stroke'] for r in measured):.3f} slips per stroke)")
+        touching = [kT for kT in ends if kT is not None]
+        if touching:
+            low, high = min(touching), max(touching)
+            span = (f"{low:.3g} ({u.kelvin(low):.0f} K)" if low == high else
+                    f"{low:.3g} to {high:.3g} ({u.kelvin(low):.0f} to {u.kelvin(high):.0f} K, by R_b)")
+            text += (f"; from kT = {span} the beads touch in every realization instead: noise stops the strokes"
+                     " before it breaks their synchrony")
+        return [text + ".", ""]
+    return ["Synchrony is lost: " + "; ".join(f"R_b = {rb:g} {mode} from kT = {kT:.3g} ({u.kelvin(kT):.0f} K)"
+                                              for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
+
+
 def _noise_answer(r: dict) -> str:
     """Issue 12's third question in words for one (R_b, mode, kT): is the policy trained under noise faster?"""
     def verdict(gain: float, se: float) -> str:
@@ -312,9 +345,9 @@ def _noise_answer(r: dict) -> str:
     best, typical = (float(r["gain"]), float(r["gain_se"])), (float(r["seeds_gain"]), float(r["seeds_gain_se"]))
     return (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
             f" is {verdict(*best)} than the noise-free one ({best[0]:+.5f} +- {best[1]:.5f},"
-            f" {float(r['trained']) / float(r['quiet']):.2f} times its fitness); a typical run is {verdict(*typical)}"
-            f" ({typical[0]:+.5f} +- {typical[1]:.5f}), {r['seeds_faster']} of {r['runs']} runs faster than the"
-            " noise-free best.")
+            f" {float(r['trained']) / float(r['quiet']):.2f} times its fitness); a typical noise-trained run is"
+            f" {verdict(*typical)} than a typical noise-free one ({typical[0]:+.5f} +- {typical[1]:.5f});"
+            f" {r['seeds_faster']} of its {r['runs']} runs beat the noise-free best.")
 
 
 def rewards_study(tables: Path = FIGURES) -> str:
@@ -342,7 +375,8 @@ def rewards_study(tables: Path = FIGURES) -> str:
         rows = [r for r in rows if r.get("efficiency")]
         lines += [_table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "analytic optimum",
                           "speed", "speed-trained speed", "frequency", "speed-trained frequency", "P/P0", "p_bar"],
-                         [[f"{float(r['rb']):g}", r["mode"], r["runs"], *(_percent(_float(r, key)) for key in (
+                         [[f"{float(r['rb']):g}", r["mode"], r["runs"], *(_percent(_float(r, key)) if r.get(key)
+                                                                          else "-" for key in (
                              "efficiency", "speed_trained_efficiency", "analytic_efficiency")),
                            f"{float(r['speed']):.5f}", f"{float(r['speed_trained_speed']):.5f}",
                            f"{float(r['frequency']):.4f}", f"{float(r['speed_trained_frequency']):.4f}",
@@ -389,6 +423,8 @@ def _efficiency_answers(rows: list[dict]) -> list[str]:
                          f" {100 * net:.3f} %, {'above' if net > analytic else 'below'} the analytic optimum's"
                          f" {100 * analytic:.3f} % ({100 * (net / analytic - 1):+.0f} %), at"
                          f" {float(r['speed']) / float(r['speed_trained_speed']):.2f} of the speed-trained speed.")
+    if not rows:
+        return []
     best = max(rows, key=lambda r: _float(r, "efficiency"))
     lines.append(f"- The most efficient stroke: {100 * float(best['efficiency']):.3f} % (R_b = {float(best['rb']):g},"
                  f" {best['mode']}), against the paper's up to ~0.3 % and Tam & Hosoi's up to 0.8 %.")
@@ -405,11 +441,11 @@ def _puller_answers(rows: list[dict]) -> list[str]:
             lines.append(f"- R_b = {rb:g}: no trained stroke swims forward as a puller.")
             continue
         fastest = max(pullers, key=lambda r: float(r["speed"]))
+        cost = ("" if math.isnan(pusher) else f", {float(fastest['speed']) / pusher:.2f} of the speed-trained"
+                f" pusher's {pusher:.5f} (p_bar {_float(fastest, 'pusher_dipole_mean'):+.2f})")
         lines.append(f"- R_b = {rb:g}: the model swims forward as a puller; the fastest, p_bar ="
                      f" {float(fastest['dipole_mean']):+.2f} (bound X = {float(fastest['dipole_max']):g}), at"
-                     f" {float(fastest['speed']):.5f}, {float(fastest['speed']) / pusher:.2f} of the speed-trained"
-                     f" pusher's {pusher:.5f} (p_bar {_float(fastest, 'pusher_dipole_mean'):+.2f})"
-                     + _tightest(group, pusher) + ".")
+                     f" {float(fastest['speed']):.5f}{cost}" + _tightest(group, pusher) + ".")
     return [*lines, ""]
 
 
@@ -418,8 +454,9 @@ def _tightest(group: list[dict], pusher: float) -> str:
     r = min(group, key=lambda r: float(r["dipole_max"]))
     if not _float(r, "speed") > 0:
         return ""
+    share = "" if math.isnan(pusher) else f" ({float(r['speed']) / pusher:.2f})"
     return (f"; under the tightest bound, X = {float(r['dipole_max']):g}: p_bar = {float(r['dipole_mean']):+.2f}"
-            f" at {float(r['speed']):.5f} ({float(r['speed']) / pusher:.2f})")
+            f" at {float(r['speed']):.5f}{share}")
 
 
 def _mean(rows: list[dict], key: str) -> float:

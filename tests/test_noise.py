@@ -107,8 +107,11 @@ def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_com
     assert row["seeds_gain"] == pytest.approx(np.mean(trained) - np.mean(untrained), rel=1e-9)
     se = [np.std(x, ddof=1) / np.sqrt(len(x)) for x in (trained, untrained)]
     assert row["seeds_gain_se"] == pytest.approx(np.hypot(*se), rel=1e-9)
-    assert 0 <= row["seeds_faster"] <= len(runs)
-    assert row["quiet_collided"] == contests["quiet"].collided.sum() and 0 <= row["trained_collided"] <= n
+    faster = [s for s in runs if noise.paired_difference(compared[s], compared["quiet"])[0]
+              > 2 * noise.paired_difference(compared[s], compared["quiet"])[1]]
+    assert row["seeds_faster"] == len(faster)
+    assert row["quiet_collided"] == contests["quiet"].collided.sum()
+    assert row["trained_collided"] == contests[str(row["seed"])].collided.sum()
 
 
 def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():

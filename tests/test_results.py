@@ -124,13 +124,26 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 | 0.00830 +- 0.00054 | +0.00260 +- 0.00056 | +0.00190 +- 0.00030"
             " | 7 | 1 / 20 of 32 |") in text
     assert "| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) |" in text
-    assert "up to kT = 0.01, 7243 K), the flagella stay locked (locking at least 0.990, at most 0.000 slips" in text
+    assert ("in every (R_b, mode), at every level with a stroke left to measure, the flagella stay locked (locking at"
+            " least 0.990, at most 0.000 slips per stroke).") in text  # no level where all touch: nothing more said
     assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the noise-free one (+0.00260"
-            " +- 0.00056, 1.31 times its fitness); a typical run is faster (+0.00190 +- 0.00030), 7 of 10") in text
+            " +- 0.00056, 1.31 times its fitness); a typical noise-trained run is faster than a typical noise-free one"
+            " (+0.00190 +- 0.00030); 7 of its 10 runs beat the noise-free best.") in text
+    robust += [{**robust[2], "kT": 0.04, "collisions": 32, "locking": "", "slips_per_stroke": ""}]
+    storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
+    assert ("; from kT = 0.04 (28972 K) the beads touch in every realization instead: noise stops the strokes"
+            in reproduction.noise_study(tmp_path))
+    robust[2]["locking"] = 0.3
+    storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
+    assert "Synchrony is lost: R_b = 5 S from kT = 0.01 (7243 K)." in reproduction.noise_study(tmp_path)
     trained[0].update(seeds_gain=-0.0004, seeds_gain_se=0.0003, gain=0.0001)
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
     assert "is no different (within 2 s.e.) than the noise-free one (+0.00010" in reproduction.noise_study(tmp_path)
-    assert "a typical run is no different (within 2 s.e.) (-0.00040" in reproduction.noise_study(tmp_path)
+    assert ("a typical noise-trained run is no different (within 2 s.e.) than a typical noise-free one (-0.00040"
+            in reproduction.noise_study(tmp_path))
+    old = [{k: v for k, v in trained[0].items() if k != "trained_collided"}]
+    storage.write_csv(tmp_path / "noise_training.csv", old, list(old[0]))
+    assert "has no trained_collided; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
 
 
 def test_rewards_section_answers_both_questions_in_words(tmp_path):
@@ -153,6 +166,17 @@ def test_rewards_section_answers_both_questions_in_words(tmp_path):
             " 0.80 of the speed-trained pusher's 0.01300 (p_bar +5.16); under the tightest bound, X = -2: p_bar ="
             " -2.00 at 0.00960 (0.74).") in text
     assert "| 5 | -1 | -1.01 | 0.01040 | no stroke | no stroke |" in text
+    efficiency += [{**efficiency[1], "mode": "N", "analytic_efficiency": ""},  # not optimised for N: "-"
+                   {**efficiency[1], "rb": 6.0, "analytic_efficiency": float("nan")}]  # optimised, no stroke
+    storage.write_csv(tmp_path / "rewards_efficiency.csv", efficiency, list(efficiency[0]))
+    for row in front:
+        del row["pusher_speed"]
+    storage.write_csv(tmp_path / "rewards_dipole_front.csv", front, list(front[0]))
+    text = reproduction.rewards_study(tmp_path)
+    assert "| 5 | N | 10 | 0.280 % | 0.240 % | - |" in text and "| 6 | S | 10 | 0.280 % | 0.240 % | no stroke |" in text
+    assert ("- R_b = 5: the model swims forward as a puller; the fastest, p_bar = -1.01 (bound X = -1), at 0.01040;"
+            in text)
+    assert "nan" not in text
 
 
 def test_publish_copies_the_figures_the_notebooks_drew_and_removes_nothing(tmp_path):

@@ -37,10 +37,10 @@ from biflag.trajectory import Trajectory
 EVALUATION = 0xE7A1
 
 #: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced by
-#: quarter decades up to 0.013, where the beads of every learned stroke touch in every
-#: realization (their shortest gap, at the stroke's closest approach, is a fraction of R_f),
-#: and by half decades on to 0.4.
-KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(7), 8, 10, 12))
+#: quarter decades up to 0.041, where the beads of every learned stroke touch in every
+#: realization (from 0.007 at R_b 6-8, 0.013 at 5, 0.04 at 3-4: their closest approach is
+#: a fraction of R_f), and by half decades on to 0.4.
+KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(9), 10, 12))
 
 #: A phase slip: the (stroke-averaged) phase difference has moved this many turns (below 1, so that a slip from
 #: one locked state to the next, exactly a turn, is not missed for its jitter).

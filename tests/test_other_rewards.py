@@ -3,7 +3,7 @@
 import pytest
 
 from biflag import results, rewards
-from biflag.analysis import other_rewards
+from biflag.analysis import other_rewards, policy_maps
 from biflag.metrics import stroke_metrics
 from biflag.model import population_integrals
 from biflag.params import Params
@@ -107,3 +107,15 @@ def test_the_analytic_front_continued_down_the_bounds_meets_each_and_reaches_pul
         assert r["analytic_speed"] and r["analytic_speed"] > 0, r
         assert r["analytic_dipole_mean"] <= r["dipole_max"] + 0.1, r
     assert front[-1]["dipole_max"] < 0 and front[-1]["analytic_dipole_mean"] < 0
+
+
+def test_analytic_optima_keep_the_better_start():
+    """Each R_b after the first also starts from the optimum before it: its optimum is no worse than from its own
+    speed optimum or from the optimum before alone."""
+    optima = other_rewards.analytic_optima([7.0, 6.0], EFFICIENCY, evaluations=48)
+    assert [a["rb"] for a in optima] == [6.0, 7.0]
+    fast = policy_maps.optimise_analytic(Params(R_b=7.0), evaluations=48)
+    starts = [(fast.l_a, fast.l_b, fast.c_a), tuple(optima[0][k] for k in ("l_a", "l_b", "c_a"))]
+    for start in starts:  # no worse than from either start alone
+        alone = other_rewards.analytic_optimum(7.0, EFFICIENCY, start=start, evaluations=48)
+        assert ("efficiency" in optima[1], optima[1]["fitness"]) >= ("efficiency" in alone, alone["fitness"])

@@ -4,7 +4,7 @@
   paper's speed-trained runs beside the others.
 * `analytic_optimum`: the paper's analytic (sign) policy optimised with CMA-ES for a
   reward, as a check of NEAT: a network, which can use forces below f_max, should do
-  at least as well.
+  at least as well; `analytic_optima`: at several R_b, each from the better of two starts.
 * `dipole_front`: for each bound X on the strokes' mean force dipole (speed-stroke-dipole),
   the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family
   (its optimum continued from bound to bound).
@@ -87,6 +87,23 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
         m = {}
     return {"rb": rb, "reward": reward, **(reward_args or {}), "l_a": best.l_a, "l_b": best.l_b, "c_a": best.c_a,
             **m, "fitness": best.fitness}  # the reward's fitness, not stroke_metrics' (the speed's)
+
+
+def analytic_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> list[dict]:
+    """`analytic_optimum` for `reward` at each R_b (ascending), the better of two starts: the family's speed optimum
+    at that R_b, and the optimum found at the R_b before. From the speed optimum alone CMA-ES ended without a
+    periodic stroke at R_b = 7 for stroke-efficiency; the better start is the one whose optimum has a stroke and
+    the higher fitness."""
+    out, previous = [], None
+    for rb in sorted(rbs):
+        fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
+        starts = [(fast.l_a, fast.l_b, fast.c_a)] + ([(previous["l_a"], previous["l_b"], previous["c_a"])]
+                                                    if previous else [])
+        found = [analytic_optimum(rb, reward, start=start, evaluations=evaluations) for start in starts]
+        best = max(found, key=lambda a: ("efficiency" in a, a["fitness"]))
+        out.append(best)
+        previous = best
+    return out
 
 
 def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,

@@ -49,8 +49,8 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
             axes[0, col].errorbar(kT, [r["fitness"] / quiet["fitness"] for r in noisy],
                                   [r["fitness_se"] / quiet["fitness"] for r in noisy], marker="o", ms=3, capsize=2,
                                   color=colour, label=f"$R_b = {rb:g}$")
+            measured = [r for r in noisy if r["collisions"] < r["realizations"]]
             for ax, key in ((axes[1, col], "speed"), (axes[2, col], "frequency")):
-                measured = [r for r in noisy if r["collisions"] < r["realizations"]]
                 ax.plot([r["kT"] for r in measured], [r[key] / quiet[key] for r in measured], color=colour, lw=1)
                 for censored in (False, True):
                     part = [r for r in measured if bool(r["collisions"]) == censored]

@@ -272,9 +272,11 @@ def noise_study(tables: Path = FIGURES) -> str:
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
-    if trained_file.exists() and _stale(trained_file, ("seeds_gain", "trained_collided")):
-        lines += [_stale(trained_file, ("seeds_gain", "trained_collided")), ""]
-    elif trained_file.exists():
+    stale = _stale(trained_file, ("seeds_gain", "trained_collided")) if trained_file.exists() else ""
+    trained = read_csv(trained_file) if trained_file.exists() and not stale else []
+    if stale:
+        lines += [stale, ""]
+    elif trained:
         lines += ["Trained under noise, against the noise-free policy in the same realizations (paired): the best"
                   " noise-trained run (picked in realizations held out from these) and its gain; the typical gain"
                   " (the mean over the noise-trained runs less the mean over every noise-free run, its standard"
@@ -289,14 +291,14 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
                            f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"],
                            f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
-                          for r in read_csv(trained_file)]), ""]
-        lines += [_noise_answer(r) for r in read_csv(trained_file)] + [""]
+                          for r in trained]), ""]
+        lines += [_noise_answer(r) for r in trained] + [""]
         lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
                   " noise-trained policy's beside the noise-free one's:", ""]
         lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}",
                            *(f"{float(r[f'fit_{key}']):+.2f} ({float(r[f'quiet_fit_{key}']):+.2f})"
-                             for key in ("l_a", "l_b", "c_a"))] for r in read_csv(trained_file)])]
+                             for key in ("l_a", "l_b", "c_a"))] for r in trained])]
     else:
         lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
                   " `python -m biflag.results runs/noise data/noise`).", ""]
@@ -415,6 +417,8 @@ def _float(row: dict, key: str) -> float:
 
 def _efficiency_answers(rows: list[dict]) -> list[str]:
     """Issue 13's first question in words: does the network beat the analytic optimum, and the best efficiency."""
+    if not rows:
+        return []
     lines = []
     for r in rows:
         net, analytic = _float(r, "efficiency"), _float(r, "analytic_efficiency")
@@ -423,8 +427,6 @@ def _efficiency_answers(rows: list[dict]) -> list[str]:
                          f" {100 * net:.3f} %, {'above' if net > analytic else 'below'} the analytic optimum's"
                          f" {100 * analytic:.3f} % ({100 * (net / analytic - 1):+.0f} %), at"
                          f" {float(r['speed']) / float(r['speed_trained_speed']):.2f} of the speed-trained speed.")
-    if not rows:
-        return []
     best = max(rows, key=lambda r: _float(r, "efficiency"))
     lines.append(f"- The most efficient stroke: {100 * float(best['efficiency']):.3f} % (R_b = {float(best['rb']):g},"
                  f" {best['mode']}), against the paper's up to ~0.3 % and Tam & Hosoi's up to 0.8 %.")

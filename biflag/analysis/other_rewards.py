@@ -89,6 +89,17 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
             **m, "fitness": best.fitness}  # the reward's fitness, not stroke_metrics' (the speed's)
 
 
+def _speed_optimum(rb: float, evaluations: int) -> tuple[float, float, float]:
+    """The sign policy's (l_a, l_b, c_a) of maximum speed at R_b (CMA-ES from the paper's values)."""
+    fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
+    return fast.l_a, fast.l_b, fast.c_a
+
+
+def _parameters(optimum: dict) -> tuple[float, float, float]:
+    """(l_a, l_b, c_a) of an `analytic_optimum` row."""
+    return optimum["l_a"], optimum["l_b"], optimum["c_a"]
+
+
 def analytic_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> list[dict]:
     """`analytic_optimum` for `reward` at each R_b (ascending), the better of two starts: the family's speed optimum
     at that R_b, and the optimum found at the R_b before. From the speed optimum alone CMA-ES ended without a
@@ -96,9 +107,7 @@ def analytic_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -
     the higher fitness."""
     out, previous = [], None
     for rb in sorted(rbs):
-        fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
-        starts = [(fast.l_a, fast.l_b, fast.c_a)] + ([(previous["l_a"], previous["l_b"], previous["c_a"])]
-                                                    if previous else [])
+        starts = [_speed_optimum(rb, evaluations)] + ([_parameters(previous)] if previous else [])
         found = [analytic_optimum(rb, reward, start=start, evaluations=evaluations) for start in starts]
         best = max(found, key=lambda a: ("efficiency" in a, a["fitness"]))
         out.append(best)
@@ -117,12 +126,11 @@ def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
     """
     groups = sorted((args for r_b, m, args in trained(data, reward) if (r_b, m) == (rb, mode)),
                     key=lambda args: -args["dipole_max"])
-    fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
-    start, rows = (fast.l_a, fast.l_b, fast.c_a), []
+    start, rows = _speed_optimum(rb, evaluations), []
     for args in groups:
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
         analytic = analytic_optimum(rb, reward, args, start, evaluations)
-        start = (analytic["l_a"], analytic["l_b"], analytic["c_a"])
+        start = _parameters(analytic)
         rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
                      **{k: v for k, v in _metrics(best).items() if k in ("speed", "dipole_mean", "efficiency")},
                      "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean"),

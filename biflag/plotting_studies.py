@@ -129,6 +129,7 @@ def fig_noise_training(comparisons: Rows) -> Figure:
         for ax in (top, bottom):
             ax.set_xscale("log")
             ax.set_xlabel("$k_BT / (f_{max} R_f)$ of training and evaluation")
+            _room(ax)
         top.set_ylabel("fitness under noise")
         bottom.set_ylabel("fitted analytic parameter")
     axes[0, 0].legend(fontsize=8)

@@ -292,7 +292,7 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"],
                            f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
                           for r in trained]), ""]
-        lines += [_noise_answer(r) for r in trained] + [""]
+        lines += [_noise_verdict(trained), ""] + [_noise_answer(r) for r in trained] + [""]
         lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
                   " noise-trained policy's beside the noise-free one's:", ""]
         lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],
@@ -340,16 +340,54 @@ def _synchrony_answer(rows: list[dict]) -> list[str]:
                                               for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
 
 
+def _significance(gain: float, se: float) -> str:
+    """A paired difference in words: beyond two standard errors either way, or not."""
+    return "faster than" if gain > 2 * se else "slower than" if gain < -2 * se else "no different (within 2 s.e.) from"
+
+
 def _noise_answer(r: dict) -> str:
     """Issue 12's third question in words for one (R_b, mode, kT): is the policy trained under noise faster?"""
-    def verdict(gain: float, se: float) -> str:
-        return "faster" if gain > 2 * se else "slower" if gain < -2 * se else "no different (within 2 s.e.)"
     best, typical = (float(r["gain"]), float(r["gain_se"])), (float(r["seeds_gain"]), float(r["seeds_gain_se"]))
     return (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
-            f" is {verdict(*best)} than the noise-free one ({best[0]:+.5f} +- {best[1]:.5f},"
+            f" is {_significance(*best)} the noise-free one ({best[0]:+.5f} +- {best[1]:.5f},"
             f" {float(r['trained']) / float(r['quiet']):.2f} times its fitness); a typical noise-trained run is"
-            f" {verdict(*typical)} than a typical noise-free one ({typical[0]:+.5f} +- {typical[1]:.5f});"
+            f" {_significance(*typical)} a typical noise-free one ({typical[0]:+.5f} +- {typical[1]:.5f});"
             f" {r['seeds_faster']} of its {r['runs']} runs beat the noise-free best.")
+
+
+def _noise_verdict(trained: list[dict]) -> str:
+    """Issue 12's third question answered over every (R_b, mode, kT) at once: where training under noise pays
+    (a typical noise-trained run faster than a typical noise-free one), by how much, and how often the beads of
+    the noise-free and of the best noise-trained policy touched there and elsewhere."""
+    def cases(rows: list[dict]) -> str:
+        keys = sorted({(float(r["rb"]), r["mode"]) for r in rows})
+        return "; ".join(f"R_b = {rb:g} {mode} at kT = " + ", ".join(
+            f"{float(r['kT']):.3g}" for r in sorted(rows, key=lambda r: float(r["kT"]))
+            if (float(r["rb"]), r["mode"]) == (rb, mode)) for rb, mode in keys)
+
+    def span(values: list[float], fmt: str) -> str:
+        low, high = min(values), max(values)
+        return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{low:{fmt}} to {high:{fmt}}"
+
+    def touched(rows: list[dict], key: str) -> str:
+        return f"{span([int(r[key]) for r in rows], 'd')} of {rows[0]['realizations']}"
+
+    pays = [r for r in trained if float(r["seeds_gain"]) > 2 * float(r["seeds_gain_se"])]
+    rest = [r for r in trained if r not in pays]
+    text = "**Is a policy trained under noise faster under noise than the noise-free one?**"
+    if pays:
+        ratios = span([float(r["trained"]) / float(r["quiet"]) for r in pays], ".2f")
+        text += (f" Yes at {cases(pays)}: there a typical noise-trained run is faster than a typical noise-free"
+                 f" one, the best {ratios} times the noise-free policy's fitness; the noise-free policy's beads"
+                 f" touched in {touched(pays, 'quiet_collided')} realizations, the best noise-trained one's in"
+                 f" {touched(pays, 'trained_collided')}.")
+    if rest:
+        percent = span([100 * (float(r["trained"]) / float(r["quiet"]) - 1) for r in rest], "+.1f")
+        text += (f" {'No' if not pays else 'Not'} at {cases(rest)}: a typical noise-trained run is no faster than a"
+                 f" typical noise-free one, and the best differs from the noise-free policy by {percent} % of its"
+                 f" fitness; there the noise-free policy's beads touched in {touched(rest, 'quiet_collided')}"
+                 " realizations.")
+    return text
 
 
 def rewards_study(tables: Path = FIGURES) -> str:

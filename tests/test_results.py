@@ -129,6 +129,10 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the noise-free one (+0.00260"
             " +- 0.00056, 1.31 times its fitness); a typical noise-trained run is faster than a typical noise-free one"
             " (+0.00190 +- 0.00030); 7 of its 10 runs beat the noise-free best.") in text
+    assert ("**Is a policy trained under noise faster under noise than the noise-free one?** Yes at R_b = 8 N at kT"
+            " = 0.003: there a typical noise-trained run is faster than a typical noise-free one, the best 1.31 times"
+            " the noise-free policy's fitness; the noise-free policy's beads touched in 20 of 32 realizations, the"
+            " best noise-trained one's in 1 of 32.\n") in text  # nothing where it does not pay: no second sentence
     robust += [{**robust[2], "kT": 0.04, "collisions": 32, "locking": "", "slips_per_stroke": ""}]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert ("; from kT = 0.04 (28972 K) the beads touch in every realization instead: noise stops the strokes"
@@ -136,12 +140,19 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     robust[2]["locking"] = 0.3
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "Synchrony is lost: R_b = 5 S from kT = 0.01 (7243 K)." in reproduction.noise_study(tmp_path)
-    trained[0].update(seeds_gain=-0.0004, seeds_gain_se=0.0003, gain=0.0001)
+    trained = [{**trained[0], "kT": 0.01}, {**trained[0], "seeds_gain": -0.0004, "seeds_gain_se": 0.0003,
+                                            "gain": 0.0001, "trained": 0.0084, "quiet_collided": 0}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
-    assert "is no different (within 2 s.e.) than the noise-free one (+0.00010" in reproduction.noise_study(tmp_path)
-    assert ("a typical noise-trained run is no different (within 2 s.e.) than a typical noise-free one (-0.00040"
+    assert ("Yes at R_b = 8 N at kT = 0.01: there a typical noise-trained run is faster than a typical noise-free one,"
+            " the best 1.31 times the noise-free policy's fitness; the noise-free policy's beads touched in 20 of 32"
+            " realizations, the best noise-trained one's in 1 of 32. Not at R_b = 8 N at kT = 0.003: a typical"
+            " noise-trained run is no faster than a typical noise-free one, and the best differs from the noise-free"
+            " policy by +1.2 % of its fitness; there the noise-free policy's beads touched in 0 of 32 realizations."
+            in reproduction.noise_study(tmp_path))  # 0.0084 / 0.0083 = 1.012
+    assert "is no different (within 2 s.e.) from the noise-free one (+0.00010" in reproduction.noise_study(tmp_path)
+    assert ("a typical noise-trained run is no different (within 2 s.e.) from a typical noise-free one (-0.00040"
             in reproduction.noise_study(tmp_path))
-    old = [{k: v for k, v in trained[0].items() if k != "trained_collided"}]
+    old = [{k: v for k, v in trained[1].items() if k != "trained_collided"}]
     storage.write_csv(tmp_path / "noise_training.csv", old, list(old[0]))
     assert "has no trained_collided; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
 

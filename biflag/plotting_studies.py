@@ -109,31 +109,42 @@ def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Se
 
 
 def fig_noise_training(comparisons: Rows) -> Figure:
-    """Fitness under noise of the noise-trained against the noise-free policy (same realizations), and the
-    analytic policy fitted to each, against the kT it was trained at: one column per (R_b, mode)."""
+    """The noise-trained against the noise-free policies under noise (same realizations), against the kT they
+    were trained at, one column per (R_b, mode): the fitness of each side's best; the paired gains (of the best,
+    and the typical seed-paired one), which the spread of the fitness over realizations hides; the paper's
+    analytic policy fitted to each best: its thresholds where the stroke meets them (l_b, and the f12
+    boundary's l23 at l12 = l_b) and its slope c_a."""
     keys = sorted({(r["rb"], r["mode"]) for r in comparisons})
-    fig, axes = plt.subplots(2, len(keys), figsize=(4 * len(keys), 6.5), squeeze=False)
+    fig, axes = plt.subplots(4, len(keys), figsize=(4 * len(keys), 11), squeeze=False, sharex="col")
     for col, (rb, mode) in enumerate(keys):
         rows = sorted((r for r in comparisons if (r["rb"], r["mode"]) == (rb, mode)), key=lambda r: r["kT"])
-        kT = [r["kT"] for r in rows]
-        top, bottom = axes[0, col], axes[1, col]
-        for key, label, ls in (("trained", "trained under noise", "-"), ("quiet", "trained without noise", "--")):
-            top.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], ls=ls, marker="o", ms=3,
-                         capsize=2, color=MODE_COLOURS[mode], label=label)
-        top.set_title(f"$R_b = {rb:g}$, {mode}")
-        for key, marker in (("l_a", "o"), ("l_b", "s"), ("c_a", "^")):
-            bottom.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=MODE_COLOURS[mode],
-                        label=f"${key[0]}_{key[2]}$ (noise-trained)")
-            bottom.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none",
-                        color="k", label=f"${key[0]}_{key[2]}$ (noise-free policy)")
-        for ax in (top, bottom):
+        kT, colour = [r["kT"] for r in rows], MODE_COLOURS[mode]
+        fitness, gains, thresholds, slope = axes[:, col]
+        for key, label, ls in (("trained", "best trained under noise", "-"), ("quiet", "best noise-free twin", "--")):
+            fitness.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], ls=ls, marker="o", ms=3,
+                             capsize=2, color=colour, label=label)
+        fitness.set_title(f"$R_b = {rb:g}$, {mode}")
+        for key, label, marker in (("gain", "of the bests", "o"), ("seeds_gain", "typical (seed-paired)", "s")):
+            gains.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], marker=marker, ms=3,
+                           capsize=2, color=colour, ls="-" if key == "gain" else ":", label=label)
+        gains.axhline(0, color="k", lw=0.8)
+        for key, label, marker in (("l_b", "$l_b$", "o"), ("l23_at_l_b", "$l_{23}$ of the $f_{12}$ boundary at $l_b$",
+                                                          "s")):
+            thresholds.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=colour,
+                            label=f"{label} (noise-trained)")
+            thresholds.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none",
+                            color="k", label=f"{label} (noise-free twin)")
+        slope.plot(kT, [r["fit_c_a"] for r in rows], marker="^", color=colour, label="noise-trained")
+        slope.plot(kT, [r["quiet_fit_c_a"] for r in rows], marker="^", ls="none", mfc="none", color="k",
+                   label="noise-free twin")
+        for ax in axes[:, col]:
             ax.set_xscale("log")
-            ax.set_xlabel("$k_BT / (f_{max} R_f)$ of training and evaluation")
             _room(ax)
-        top.set_ylabel("fitness under noise")
-        bottom.set_ylabel("fitted analytic parameter")
-    axes[0, 0].legend(fontsize=8)
-    axes[1, 0].legend(fontsize=7, ncol=2)
+        slope.set_xlabel("$k_BT / (f_{max} R_f)$ of training and evaluation")
+    for ax, label in zip(axes[:, 0], ("fitness under noise", "gain in fitness", "fitted threshold [$R_f$]",
+                                      "fitted slope $c_a$")):
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -69,9 +69,12 @@ STUDY_FIGURES = [
     ("fig_noise_synchrony", "Thermal noise: synchrony", "Phase locking |<exp(i dphi)>| of the two flagella and"
      " their phase slips per stroke against kT (realizations without a collision), and the distribution of the"
      " phase difference."),
-    ("fig_noise_training", "Thermal noise: trained under noise", "Top: fitness under noise of the policy trained"
-     " at that kT against the noise-free policy, in the same realizations. Bottom: the analytic policy fitted to"
-     " each."),
+    ("fig_noise_training", "Thermal noise: trained under noise", "Against the kT of training and evaluation, in"
+     " the same realizations: the fitness under noise of the best run trained at that kT and of the best of its"
+     " noise-free twins (error bars: the spread over realizations, which the paired gains below are free of); the"
+     " gain of the one best over the other and the typical, seed-paired gain; the paper's analytic policy fitted to"
+     " each best: its thresholds where the stroke meets them (l_b, and the f12 boundary's l23 at l12 = l_b) and"
+     " its slope c_a."),
     ("fig_rewards_windows", "Other rewards: what the first runs' window measured", "(a) The running means of the"
      " force dipole over the training window of the speed-dipole run whose strokes exceed its bound the most:"
      " plain (ending at what it bounded) and tapered, beside the strokes' p_bar after the transient."
@@ -272,37 +275,48 @@ def noise_study(tables: Path = FIGURES) -> str:
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
-    stale = _stale(trained_file, ("seeds_gain", "trained_collided")) if trained_file.exists() else ""
+    stale = _stale(trained_file, ("quiet_seed", "seeds_slower", "fit_l23_at_l_b")) if trained_file.exists() else ""
     trained = read_csv(trained_file) if trained_file.exists() and not stale else []
     if stale:
         lines += [stale, ""]
     elif trained:
-        lines += ["Trained under noise, against the noise-free policy in the same realizations (paired): the best"
-                  " noise-trained run (picked in realizations held out from these) and its gain; the typical gain"
-                  " (the mean over the noise-trained runs less the mean over every noise-free run, its standard"
-                  " error over the runs of both); how many noise-trained runs beat the noise-free best by more than"
-                  " two standard errors; and in how many realizations the beads of the best and of the noise-free"
-                  " policy touched:", ""]
-        lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise", "noise-free policy", "its gain",
-                          "typical gain", "runs faster", "beads touched"],
+        lines += ["Trained under noise, against the noise-free twins (the paper's runs of the same seeds: same initial"
+                  " population and start jitter), from the paper's start in the same realizations (paired): the"
+                  " best of each side, picked alike in realizations held out from these, and the gain of the one"
+                  " over the other; the typical gain (the mean over seeds of noise-trained less twin, its standard"
+                  " error over seeds); in how many seeds the noise-trained run is faster or slower than its twin by"
+                  " more than two standard errors; and in how many realizations the beads of each best touched:",
+                  ""]
+        lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise (seed)", "best noise-free twin (seed)",
+                          "its gain", "typical gain", "seeds faster / slower", "beads touched"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
-                           f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f}",
-                           f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f}",
+                           f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f} ({r['seed']})",
+                           f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f} ({r['quiet_seed']})",
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
-                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}", r["seeds_faster"],
+                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}",
+                           f"{r['seeds_faster']} / {r['seeds_slower']}",
                            f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
                           for r in trained]), ""]
-        lines += [_noise_verdict(trained), ""] + [_noise_answer(r) for r in trained] + [""]
-        lines += ["The paper's analytic policy (l_a, l_b, c_a) fitted to each along its noise-free stroke, the"
-                  " noise-trained policy's beside the noise-free one's:", ""]
-        lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a"],
+        lines += noise_answers(trained) + [""]
+        lines += ["The paper's analytic policy fitted to each best along its noise-free stroke, the noise-trained"
+                  " one's beside (in brackets) the noise-free twin's: l_a is the f12 boundary's intercept at l12 = 0,"
+                  " far outside the stroke, and trades off against its slope c_a, so the boundary's l23 where the"
+                  " stroke meets it, at l12 = l_b, is given too; agreement: the fraction of the stroke on which the"
+                  " fitted f12 and f23 have the network's sign.", ""]
+        lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a", "l23 at l12 = l_b", "agreement f12 / f23"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}",
-                           *(f"{float(r[f'fit_{key}']):+.2f} ({float(r[f'quiet_fit_{key}']):+.2f})"
-                             for key in ("l_a", "l_b", "c_a"))] for r in trained])]
+                           *(_bracketed(r, key, "+.2f") for key in ("l_a", "l_b", "c_a", "l23_at_l_b")),
+                           " / ".join(_bracketed(r, f"agreement_{arm}", ".2f") for arm in ("f12", "f23"))]
+                          for r in trained])]
     else:
         lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
                   " `python -m biflag.results runs/noise data/noise`).", ""]
     return "\n".join(lines)
+
+
+def _bracketed(r: dict, key: str, fmt: str) -> str:
+    """A fitted parameter of the noise-trained best, the noise-free twin's in brackets."""
+    return f"{float(r[f'fit_{key}']):{fmt}} ({float(r[f'quiet_fit_{key}']):{fmt}})"
 
 
 def _stale(table: Path, columns: Sequence[str]) -> str:
@@ -325,14 +339,17 @@ def _synchrony_answer(rows: list[dict]) -> list[str]:
     u = Units()
     if all(kT is None for kT in lost.values()):
         measured = [r for r in numbers if r["kT"] > 0 and r["collisions"] < r["realizations"]]
+        fewest = min(measured, key=lambda r: r["realizations"] - r["collisions"])
         text = (f"Synchrony: in every (R_b, mode), at every level with a stroke left to measure, the flagella stay"
                 f" locked (locking at least {min(r['locking'] for r in measured):.3f}, at most"
-                f" {max(r['slips_per_stroke'] for r in measured):.3f} slips per stroke)")
+                f" {max(r['slips_per_stroke'] for r in measured):.3f} slips per stroke, over the realizations"
+                f" without a collision: at least {fewest['realizations'] - fewest['collisions']} of"
+                f" {fewest['realizations']})")
         touching = [kT for kT in ends if kT is not None]
         if touching:
             low, high = min(touching), max(touching)
             span = (f"{low:.3g} ({u.kelvin(low):.0f} K)" if low == high else
-                    f"{low:.3g} to {high:.3g} ({u.kelvin(low):.0f} to {u.kelvin(high):.0f} K, by R_b)")
+                    f"{low:.3g} to {high:.3g} ({u.kelvin(low):.0f} to {u.kelvin(high):.0f} K, by R_b and mode)")
             text += (f"; from kT = {span} the beads touch in every realization instead: noise stops the strokes"
                      " before it breaks their synchrony")
         return [text + ".", ""]
@@ -340,25 +357,44 @@ def _synchrony_answer(rows: list[dict]) -> list[str]:
                                               for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
 
 
+def _typical(r: dict) -> str:
+    """A row's typical gain (seed-paired) in one word: faster, slower, same (within 2 s.e.) or few (one run)."""
+    gain, se = float(r["seeds_gain"]), float(r["seeds_gain_se"])
+    return "few" if math.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
+
+
 def _significance(gain: float, se: float) -> str:
     """A paired difference in words: beyond two standard errors either way, or not."""
+    if math.isnan(se):
+        return "not comparable (one run) with"
     return "faster than" if gain > 2 * se else "slower than" if gain < -2 * se else "no different (within 2 s.e.) from"
 
 
-def _noise_answer(r: dict) -> str:
-    """Issue 12's third question in words for one (R_b, mode, kT): is the policy trained under noise faster?"""
-    best, typical = (float(r["gain"]), float(r["gain_se"])), (float(r["seeds_gain"]), float(r["seeds_gain_se"]))
-    return (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
-            f" is {_significance(*best)} the noise-free one ({best[0]:+.5f} +- {best[1]:.5f},"
-            f" {float(r['trained']) / float(r['quiet']):.2f} times its fitness); a typical noise-trained run is"
-            f" {_significance(*typical)} a typical noise-free one ({typical[0]:+.5f} +- {typical[1]:.5f});"
-            f" {r['seeds_faster']} of its {r['runs']} runs beat the noise-free best.")
+def _ratio(r: dict) -> str:
+    """The best noise-trained fitness over the best twin's, where that is positive."""
+    quiet = float(r["quiet"])
+    return f", {float(r['trained']) / quiet:.2f} times its fitness" if quiet > 0 else ""
+
+
+def noise_answers(trained: list[dict]) -> list[str]:
+    """Issue 12's third question in words, from `noise.noise_training`'s rows (or their CSV): the answer over
+    every (R_b, mode, kT) at once, then one bullet per row."""
+    bullets = [
+        f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise is"
+        f" {_significance(float(r['gain']), float(r['gain_se']))} the best noise-free twin ({float(r['gain']):+.5f}"
+        f" +- {float(r['gain_se']):.5f}{_ratio(r)}); their beads touched in {r['trained_collided']} and"
+        f" {r['quiet_collided']} of {r['realizations']} realizations. A typical noise-trained run is"
+        f" {_significance(float(r['seeds_gain']), float(r['seeds_gain_se']))} its twin"
+        f" ({float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}): faster in {r['seeds_faster']} of"
+        f" its {r['runs']} seeds, slower in {r['seeds_slower']} (by more than 2 s.e.)."
+        for r in trained]
+    return [_noise_verdict(trained), "", *bullets]
 
 
 def _noise_verdict(trained: list[dict]) -> str:
     """Issue 12's third question answered over every (R_b, mode, kT) at once: where training under noise pays
-    (a typical noise-trained run faster than a typical noise-free one), by how much, and how often the beads of
-    the noise-free and of the best noise-trained policy touched there and elsewhere."""
+    (a typical noise-trained run faster than its twin), by how much, how often the beads of each best touched,
+    and how the fitted policy moved, there and elsewhere."""
     def cases(rows: list[dict]) -> str:
         keys = sorted({(float(r["rb"]), r["mode"]) for r in rows})
         return "; ".join(f"R_b = {rb:g} {mode} at kT = " + ", ".join(
@@ -369,25 +405,24 @@ def _noise_verdict(trained: list[dict]) -> str:
         low, high = min(values), max(values)
         return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{low:{fmt}} to {high:{fmt}}"
 
-    def touched(rows: list[dict], key: str) -> str:
-        return f"{span([int(r[key]) for r in rows], 'd')} of {rows[0]['realizations']}"
+    def details(rows: list[dict]) -> str:
+        ratios = [float(r["trained"]) / float(r["quiet"]) for r in rows if float(r["quiet"]) > 0]
+        ratio = (f"the best noise-trained policy's fitness is {span(ratios, '.2f')} times the best twin's; "
+                 if ratios else "")
+        moved = {key: span([float(r[f"fit_{key}"]) - float(r[f"quiet_fit_{key}"]) for r in rows], "+.2f")
+                 for key in ("l_b", "l23_at_l_b")}
+        return (f"{ratio}their beads touched in {span([int(r['trained_collided']) for r in rows], 'd')} and"
+                f" {span([int(r['quiet_collided']) for r in rows], 'd')} of {rows[0]['realizations']} realizations;"
+                f" the fitted policy's l_b moved by {moved['l_b']} R_f and its f12 boundary at l12 = l_b by"
+                f" {moved['l23_at_l_b']} R_f")
 
-    pays = [r for r in trained if float(r["seeds_gain"]) > 2 * float(r["seeds_gain_se"])]
-    rest = [r for r in trained if r not in pays]
-    text = "**Is a policy trained under noise faster under noise than the noise-free one?**"
-    if pays:
-        ratios = span([float(r["trained"]) / float(r["quiet"]) for r in pays], ".2f")
-        text += (f" Yes at {cases(pays)}: there a typical noise-trained run is faster than a typical noise-free"
-                 f" one, the best {ratios} times the noise-free policy's fitness; the noise-free policy's beads"
-                 f" touched in {touched(pays, 'quiet_collided')} realizations, the best noise-trained one's in"
-                 f" {touched(pays, 'trained_collided')}.")
-    if rest:
-        percent = span([100 * (float(r["trained"]) / float(r["quiet"]) - 1) for r in rest], "+.1f")
-        text += (f" {'No' if not pays else 'Not'} at {cases(rest)}: a typical noise-trained run is no faster than a"
-                 f" typical noise-free one, and the best differs from the noise-free policy by {percent} % of its"
-                 f" fitness; there the noise-free policy's beads touched in {touched(rest, 'quiet_collided')}"
-                 " realizations.")
-    return text
+    groups = {word: [r for r in trained if _typical(r) == word] for word in ("faster", "same", "slower", "few")}
+    said = {"faster": "Yes at {}: a typical noise-trained run is faster than its noise-free twin; ",
+            "same": "No at {}: a typical noise-trained run is no different from its twin (within 2 s.e.); ",
+            "slower": "No at {}: a typical noise-trained run is slower than its twin; ",
+            "few": "Too few runs to tell at {}: "}
+    return " ".join(["**Is a policy trained under noise faster under noise than the noise-free one?**"]
+                    + [said[word].format(cases(rows)) + details(rows) + "." for word, rows in groups.items() if rows])
 
 
 def rewards_study(tables: Path = FIGURES) -> str:

@@ -84,34 +84,37 @@ NOISE_STUDY = results.DATA / "noise"
 
 
 @pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
-def test_noise_training_picks_the_best_run_in_realizations_held_out_from_the_comparison():
-    """The run compared is the best in realizations n .. 2n-1; the comparison, its gain and every run's gain (averaged
-    over the runs) are read in realizations 0 .. n-1, all from the paper's start."""
+def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the_comparison():
+    """Each side's best (noise-trained runs; their noise-free twins, same seeds) is the best in realizations
+    n .. 2n-1; the comparison, its gain and the seed-paired gains are read in realizations 0 .. n-1, all from the
+    paper's start."""
     n, kT = 4, noise.trained_levels(NOISE_STUDY, 8.0, "S")[0]
-    row = noise.noise_training(NOISE_STUDY, [8.0], ["S"], realizations=n)[0]
+    row = noise.noise_training(NOISE_STUDY, [8.0], ["S", "N"], realizations=n)[0]  # N: no noise runs, no row
     params = Params(R_b=8.0, kT=kT)
-    runs = {str(r.spec.seed): r.policy() for r in results.runs(8.0, "S", NOISE_STUDY, kT=kT)}
-    quiet = results.best_run(8.0, "S").policy()
-    quiet_runs = [r.policy() for r in results.runs(8.0, "S")]
-    held_out = {s: c.fitness for s, c in noise.head_to_head(runs, params, n, first=n).items()}
-    contests = noise.head_to_head({**runs, "quiet": quiet}, params, n)
-    compared = {s: c.fitness for s, c in contests.items()}
-    every_quiet = {s: c.fitness for s, c in noise.head_to_head({str(i): p for i, p in enumerate(quiet_runs)},
-                                                                  params, n).items()}
-    assert row["kT"] == kT and row["runs"] == len(runs) >= 2 and row["realizations"] == n
-    assert str(row["seed"]) == max(held_out, key=lambda s: held_out[s].mean())
-    assert row["trained"] == pytest.approx(compared[str(row["seed"])].mean(), rel=1e-12)
-    assert row["quiet"] == pytest.approx(compared["quiet"].mean(), rel=1e-12)
-    trained = [compared[s].mean() for s in runs]
-    untrained = [f.mean() for f in every_quiet.values()]
-    assert row["seeds_gain"] == pytest.approx(np.mean(trained) - np.mean(untrained), rel=1e-9)
-    se = [np.std(x, ddof=1) / np.sqrt(len(x)) for x in (trained, untrained)]
-    assert row["seeds_gain_se"] == pytest.approx(np.hypot(*se), rel=1e-9)
-    faster = [s for s in runs if noise.paired_difference(compared[s], compared["quiet"])[0]
-              > 2 * noise.paired_difference(compared[s], compared["quiet"])[1]]
-    assert row["seeds_faster"] == len(faster)
-    assert row["quiet_collided"] == contests["quiet"].collided.sum()
-    assert row["trained_collided"] == contests[str(row["seed"])].collided.sum()
+    runs = {r.spec.seed: r.policy() for r in results.runs(8.0, "S", NOISE_STUDY, kT=kT)}
+    twins = {r.spec.seed: r.policy() for r in results.runs(8.0, "S") if r.spec.seed in runs}
+    assert len(twins) == len(runs) >= 2
+    sides = {"trained": runs, "quiet": twins}
+    held_out = {side: {s: c.fitness.mean() for s, c in noise.head_to_head(group, params, n, first=n).items()}
+                for side, group in sides.items()}
+    compared = {side: {s: c for s, c in noise.head_to_head(group, params, n).items()} for side, group in sides.items()}
+    assert row["kT"] == kT and row["runs"] == len(runs) and row["realizations"] == n
+    for side, seed in (("trained", row["seed"]), ("quiet", row["quiet_seed"])):
+        assert seed == max(held_out[side], key=held_out[side].get)
+        assert row[side] == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)
+        assert row[f"{side}_collided"] == compared[side][seed].collided.sum()
+    gains = [compared["trained"][s].fitness.mean() - compared["quiet"][s].fitness.mean() for s in runs]
+    assert row["seeds_gain"] == pytest.approx(np.mean(gains), rel=1e-9)
+    assert row["seeds_gain_se"] == pytest.approx(np.std(gains, ddof=1) / np.sqrt(len(gains)), rel=1e-9)
+    paired = [noise.paired_difference(compared["trained"][s].fitness, compared["quiet"][s].fitness) for s in runs]
+    assert (row["seeds_faster"], row["seeds_slower"]) == (sum(g > 2 * e for g, e in paired),
+                                                          sum(g < -2 * e for g, e in paired))
+    assert row["fit_l23_at_l_b"] == pytest.approx(row["fit_l_a"] + row["fit_c_a"] * row["fit_l_b"])
+    assert 0.5 < row["quiet_fit_agreement_f12"] <= 1
+
+
+def test_one_value_has_no_standard_error():
+    assert noise._mean_se([0.3])[0] == 0.3 and np.isnan(noise._mean_se([0.3])[1])
 
 
 def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():

@@ -113,26 +113,32 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
               for kT, f, c in ((0.0, 0.0130, 0), (4.14e-4, 0.0128, 0), (0.01, 0.004, 3))]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "No runs trained under noise" in reproduction.noise_study(tmp_path)
-    trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "runs": 10, "realizations": 32, "trained": 0.0109,
-                "trained_se": 1.2e-4,
-                "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026, "gain_se": 5.6e-4, "seeds_gain": 0.0019,
-                "seeds_gain_se": 3e-4, "seeds_faster": 7, "trained_collided": 1, "quiet_collided": 20, "fit_l_a": -2.17,
-                "quiet_fit_l_a": -5.11, "fit_l_b": 8.4, "quiet_fit_l_b": 8.03, "fit_c_a": 1.13, "quiet_fit_c_a": 1.43}]
+    fits = {f"{prefix}_{key}": value for prefix, values in (("fit", (-2.17, 8.4, 1.13, 0.92, 0.97)),
+                                                            ("quiet_fit", (-5.11, 8.03, 1.43, 0.95, 0.99)))
+            for key, value in zip(("l_a", "l_b", "c_a", "agreement_f12", "agreement_f23"), values)}
+    fits |= {"fit_l23_at_l_b": -2.17 + 1.13 * 8.4, "quiet_fit_l23_at_l_b": -5.11 + 1.43 * 8.03}
+    trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "seed": 4, "quiet_seed": 7, "runs": 10, "realizations": 32,
+                "trained": 0.0109, "trained_se": 1.2e-4, "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026,
+                "gain_se": 5.6e-4, "seeds_gain": 0.0019, "seeds_gain_se": 3e-4, "seeds_faster": 7, "seeds_slower": 1,
+                "trained_collided": 1, "quiet_collided": 20, **fits}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
     text = reproduction.noise_study(tmp_path)  # 0.01 f_max R_f / k_B = 1e-19 J / 1.380649e-23 J/K = 7243 K
     assert "| 5 | S | 0.985 +- 0.008 | 0.01 (7243 K): 3 of 32 | 0.990 | 0.000 |" in text
-    assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 | 0.00830 +- 0.00054 | +0.00260 +- 0.00056 | +0.00190 +- 0.00030"
-            " | 7 | 1 / 20 of 32 |") in text
-    assert "| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) |" in text
+    assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 (4) | 0.00830 +- 0.00054 (7) | +0.00260 +- 0.00056 | +0.00190"
+            " +- 0.00030 | 7 / 1 | 1 / 20 of 32 |") in text
+    assert ("| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) | +7.32 (+6.37) | 0.92 (0.95) / 0.97"
+            " (0.99) |") in text  # -2.17 + 1.13 * 8.4 = 7.322, -5.11 + 1.43 * 8.03 = 6.373
     assert ("in every (R_b, mode), at every level with a stroke left to measure, the flagella stay locked (locking at"
-            " least 0.990, at most 0.000 slips per stroke).") in text  # no level where all touch: nothing more said
-    assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the noise-free one (+0.00260"
-            " +- 0.00056, 1.31 times its fitness); a typical noise-trained run is faster than a typical noise-free one"
-            " (+0.00190 +- 0.00030); 7 of its 10 runs beat the noise-free best.") in text
+            " least 0.990, at most 0.000 slips per stroke, over the realizations without a collision: at least 29 of"
+            " 32).") in text  # no level where all touch: nothing more said
+    assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the best noise-free twin"
+            " (+0.00260 +- 0.00056, 1.31 times its fitness); their beads touched in 1 and 20 of 32 realizations. A"
+            " typical noise-trained run is faster than its twin (+0.00190 +- 0.00030): faster in 7 of its 10 seeds,"
+            " slower in 1 (by more than 2 s.e.).") in text
     assert ("**Is a policy trained under noise faster under noise than the noise-free one?** Yes at R_b = 8 N at kT"
-            " = 0.003: there a typical noise-trained run is faster than a typical noise-free one, the best 1.31 times"
-            " the noise-free policy's fitness; the noise-free policy's beads touched in 20 of 32 realizations, the"
-            " best noise-trained one's in 1 of 32.\n") in text  # nothing where it does not pay: no second sentence
+            " = 0.003: a typical noise-trained run is faster than its noise-free twin; the best noise-trained"
+            " policy's fitness is 1.31 times the best twin's; their beads touched in 1 and 20 of 32 realizations;"
+            " the fitted policy's l_b moved by +0.37 R_f and its f12 boundary at l12 = l_b by +0.95 R_f.\n") in text
     robust += [{**robust[2], "kT": 0.04, "collisions": 32, "locking": "", "slips_per_stroke": ""}]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert ("; from kT = 0.04 (28972 K) the beads touch in every realization instead: noise stops the strokes"
@@ -141,20 +147,21 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "Synchrony is lost: R_b = 5 S from kT = 0.01 (7243 K)." in reproduction.noise_study(tmp_path)
     trained = [{**trained[0], "kT": 0.01}, {**trained[0], "seeds_gain": -0.0004, "seeds_gain_se": 0.0003,
-                                            "gain": 0.0001, "trained": 0.0084, "quiet_collided": 0}]
+                                            "gain": 0.0001, "trained": 0.0084, "quiet_collided": 0},
+               {**trained[0], "rb": 5.0, "runs": 1, "seeds_gain_se": "nan", "quiet": -0.001}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
-    assert ("Yes at R_b = 8 N at kT = 0.01: there a typical noise-trained run is faster than a typical noise-free one,"
-            " the best 1.31 times the noise-free policy's fitness; the noise-free policy's beads touched in 20 of 32"
-            " realizations, the best noise-trained one's in 1 of 32. Not at R_b = 8 N at kT = 0.003: a typical"
-            " noise-trained run is no faster than a typical noise-free one, and the best differs from the noise-free"
-            " policy by +1.2 % of its fitness; there the noise-free policy's beads touched in 0 of 32 realizations."
-            in reproduction.noise_study(tmp_path))  # 0.0084 / 0.0083 = 1.012
-    assert "is no different (within 2 s.e.) from the noise-free one (+0.00010" in reproduction.noise_study(tmp_path)
-    assert ("a typical noise-trained run is no different (within 2 s.e.) from a typical noise-free one (-0.00040"
-            in reproduction.noise_study(tmp_path))
-    old = [{k: v for k, v in trained[1].items() if k != "trained_collided"}]
+    text = reproduction.noise_study(tmp_path)
+    assert "is no different (within 2 s.e.) from the best noise-free twin (+0.00010" in text
+    assert "A typical noise-trained run is no different (within 2 s.e.) from its twin (-0.00040" in text
+    assert ("No at R_b = 8 N at kT = 0.003: a typical noise-trained run is no different from its twin (within 2"
+            " s.e.); the best noise-trained policy's fitness is 1.01 times the best twin's; their beads touched in 1"
+            " and 0 of 32 realizations;") in text  # 0.0084 / 0.0083 = 1.012
+    assert ("Too few runs to tell at R_b = 5 N at kT = 0.003: their beads touched in 1 and 20 of 32 realizations;"
+            in text)  # and no ratio to a negative fitness
+    assert "is not comparable (one run) with its twin (+0.00190 +- nan)" in text
+    old = [{k: v for k, v in trained[1].items() if k != "quiet_seed"}]
     storage.write_csv(tmp_path / "noise_training.csv", old, list(old[0]))
-    assert "has no trained_collided; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
+    assert "has no quiet_seed; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
 
 
 def test_rewards_section_answers_both_questions_in_words(tmp_path):

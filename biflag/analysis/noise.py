@@ -38,8 +38,8 @@ EVALUATION = 0xE7A1
 
 #: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced by
 #: quarter decades up to 0.041, where the beads of every learned stroke touch in every
-#: realization (from 0.007 at R_b 6-8, 0.013 at 5, 0.04 at 3-4: their closest approach is
-#: a fraction of R_f), and by half decades on to 0.4.
+#: realization (from 0.007 at R_b 6, 8 and 7 S, 0.013 at 5 and 7 N, 0.023 at 4, 0.04 at 3:
+#: their closest approach is a fraction of R_f), and by half decades on to 0.4.
 KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(9), 10, 12))
 
 #: A phase slip: the (stroke-averaged) phase difference has moved this many turns (below 1, so that a slip from
@@ -111,11 +111,11 @@ def synchrony(traj: Trajectory, period_steps: int, transient: int = TRANSIENT) -
 
 
 def _mean_se(values: list[float]) -> tuple[float, float]:
-    """Mean and standard error (NaN for no values, error 0 for one)."""
+    """Mean and standard error (NaN for no values; the error NaN for one: one value says nothing of its spread)."""
     x = np.asarray(values, dtype=float)
     if not len(x):
         return float("nan"), float("nan")
-    return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
+    return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else float("nan")
 
 
 def robustness(
@@ -157,6 +157,8 @@ def robustness(
         row["fitness"], row["fitness_se"] = _mean_se(list(rewards.fitness("speed", window)))
         for key, values in samples.items():
             row[key], row[f"{key}_se"] = _mean_se(values)
+        if not kT:  # noise-free: one exact value, no spread
+            row |= {key: 0.0 for key in row if key.endswith("_se")}
         rows.append(row)
     return rows
 
@@ -211,62 +213,70 @@ def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
-    """The kT > 0 that runs of (R_b, mode) in data/ were trained at."""
+    """The kT > 0 that speed-trained runs of (R_b, mode) in data/ were trained at."""
     index = Path(data) / "index.csv"
     rows = read_csv(index) if index.exists() else []
-    return sorted({float(r["kT"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode and float(r["kT"]) > 0})
+    return sorted({float(r["kT"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode
+                   and r.get("reward", "speed") == "speed" and float(r["kT"]) > 0})
 
 
 def noise_training(
     noise_data: Path, rbs: Sequence[float], modes: Sequence[str], realizations: int = 32, quiet_data: Path = DATA,
 ) -> list[dict]:
-    """Per (R_b, mode, kT trained at): the noise-trained policies against the best noise-free one, under that kT.
+    """Per (R_b, mode, kT trained at): the runs trained under noise against their noise-free twins, under that kT.
 
-    Every policy swims from the paper's start in the evaluation realizations 0 .. n-1
-    (`head_to_head`, n = `realizations`), so every difference is paired. The best
-    noise-trained run is chosen in realizations n .. 2n-1, held out from the comparison:
-    chosen in the same realizations, the best of ten would be credited with the luck of
-    its pick (a recorded fitness under noise is one lucky draw too). Columns:
+    A twin is the run of the paper's sweep with the same seed: the same initial NEAT
+    population and start jitter, trained without noise. Every policy swims from the
+    paper's start in the evaluation realizations 0 .. n-1 (`head_to_head`, n =
+    `realizations`), so every difference is paired. The best of each side is chosen
+    the same way, in realizations n .. 2n-1 held out from the comparison: chosen in
+    the same realizations, the best of ten would be credited with the luck of its pick
+    (and a recorded fitness is one lucky draw too). Columns:
 
-    * trained, quiet, gain: the chosen run, the noise-free policy and their paired
-      difference, mean and standard error over realizations;
-    * seeds_gain: the mean over the noise-trained runs less the mean over the noise-free
-      runs (every seed of the paper's sweep), its standard error over the runs of both:
-      what training under noise gives a typical run, not its best pick;
-    * seeds_faster: how many noise-trained runs beat the best noise-free policy by more
-      than two standard errors;
-    * trained_collided, quiet_collided: in how many realizations the beads of each touched;
-    * fit_*, quiet_fit_*: the analytic policy (l_a, l_b, c_a) fitted to each along its
-      noise-free stroke, to show how the learned policy moves with kT.
+    * trained, quiet (seed, quiet_seed): the best noise-trained and the best noise-free
+      twin, mean and standard error over realizations; gain: their paired difference;
+    * seeds_gain: the mean over seeds of (noise-trained - its twin), its standard error
+      over seeds: what training under noise gives a typical run, not its best pick;
+    * seeds_faster, seeds_slower: in how many seeds the noise-trained run is faster
+      (slower) than its twin by more than two standard errors (a sign test: with no
+      effect, as many either way);
+    * trained_collided, quiet_collided: in how many realizations the beads of each best touched;
+    * fit_*, quiet_fit_*: the paper's analytic policy fitted to each best along its
+      noise-free stroke (`fit_analytic`: l_a, l_b, c_a, the f12 boundary's l23 at
+      l12 = l_b, where the stroke meets it, since l_a alone is its intercept at l12 = 0,
+      far outside the stroke, and trades off against c_a; and both agreements).
     """
     out = []
     for rb in rbs:
         for mode in modes:
-            quiet = results.best_run(rb, mode, quiet_data).policy()
-            quiet_runs = {f"quiet {r.spec.seed}": r.policy() for r in results.runs(rb, mode, quiet_data)}
-            quiet_fit = fit_analytic(quiet, Params(R_b=rb))
-            for kT in trained_levels(noise_data, rb, mode):
+            levels = trained_levels(noise_data, rb, mode)
+            twins = {r.spec.seed: r.policy() for r in results.runs(rb, mode, quiet_data)} if levels else {}
+            for kT in levels:
                 params = Params(R_b=rb, kT=kT)
-                trained = {str(r.spec.seed): r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
-                held_out = {s: c.fitness for s, c in head_to_head(trained, params, realizations,
-                                                                    first=realizations).items()}
-                seed = max(held_out, key=lambda s: held_out[s].mean())
-                contests = head_to_head({**trained, **quiet_runs, "quiet": quiet}, params, realizations)
-                fits = {name: c.fitness for name, c in contests.items()}
-                row = {"rb": rb, "mode": mode, "kT": kT, "seed": int(seed), "runs": len(trained),
-                       "realizations": realizations}
-                for name, values in (("trained", fits[seed]), ("quiet", fits["quiet"])):
-                    row[name], row[f"{name}_se"] = _mean_se(list(values))
-                row["gain"], row["gain_se"] = paired_difference(fits[seed], fits["quiet"])
-                typical = [_mean_se([fits[s].mean() for s in group]) for group in (trained, quiet_runs)]
-                row["seeds_gain"] = typical[0][0] - typical[1][0]
-                row["seeds_gain_se"] = float(np.hypot(typical[0][1], typical[1][1]))
-                row["seeds_faster"] = sum(g > 2 * se for g, se in (paired_difference(fits[s], fits["quiet"])
-                                                                     for s in trained))
-                row["trained_collided"] = int(contests[seed].collided.sum())
-                row["quiet_collided"] = int(contests["quiet"].collided.sum())
-                fit = fit_analytic(trained[seed], Params(R_b=rb))
-                for key in ("l_a", "l_b", "c_a"):
-                    row[f"fit_{key}"], row[f"quiet_fit_{key}"] = getattr(fit, key), getattr(quiet_fit, key)
+                trained = {r.spec.seed: r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
+                contenders = {**{("trained", s): p for s, p in trained.items()},
+                              **{("quiet", s): twins[s] for s in trained}}
+                held_out = head_to_head(contenders, params, realizations, first=realizations)
+                best = {side: max((k for k in contenders if k[0] == side), key=lambda k: held_out[k].fitness.mean())
+                        for side in ("trained", "quiet")}
+                contests = head_to_head(contenders, params, realizations)
+                fits = {k: c.fitness for k, c in contests.items()}
+                row = {"rb": rb, "mode": mode, "kT": kT, "seed": best["trained"][1], "quiet_seed": best["quiet"][1],
+                       "runs": len(trained), "realizations": realizations}
+                for side in ("trained", "quiet"):
+                    row[side], row[f"{side}_se"] = _mean_se(list(fits[best[side]]))
+                row["gain"], row["gain_se"] = paired_difference(fits[best["trained"]], fits[best["quiet"]])
+                row["seeds_gain"], row["seeds_gain_se"] = _mean_se(
+                    [fits["trained", s].mean() - fits["quiet", s].mean() for s in trained])
+                twin_gains = [paired_difference(fits["trained", s], fits["quiet", s]) for s in trained]
+                row["seeds_faster"] = sum(g > 2 * se for g, se in twin_gains)
+                row["seeds_slower"] = sum(g < -2 * se for g, se in twin_gains)
+                for side in ("trained", "quiet"):
+                    row[f"{side}_collided"] = int(contests[best[side]].collided.sum())
+                for prefix, side in (("fit", "trained"), ("quiet_fit", "quiet")):
+                    fit = fit_analytic(contenders[best[side]], Params(R_b=rb))
+                    row |= {f"{prefix}_{key}": getattr(fit, key)
+                            for key in ("l_a", "l_b", "c_a", "agreement_f12", "agreement_f23")}
+                    row[f"{prefix}_l23_at_l_b"] = fit.l_a + fit.c_a * fit.l_b
                 out.append(row)
     return out

@@ -275,7 +275,8 @@ def noise_study(tables: Path = FIGURES) -> str:
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
             lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
-    stale = _stale(trained_file, ("quiet_seed", "seeds_slower", "fit_l23_at_l_b")) if trained_file.exists() else ""
+    new_columns = ("quiet_seed", "seeds_slower", "fit_l23_at_l_b", "fit_agreement_f13")
+    stale = _stale(trained_file, new_columns) if trained_file.exists() else ""
     trained = read_csv(trained_file) if trained_file.exists() and not stale else []
     if stale:
         lines += [stale, ""]
@@ -302,11 +303,12 @@ def noise_study(tables: Path = FIGURES) -> str:
                   " one's beside (in brackets) the noise-free twin's: l_a is the f12 boundary's intercept at l12 = 0,"
                   " far outside the stroke, and trades off against its slope c_a, so the boundary's l23 where the"
                   " stroke meets it, at l12 = l_b, is given too; agreement: the fraction of the stroke on which the"
-                  " fitted f12 and f23 have the network's sign.", ""]
-        lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a", "l23 at l12 = l_b", "agreement f12 / f23"],
+                  " fitted f12, f13 (the fit's f12: the paper's policy is symmetric) and f23 have the network's"
+                  " sign.", ""]
+        lines += [_table(["R_b", "mode", "kT", "l_a", "l_b", "c_a", "l23 at l12 = l_b", "agreement f12 / f13 / f23"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}",
                            *(_bracketed(r, key, "+.2f") for key in ("l_a", "l_b", "c_a", "l23_at_l_b")),
-                           " / ".join(_bracketed(r, f"agreement_{arm}", ".2f") for arm in ("f12", "f23"))]
+                           " / ".join(_bracketed(r, f"agreement_{arm}", ".2f") for arm in ("f12", "f13", "f23"))]
                           for r in trained])]
     else:
         lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"

@@ -56,3 +56,19 @@ def test_noise_speed_figure_marks_censored_levels_open_and_leaves_out_levels_wit
     assert list(filled) == [(1e-3,)] and np.allclose(filled[(1e-3,)], [0.9])
     assert list(hollow) == [(3e-3,)]  # the all-collided 1e-2 is not drawn
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "noise"))
+
+
+def test_noise_training_figure_draws_a_column_per_body_size_and_mode_and_the_fitted_boundary(tmp_path):
+    def row(rb, mode, kT, seeds_gain_se=1e-4):
+        fits = {f"{prefix}_{key}": value for prefix in ("fit", "quiet_fit")
+                for key, value in (("l_b", 8.0), ("l23_at_l_b", 6.5), ("c_a", 1.4))}
+        return {"rb": rb, "mode": mode, "kT": kT, "trained": 0.012, "trained_se": 1e-4, "quiet": 0.011,
+                "quiet_se": 1e-4, "gain": 0.001, "gain_se": 5e-5, "seeds_gain": 0.0005, "seeds_gain_se": seeds_gain_se,
+                **fits, "fit_l23_at_l_b": 6.5 + kT}
+    rows = [row(5.0, "S", kT) for kT in (1e-2, 4e-4)] + [row(8.0, "N", 3e-3, float("nan"))]
+    fig = plotting_studies.fig_noise_training(rows)
+    assert len(fig.axes) == 8 and [ax.get_title() for ax in fig.axes[:2]] == ["$R_b = 5$, S", "$R_b = 8$, N"]
+    thresholds = {line.get_label(): line for line in fig.axes[4].lines}
+    boundary = thresholds["$l_{23}$ of the $f_{12}$ boundary at $l_b$ (noise-trained)"]
+    assert list(boundary.get_xdata()) == [4e-4, 1e-2] and list(boundary.get_ydata()) == [6.5004, 6.51]  # by kT
+    assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "trained"))

@@ -88,7 +88,7 @@ def test_best_thresholds_is_the_brute_force_optimum(rng):
 def test_fit_recovers_a_sign_policy_fitted_to_itself(truth):
     l_a, l_b, c_a = truth
     fit = fit_analytic(sign_policy(*truth), PARAMS)
-    assert fit.agreement_f12 == 1.0 and fit.agreement_f23 == 1.0
+    assert fit.agreement_f12 == fit.agreement_f13 == fit.agreement_f23 == 1.0
     # The stroke crosses each boundary in two places ~6 R_f apart, each pinned to an Euler step (~0.05 R_f).
     assert fit.l_b == pytest.approx(l_b, abs=0.02)
     assert fit.c_a == pytest.approx(c_a, abs=0.02)
@@ -110,6 +110,18 @@ def test_fit_of_a_smooth_network_recovers_its_switching_lines():
     assert fit.agreement_f12 > 0.999 and fit.agreement_f23 > 0.999
     assert (fit.l_a, fit.l_b, fit.c_a) == pytest.approx((l_a, l_b, c_a), abs=0.3)
     assert fit.fitted_speed == pytest.approx(fit.speed, rel=0.05)
+
+
+def test_the_fit_scores_an_n_policys_second_flagellum_on_its_own():
+    """An N network whose f13 is its f12 negated: the (symmetric) fit describes arm 12 and misses arm 13 throughout."""
+    l_a, l_b, c_a, gain = -4.0, 8.5, 1.4, 4.0
+    evals = [
+        (0, tanh_activation, sum_aggregation, gain * l_a, gain, [(-1, c_a), (-3, -1.0)]),
+        (2, tanh_activation, sum_aggregation, -gain * l_a, gain, [(-1, -c_a), (-3, 1.0)]),
+        (1, tanh_activation, sum_aggregation, -gain * l_b, gain, [(-1, 1.0)]),
+    ]
+    fit = fit_analytic(compile_network(neat.nn.FeedForwardNetwork([-1, -2, -3], [0, 2, 1], evals), "N"), PARAMS)
+    assert fit.agreement_f12 > 0.999 and fit.agreement_f23 > 0.999 and fit.agreement_f13 < 0.001
 
 
 def test_cma_optimisation_is_reproducible_and_never_worse_than_its_start():

@@ -113,9 +113,9 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
               for kT, f, c in ((0.0, 0.0130, 0), (4.14e-4, 0.0128, 0), (0.01, 0.004, 3))]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "No runs trained under noise" in reproduction.noise_study(tmp_path)
-    fits = {f"{prefix}_{key}": value for prefix, values in (("fit", (-2.17, 8.4, 1.13, 0.92, 0.97)),
-                                                            ("quiet_fit", (-5.11, 8.03, 1.43, 0.95, 0.99)))
-            for key, value in zip(("l_a", "l_b", "c_a", "agreement_f12", "agreement_f23"), values)}
+    fits = {f"{prefix}_{key}": value for prefix, values in (("fit", (-2.17, 8.4, 1.13, 0.92, 0.81, 0.97)),
+                                                            ("quiet_fit", (-5.11, 8.03, 1.43, 0.95, 0.94, 0.99)))
+            for key, value in zip(("l_a", "l_b", "c_a", "agreement_f12", "agreement_f13", "agreement_f23"), values)}
     fits |= {"fit_l23_at_l_b": -2.17 + 1.13 * 8.4, "quiet_fit_l23_at_l_b": -5.11 + 1.43 * 8.03}
     trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "seed": 4, "quiet_seed": 7, "runs": 10, "realizations": 32,
                 "trained": 0.0109, "trained_se": 1.2e-4, "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026,
@@ -126,8 +126,8 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     assert "| 5 | S | 0.985 +- 0.008 | 0.01 (7243 K): 3 of 32 | 0.990 | 0.000 |" in text
     assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 (4) | 0.00830 +- 0.00054 (7) | +0.00260 +- 0.00056 | +0.00190"
             " +- 0.00030 | 7 / 1 | 1 / 20 of 32 |") in text
-    assert ("| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) | +7.32 (+6.37) | 0.92 (0.95) / 0.97"
-            " (0.99) |") in text  # -2.17 + 1.13 * 8.4 = 7.322, -5.11 + 1.43 * 8.03 = 6.373
+    assert ("| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) | +7.32 (+6.37) | 0.92 (0.95) / 0.81"
+            " (0.94) / 0.97 (0.99) |") in text  # -2.17 + 1.13 * 8.4 = 7.322, -5.11 + 1.43 * 8.03 = 6.373
     assert ("in every (R_b, mode), at every level with a stroke left to measure, the flagella stay locked (locking at"
             " least 0.990, at most 0.000 slips per stroke, over the realizations without a collision: at least 29 of"
             " 32).") in text  # no level where all touch: nothing more said

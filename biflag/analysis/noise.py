@@ -17,7 +17,7 @@ their own, so that a policy is never evaluated in the noise it was trained in.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
@@ -186,9 +186,9 @@ class Contest(NamedTuple):
 
 
 def head_to_head(
-    contenders: dict[str, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
+    contenders: dict[Hashable, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
     first: int = 0, pos0: np.ndarray | None = None,
-) -> dict[str, Contest]:
+) -> dict[Hashable, Contest]:
     """Each contender in the same realizations at params.kT, from the same start.
 
     Common random numbers: contender c's r-th swimmer meets evaluation realization
@@ -276,7 +276,7 @@ def noise_training(
                 for prefix, side in (("fit", "trained"), ("quiet_fit", "quiet")):
                     fit = fit_analytic(contenders[best[side]], Params(R_b=rb))
                     row |= {f"{prefix}_{key}": getattr(fit, key)
-                            for key in ("l_a", "l_b", "c_a", "agreement_f12", "agreement_f23")}
+                            for key in ("l_a", "l_b", "c_a", "agreement_f12", "agreement_f13", "agreement_f23")}
                     row[f"{prefix}_l23_at_l_b"] = fit.l_a + fit.c_a * fit.l_b
                 out.append(row)
     return out

@@ -91,6 +91,7 @@ class AnalyticFit:
     l_b: float
     c_a: float
     agreement_f12: float  # fraction of the stroke's time steps where sign(f12) agrees
+    agreement_f13: float  # the fit's f13 (its f12: the paper's policy is symmetric) against the policy's own f13
     agreement_f23: float
     speed: float  # stroke-averaged speed of the policy that was fitted
     fitted_speed: float  # of the fitted analytic policy, same initial conditions (NaN if it does not stroke)
@@ -108,21 +109,23 @@ def fit_analytic(
     policy: Policy, params: Params, steps: int = ANALYSIS_STEPS, transient: int = TRANSIENT,
     c_a: np.ndarray = C_A_GRID, pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
 ) -> AnalyticFit:
-    """Fit l_b to sign(f23) and (l_a, c_a) to sign(f12) along the policy's own stroke.
+    """Fit l_b to sign(f23) and (l_a, c_a) to sign(f12) along the policy's own stroke, and score f13 too.
 
     The samples are the Euler steps of the whole periods after the transient (as in
     every stroke metric), so each shape counts by the time the swimmer spends there:
     only visited shapes shape the stroke, and a network's output elsewhere, never
     trained, must not pull the fit. l_b is the exact best threshold of l12; for each
     slope c_a of the grid the exact best l_a is a threshold of l23 - c_a l12, and the
-    best slope wins. The fitted policy then swims from the same initial shape.
+    best slope wins. The fitted policy then swims from the same initial shape. The fit
+    drives f13 as f12; agreement_f13 says how well that describes an N policy's second
+    flagellum (for S it is agreement_f12).
     """
     traj = simulate(policy, params, steps, pos0, jitter, seed)
     crossings = stroke_crossings(traj, transient)
     t = traj.time[:-1]
     inside = (t >= crossings[0]) & (t < crossings[-1])
     l12, l23 = traj.arm_lengths[:-1][inside][:, [0, 2]].T
-    f12, f23 = traj.active[inside][:, [0, 2]].T
+    f12, f13, f23 = traj.active[inside].T
     l_b, agreement_f23 = best_thresholds(l12, f23 > 0)
     c_a = np.asarray(c_a, dtype=float)
     l_a, agreement = best_thresholds(l23 - c_a[:, None] * l12, f12 < 0)
@@ -130,9 +133,10 @@ def fit_analytic(
     tied = np.flatnonzero(agreement == agreement.max())
     best = tied[len(tied) // 2]
     fit = sign_policy(float(l_a[best]), float(l_b), float(c_a[best]))
+    agreement_f13 = np.mean((l23 - c_a[best] * l12 > l_a[best]) == (f13 < 0))
     return AnalyticFit(
-        l_a=float(l_a[best]), l_b=float(l_b), c_a=float(c_a[best]),
-        agreement_f12=float(agreement[best]), agreement_f23=float(agreement_f23),
+        l_a=float(l_a[best]), l_b=float(l_b), c_a=float(c_a[best]), agreement_f12=float(agreement[best]),
+        agreement_f13=float(agreement_f13), agreement_f23=float(agreement_f23),
         speed=speed(traj, transient), fitted_speed=_stroke_speed(fit, params, steps, traj.positions[0], transient),
     )
 

@@ -71,7 +71,8 @@ STUDY_FIGURES = [
      " phase difference."),
     ("fig_noise_training", "Thermal noise: trained under noise", "Against the kT of training and evaluation, in"
      " the same realizations: the fitness under noise of the best run trained at that kT and of the best of its"
-     " noise-free twins (error bars: the spread over realizations, which the paired gains below are free of); the"
+     " noise-free twins (error bars: standard errors over realizations, unpaired: the paired gains below are free of"
+     " the realizations' common scatter); the"
      " gain of the one best over the other and the typical, seed-paired gain; the paper's analytic policy fitted to"
      " each best: its thresholds where the stroke meets them (l_b, and the f12 boundary's l23 at l12 = l_b) and"
      " its slope c_a."),
@@ -272,12 +273,12 @@ def noise_study(tables: Path = FIGURES) -> str:
     lines += [_table(["R_b", "mode", "fitness at 300 K", "beads first touch at kT", "lowest locking",
                       "most slips per stroke"], table), ""]
     lines += _synchrony_answer(rows)
-    for name, label, caption in STUDY_FIGURES:
-        if name.startswith("fig_noise") and (name != "fig_noise_training" or trained_file.exists()):
-            lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
     new_columns = ("quiet_seed", "seeds_slower", "fit_l23_at_l_b", "fit_agreement_f13")
     stale = _stale(trained_file, new_columns) if trained_file.exists() else ""
     trained = read_csv(trained_file) if trained_file.exists() and not stale else []
+    for name, label, caption in STUDY_FIGURES:
+        if name.startswith("fig_noise") and (name != "fig_noise_training" or trained):
+            lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
     if stale:
         lines += [stale, ""]
     elif trained:
@@ -294,7 +295,8 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f} ({r['seed']})",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f} ({r['quiet_seed']})",
                            f"{float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}",
-                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}",
+                           f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}"
+                           if not math.isnan(float(r["seeds_gain_se"])) else "-",
                            f"{r['seeds_faster']} / {r['seeds_slower']}",
                            f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
                           for r in trained]), ""]
@@ -359,17 +361,13 @@ def _synchrony_answer(rows: list[dict]) -> list[str]:
                                               for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
 
 
-def _typical(r: dict) -> str:
-    """A row's typical gain (seed-paired) in one word: faster, slower, same (within 2 s.e.) or few (one run)."""
-    gain, se = float(r["seeds_gain"]), float(r["seeds_gain_se"])
-    return "few" if math.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
+def _verdict(gain: float, se: float) -> str:
+    """A paired difference in one word: faster, slower, same (within 2 s.e.), or untested (no standard error)."""
+    return "untested" if math.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
 
 
-def _significance(gain: float, se: float) -> str:
-    """A paired difference in words: beyond two standard errors either way, or not."""
-    if math.isnan(se):
-        return "not comparable (one run) with"
-    return "faster than" if gain > 2 * se else "slower than" if gain < -2 * se else "no different (within 2 s.e.) from"
+#: `_verdict` as the comparison in a sentence.
+COMPARED = {"faster": "faster than", "slower": "slower than", "same": "no different (within 2 s.e.) from"}
 
 
 def _ratio(r: dict) -> str:
@@ -378,25 +376,32 @@ def _ratio(r: dict) -> str:
     return f", {float(r['trained']) / quiet:.2f} times its fitness" if quiet > 0 else ""
 
 
+def _noise_bullet(r: dict) -> str:
+    """One (R_b, mode, kT) of `noise_answers`: the bests, then (with two runs or more) the typical run."""
+    best = _verdict(float(r["gain"]), float(r["gain_se"]))
+    typical = _verdict(float(r["seeds_gain"]), float(r["seeds_gain_se"]))
+    text = (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
+            + (f" is {COMPARED[best]} the best noise-free twin ({float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"
+               if best != "untested" else f" against the best noise-free twin: {float(r['gain']):+.5f} (untested")
+            + f"{_ratio(r)}); their beads touched in {r['trained_collided']} and {r['quiet_collided']} of"
+            f" {r['realizations']} realizations.")
+    if typical == "untested":
+        return text + f" Only {r['runs']} run: no typical gain."
+    return (text + f" A typical noise-trained run is {COMPARED[typical]} its twin ({float(r['seeds_gain']):+.5f} +-"
+            f" {float(r['seeds_gain_se']):.5f}): faster in {r['seeds_faster']} of its {r['runs']} seeds, slower in"
+            f" {r['seeds_slower']} (by more than 2 s.e.).")
+
+
 def noise_answers(trained: list[dict]) -> list[str]:
     """Issue 12's third question in words, from `noise.noise_training`'s rows (or their CSV): the answer over
-    every (R_b, mode, kT) at once, then one bullet per row."""
-    bullets = [
-        f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise is"
-        f" {_significance(float(r['gain']), float(r['gain_se']))} the best noise-free twin ({float(r['gain']):+.5f}"
-        f" +- {float(r['gain_se']):.5f}{_ratio(r)}); their beads touched in {r['trained_collided']} and"
-        f" {r['quiet_collided']} of {r['realizations']} realizations. A typical noise-trained run is"
-        f" {_significance(float(r['seeds_gain']), float(r['seeds_gain_se']))} its twin"
-        f" ({float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}): faster in {r['seeds_faster']} of"
-        f" its {r['runs']} seeds, slower in {r['seeds_slower']} (by more than 2 s.e.)."
-        for r in trained]
-    return [_noise_verdict(trained), "", *bullets]
+    every (R_b, mode, kT) at once, then one bullet per row (nothing for no rows)."""
+    return [_noise_verdict(trained), "", *map(_noise_bullet, trained)] if trained else []
 
 
 def _noise_verdict(trained: list[dict]) -> str:
-    """Issue 12's third question answered over every (R_b, mode, kT) at once: where training under noise pays
-    (a typical noise-trained run faster than its twin), by how much, how often the beads of each best touched,
-    and how the fitted policy moved, there and elsewhere."""
+    """Issue 12's third question answered over every (R_b, mode, kT) at once, grouped by the typical gain (a
+    noise-trained run against its twin): there, by how much the bests differ, how often their beads touched,
+    and how the fitted policy moved."""
     def cases(rows: list[dict]) -> str:
         keys = sorted({(float(r["rb"]), r["mode"]) for r in rows})
         return "; ".join(f"R_b = {rb:g} {mode} at kT = " + ", ".join(
@@ -407,24 +412,31 @@ def _noise_verdict(trained: list[dict]) -> str:
         low, high = min(values), max(values)
         return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{low:{fmt}} to {high:{fmt}}"
 
-    def details(rows: list[dict]) -> str:
+    def details(rows: list[dict], typical: str) -> str:
         ratios = [float(r["trained"]) / float(r["quiet"]) for r in rows if float(r["quiet"]) > 0]
-        ratio = (f"the best noise-trained policy's fitness is {span(ratios, '.2f')} times the best twin's; "
-                 if ratios else "")
+        ratio = (f"the best noise-trained policy's fitness is {span(ratios, '.2f')} times the best twin's"
+                 + (f" ({len(rows) - len(ratios)} with a twin of fitness <= 0 left out)" if len(ratios) < len(rows)
+                    else "") + "; " if ratios else "")
+        bests = {word: [r for r in rows if _verdict(float(r["gain"]), float(r["gain_se"])) == word]
+                 for word in ("faster", "slower")}
+        odd = "".join(f"the best noise-trained policy is {word} than the best twin (by more than 2 s.e.) at"
+                      f" {cases(found)}; " for word, found in bests.items() if found and word != typical)
         moved = {key: span([float(r[f"fit_{key}"]) - float(r[f"quiet_fit_{key}"]) for r in rows], "+.2f")
                  for key in ("l_b", "l23_at_l_b")}
-        return (f"{ratio}their beads touched in {span([int(r['trained_collided']) for r in rows], 'd')} and"
+        return (f"{ratio}{odd}their beads touched in {span([int(r['trained_collided']) for r in rows], 'd')} and"
                 f" {span([int(r['quiet_collided']) for r in rows], 'd')} of {rows[0]['realizations']} realizations;"
                 f" the fitted policy's l_b moved by {moved['l_b']} R_f and its f12 boundary at l12 = l_b by"
                 f" {moved['l23_at_l_b']} R_f")
 
-    groups = {word: [r for r in trained if _typical(r) == word] for word in ("faster", "same", "slower", "few")}
+    groups = {word: [r for r in trained if _verdict(float(r["seeds_gain"]), float(r["seeds_gain_se"])) == word]
+              for word in ("faster", "same", "slower", "untested")}
     said = {"faster": "Yes at {}: a typical noise-trained run is faster than its noise-free twin; ",
-            "same": "No at {}: a typical noise-trained run is no different from its twin (within 2 s.e.); ",
+            "same": "Not measurably at {}: a typical noise-trained run is no different from its twin (within 2"
+                    " s.e.); ",
             "slower": "No at {}: a typical noise-trained run is slower than its twin; ",
-            "few": "Too few runs to tell at {}: "}
-    return " ".join(["**Is a policy trained under noise faster under noise than the noise-free one?**"]
-                    + [said[word].format(cases(rows)) + details(rows) + "." for word, rows in groups.items() if rows])
+            "untested": "Too few runs to tell at {}: "}
+    answers = [said[word].format(cases(rows)) + details(rows, word) + "." for word, rows in groups.items() if rows]
+    return " ".join(["**Is a policy trained under noise faster under noise than the noise-free one?**", *answers])
 
 
 def rewards_study(tables: Path = FIGURES) -> str:

@@ -1,5 +1,7 @@
 """The noise study's analysis: phases, slips, robustness rows, paired comparisons."""
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -89,7 +91,7 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
     n .. 2n-1; the comparison, its gain and the seed-paired gains are read in realizations 0 .. n-1, all from the
     paper's start."""
     n, kT = 4, noise.trained_levels(NOISE_STUDY, 8.0, "S")[0]
-    row = noise.noise_training(NOISE_STUDY, [8.0], ["S", "N"], realizations=n)[0]  # N: no noise runs, no row
+    row = noise.noise_training(NOISE_STUDY, [8.0], ["S"], realizations=n)[0]
     params = Params(R_b=8.0, kT=kT)
     runs = {r.spec.seed: r.policy() for r in results.runs(8.0, "S", NOISE_STUDY, kT=kT)}
     twins = {r.spec.seed: r.policy() for r in results.runs(8.0, "S") if r.spec.seed in runs}
@@ -111,6 +113,17 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
                                                           sum(g < -2 * e for g, e in paired))
     assert row["fit_l23_at_l_b"] == pytest.approx(row["fit_l_a"] + row["fit_c_a"] * row["fit_l_b"])
     assert 0.5 < row["quiet_fit_agreement_f12"] <= 1
+
+
+@pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
+def test_noise_training_names_missing_twins_and_skips_body_sizes_without_noise_runs(tmp_path):
+    assert noise.noise_training(NOISE_STUDY, [3.0], ["S"], realizations=2, quiet_data=tmp_path) == []  # no twins read
+    (tmp_path / "runs").mkdir()
+    shutil.copytree(results.DATA / "runs" / "rb8_S_seed0", tmp_path / "runs" / "rb8_S_seed0")
+    results.write_index(tmp_path)
+    results.write_manifest(tmp_path)
+    with pytest.raises(results.MissingResult, match=r"mode S, seeds \[1, 2, .*the twins of the runs trained at kT"):
+        noise.noise_training(NOISE_STUDY, [8.0], ["S"], realizations=2, quiet_data=tmp_path)
 
 
 def test_one_value_has_no_standard_error():

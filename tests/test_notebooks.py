@@ -9,10 +9,12 @@ import papermill
 import pytest
 
 from biflag import results
+from biflag.analysis import noise
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 PRESENT = results.available()
 RB = PRESENT[0][0] if PRESENT else None  # any body size that data/ holds, for quick runs
+NOISE_RB = next((rb for rb, mode in PRESENT if noise.trained_levels(results.DATA / "noise", rb, mode)), None)
 
 CASES = {
     "01_model": ({}, ["fig1_model"]),
@@ -23,7 +25,8 @@ CASES = {
     "05_flows_and_dipoles": ({"rb": RB, "mode": "S", "rbs": [RB]}, ["fig5_flows"]),
     "06_policies": ({"rbs": [RB]}, ["fig_policy"]),
     "07_circular_comparison": ({"rbs": [RB], "shown": RB}, ["figcmp_circular"]),
-    "08_noise": ({"rbs": [RB], "sync_rb": RB, "trained_rbs": [RB]}, ["fig_noise_speed", "fig_noise_synchrony"]),
+    "08_noise": ({"rbs": [RB], "sync_rb": RB, "trained_rbs": [NOISE_RB or RB]},
+                 ["fig_noise_speed", "fig_noise_synchrony", *(["fig_noise_training"] if NOISE_RB else [])]),
     "09_rewards": ({"rbs": [RB], "front_rbs": [RB]}, []),  # its figures need data/rewards/, which may be empty
 }
 

@@ -146,19 +146,30 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     robust[2]["locking"] = 0.3
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
     assert "Synchrony is lost: R_b = 5 S from kT = 0.01 (7243 K)." in reproduction.noise_study(tmp_path)
-    trained = [{**trained[0], "kT": 0.01}, {**trained[0], "seeds_gain": -0.0004, "seeds_gain_se": 0.0003,
-                                            "gain": 0.0001, "trained": 0.0084, "quiet_collided": 0},
-               {**trained[0], "rb": 5.0, "runs": 1, "seeds_gain_se": "nan", "quiet": -0.001}]
+    one_run = {"runs": 1, "seeds_gain": 0.0026, "seeds_gain_se": float("nan"), "seeds_faster": 1, "seeds_slower": 0}
+    trained = [{**trained[0], "kT": 0.01},
+               {**trained[0], "seeds_gain": -0.0004, "seeds_gain_se": 0.0003, "gain": 0.0015, "trained": 0.0084,
+                "quiet_collided": 0},
+               {**trained[0], "rb": 5.0, "quiet": -0.001, "gain_se": float("nan"), **one_run},
+               {**trained[0], "rb": 5.0, "mode": "S", "seeds_gain": -0.001, "gain": -0.002}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
     text = reproduction.noise_study(tmp_path)
-    assert "is no different (within 2 s.e.) from the best noise-free twin (+0.00010" in text
+    assert "is faster than the best noise-free twin (+0.00150 +- 0.00056, 1.01 times its fitness)" in text
     assert "A typical noise-trained run is no different (within 2 s.e.) from its twin (-0.00040" in text
-    assert ("No at R_b = 8 N at kT = 0.003: a typical noise-trained run is no different from its twin (within 2"
-            " s.e.); the best noise-trained policy's fitness is 1.01 times the best twin's; their beads touched in 1"
-            " and 0 of 32 realizations;") in text  # 0.0084 / 0.0083 = 1.012
+    assert ("Not measurably at R_b = 8 N at kT = 0.003: a typical noise-trained run is no different from its twin"
+            " (within 2 s.e.); the best noise-trained policy's fitness is 1.01 times the best twin's; the best"
+            " noise-trained policy is faster than the best twin (by more than 2 s.e.) at R_b = 8 N at kT = 0.003;"
+            " their beads touched in 1 and 0 of 32 realizations;") in text  # 0.0084 / 0.0083 = 1.012
+    assert ("No at R_b = 5 S at kT = 0.003: a typical noise-trained run is slower than its twin; the best"
+            " noise-trained policy's fitness is 1.31 times the best twin's; their beads touched in 1 and 20 of 32"
+            " realizations;") in text  # its best is slower too: as its group, so not said again
     assert ("Too few runs to tell at R_b = 5 N at kT = 0.003: their beads touched in 1 and 20 of 32 realizations;"
             in text)  # and no ratio to a negative fitness
-    assert "is not comparable (one run) with its twin (+0.00190 +- nan)" in text
+    assert ("- R_b = 5 N, kT = 0.003: the best policy trained under noise against the best noise-free twin: +0.00260"
+            " (untested); their beads touched in 1 and 20 of 32 realizations. Only 1 run: no typical gain.") in text
+    assert ("| 5 | N | 0.003 | 1 | 0.01090 +- 0.00012 (4) | -0.00100 +- 0.00054 (7) | +0.00260 +- nan | - | 1 / 0 |"
+            in text)
+    assert reproduction.noise_answers([]) == []
     old = [{k: v for k, v in trained[1].items() if k != "quiet_seed"}]
     storage.write_csv(tmp_path / "noise_training.csv", old, list(old[0]))
     assert "has no quiet_seed; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's

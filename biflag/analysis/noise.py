@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Hashable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -185,10 +185,14 @@ class Contest(NamedTuple):
     collided: np.ndarray  # whether its beads touched (it stopped there), shape (realizations,)
 
 
+#: A contender's name in `head_to_head`.
+Name = TypeVar("Name", bound=Hashable)
+
+
 def head_to_head(
-    contenders: dict[Hashable, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
+    contenders: dict[Name, Policy], params: Params, realizations: int = 32, steps: int = TRAINING_STEPS,
     first: int = 0, pos0: np.ndarray | None = None,
-) -> dict[Hashable, Contest]:
+) -> dict[Name, Contest]:
     """Each contender in the same realizations at params.kT, from the same start.
 
     Common random numbers: contender c's r-th swimmer meets evaluation realization
@@ -254,6 +258,9 @@ def noise_training(
             for kT in levels:
                 params = Params(R_b=rb, kT=kT)
                 trained = {r.spec.seed: r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
+                if missing := sorted(set(trained) - set(twins)):
+                    raise results.MissingResult(f"{quiet_data}/runs has no noise-free run of R_b = {rb:g}, mode {mode},"
+                                                f" seeds {missing}: the twins of the runs trained at kT = {kT:g}")
                 contenders = {**{("trained", s): p for s, p in trained.items()},
                               **{("quiet", s): twins[s] for s in trained}}
                 held_out = head_to_head(contenders, params, realizations, first=realizations)

@@ -248,7 +248,7 @@ def noise_training(
     * fit_*, quiet_fit_*: the paper's analytic policy fitted to each best along its
       noise-free stroke (`fit_analytic`: l_a, l_b, c_a, the f12 boundary's l23 at
       l12 = l_b, where the stroke meets it, since l_a alone is its intercept at l12 = 0,
-      far outside the stroke, and trades off against c_a; and both agreements).
+      far outside the stroke, and trades off against c_a; and the agreements of f12, f13, f23).
     """
     out = []
     for rb in rbs:

@@ -128,15 +128,12 @@ def fig_noise_training(comparisons: Rows) -> Figure:
             gains.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], marker=marker, ms=3,
                            capsize=2, color=colour, ls="-" if key == "gain" else ":", label=label)
         gains.axhline(0, color="k", lw=0.8)
-        for key, label, marker in (("l_b", "$l_b$", "o"), ("l23_at_l_b", "$l_{23}$ of the $f_{12}$ boundary at $l_b$",
-                                                          "s")):
-            thresholds.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=colour,
-                            label=f"{label} (noise-trained)")
-            thresholds.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none",
-                            color="k", label=f"{label} (noise-free twin)")
-        slope.plot(kT, [r["fit_c_a"] for r in rows], marker="^", color=colour, label="noise-trained")
-        slope.plot(kT, [r["quiet_fit_c_a"] for r in rows], marker="^", ls="none", mfc="none", color="k",
-                   label="noise-free twin")
+        for ax, key, label, marker in ((thresholds, "l_b", "$l_b$", "o"),
+                                       (thresholds, "l23_at_l_b", "$l_{23}$ of the $f_{12}$ boundary at $l_b$", "s"),
+                                       (slope, "c_a", "$c_a$", "^")):
+            ax.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=colour, label=f"{label} (noise-trained)")
+            ax.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none", color="k",
+                    label=f"{label} (noise-free twin)")
         for ax in axes[:, col]:
             ax.set_xscale("log")
             _room(ax)

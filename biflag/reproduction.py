@@ -361,12 +361,12 @@ def _synchrony_answer(rows: list[dict]) -> list[str]:
                                               for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
 
 
-def _verdict(gain: float, se: float) -> str:
-    """A paired difference in one word: faster, slower, same (within 2 s.e.), or untested (no standard error)."""
-    return "untested" if math.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
+def _verdict(r: dict, key: str) -> str:
+    """`noise.verdict` of a noise-training row's paired difference `key` (gain or seeds_gain)."""
+    return noise.verdict(float(r[key]), float(r[f"{key}_se"]))
 
 
-#: `_verdict` as the comparison in a sentence.
+#: `noise.verdict` as the comparison in a sentence.
 COMPARED = {"faster": "faster than", "slower": "slower than", "same": "no different (within 2 s.e.) from"}
 
 
@@ -378,8 +378,8 @@ def _ratio(r: dict) -> str:
 
 def _noise_bullet(r: dict) -> str:
     """One (R_b, mode, kT) of `noise_answers`: the bests, then (with two runs or more) the typical run."""
-    best = _verdict(float(r["gain"]), float(r["gain_se"]))
-    typical = _verdict(float(r["seeds_gain"]), float(r["seeds_gain_se"]))
+    best = _verdict(r, "gain")
+    typical = _verdict(r, "seeds_gain")
     text = (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
             + (f" is {COMPARED[best]} the best noise-free twin ({float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"
                if best != "untested" else f" against the best noise-free twin: {float(r['gain']):+.5f} (untested")
@@ -417,7 +417,7 @@ def _noise_verdict(trained: list[dict]) -> str:
         ratio = (f"the best noise-trained policy's fitness is {span(ratios, '.2f')} times the best twin's"
                  + (f" ({len(rows) - len(ratios)} with a twin of fitness <= 0 left out)" if len(ratios) < len(rows)
                     else "") + "; " if ratios else "")
-        bests = {word: [r for r in rows if _verdict(float(r["gain"]), float(r["gain_se"])) == word]
+        bests = {word: [r for r in rows if _verdict(r, "gain") == word]
                  for word in ("faster", "slower")}
         odd = "".join(f"the best noise-trained policy is {word} than the best twin (by more than 2 s.e.) at"
                       f" {cases(found)}; " for word, found in bests.items() if found and word != typical)
@@ -428,7 +428,7 @@ def _noise_verdict(trained: list[dict]) -> str:
                 f" the fitted policy's l_b moved by {moved['l_b']} R_f and its f12 boundary at l12 = l_b by"
                 f" {moved['l23_at_l_b']} R_f")
 
-    groups = {word: [r for r in trained if _verdict(float(r["seeds_gain"]), float(r["seeds_gain_se"])) == word]
+    groups = {word: [r for r in trained if _verdict(r, "seeds_gain") == word]
               for word in ("faster", "same", "slower", "untested")}
     said = {"faster": "Yes at {}: a typical noise-trained run is faster than its noise-free twin; ",
             "same": "Not measurably at {}: a typical noise-trained run is no different from its twin (within 2"

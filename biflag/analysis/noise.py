@@ -211,6 +211,11 @@ def head_to_head(
     return {n: Contest(fit[b], w.collided[b] >= 0) for n, b in zip(names, block)}
 
 
+def verdict(gain: float, se: float) -> str:
+    """A paired difference in one word: faster, slower, same (within 2 s.e.), or untested (no standard error)."""
+    return "untested" if np.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
+
+
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """Mean and standard error of a - b over paired realizations."""
     return _mean_se(list(a - b))
@@ -275,15 +280,13 @@ def noise_training(
                 row["gain"], row["gain_se"] = paired_difference(fits[best["trained"]], fits[best["quiet"]])
                 row["seeds_gain"], row["seeds_gain_se"] = _mean_se(
                     [fits["trained", s].mean() - fits["quiet", s].mean() for s in trained])
-                twin_gains = [paired_difference(fits["trained", s], fits["quiet", s]) for s in trained]
-                row["seeds_faster"] = sum(g > 2 * se for g, se in twin_gains)
-                row["seeds_slower"] = sum(g < -2 * se for g, se in twin_gains)
+                twins_verdicts = [verdict(*paired_difference(fits["trained", s], fits["quiet", s])) for s in trained]
+                row["seeds_faster"], row["seeds_slower"] = map(twins_verdicts.count, ("faster", "slower"))
                 for side in ("trained", "quiet"):
                     row[f"{side}_collided"] = int(contests[best[side]].collided.sum())
                 for prefix, side in (("fit", "trained"), ("quiet_fit", "quiet")):
                     fit = fit_analytic(contenders[best[side]], Params(R_b=rb))
-                    row |= {f"{prefix}_{key}": getattr(fit, key)
-                            for key in ("l_a", "l_b", "c_a", "agreement_f12", "agreement_f13", "agreement_f23")}
-                    row[f"{prefix}_l23_at_l_b"] = fit.l_a + fit.c_a * fit.l_b
+                    row |= {f"{prefix}_{key}": getattr(fit, key) for key in (
+                        "l_a", "l_b", "c_a", "l23_at_l_b", "agreement_f12", "agreement_f13", "agreement_f23")}
                 out.append(row)
     return out

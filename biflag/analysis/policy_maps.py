@@ -100,6 +100,11 @@ class AnalyticFit:
     def policy(self) -> Policy:
         return sign_policy(self.l_a, self.l_b, self.c_a)
 
+    @property
+    def l23_at_l_b(self) -> float:
+        """The f12 boundary's l23 at l12 = l_b, where the stroke meets it (l_a is its intercept at l12 = 0)."""
+        return self.l_a + self.c_a * self.l_b
+
 
 #: Slopes c_a tried by `fit_analytic` (steps of 0.01, finer than a stroke pins the slope).
 C_A_GRID = np.linspace(-3.0, 3.0, 601)
@@ -157,6 +162,11 @@ class OptimisedAnalytic:
     @property
     def policy(self) -> Policy:
         return sign_policy(self.l_a, self.l_b, self.c_a)
+
+    @property
+    def l23_at_l_b(self) -> float:
+        """The f12 boundary's l23 at l12 = l_b, where the stroke meets it (l_a is its intercept at l12 = 0)."""
+        return self.l_a + self.c_a * self.l_b
 
 
 def optimise_analytic(

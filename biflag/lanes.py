@@ -2,11 +2,11 @@
 
 The kernel advances up to 16 swimmers side by side, swimmer l in column l of one 2D
 array, and every loop runs over lanes innermost so that LLVM vectorizes it. This
-module alone knows which row holds what:
+module alone knows which row holds what. The rows are laid out in the order of
+`BLOCKS`, each block as many rows as it declares:
 
     X1, Y1, X2, Y2, X3, Y3   bead positions (bead 1 is the body, as in the paper)
-    FAILED                   step at which the lane stopped (velocities not finite, or beads collided); -1 while alive
-    COLLIDED                 step at which two beads touched under thermal noise; -1 if never
+    FAILED                   step at which the lane stopped (velocities or thermal displacements not finite); -1
     L12, L13, L23            arm lengths: the policy's inputs
     F12, F13, F23            active arm forces: the policy's outputs
     ACC                      scratch row of the network's weighted sums
@@ -14,6 +14,8 @@ module alone knows which row holds what:
     TAPERED_POWER, _DIPOLE   running sums of the power and of p weighted by the window's taper
     TAPERED_SHIFT            running sum of the body's x displacement per step, weighted likewise
     X1_BEFORE                x1 at the start of the step (for TAPERED_SHIFT)
+    OVERLAP_STEPS            under thermal noise: steps that began with two beads overlapping
+    DEEPEST_OVERLAP          under thermal noise: the largest R_i + R_j - r_ij met at a step's start (0: none)
     KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
     MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
     NODES, NODES + 1, ...    the network's nodes, as many rows as the group's largest network
@@ -28,18 +30,31 @@ import numpy as np
 
 from biflag._jit import jit_inline
 
-X1, Y1, X2, Y2, X3, Y3 = range(6)
-FAILED = 6
-L12, L13, L23 = 7, 8, 9
-F12, F13, F23 = 10, 11, 12
-ACC = 13
-POWER, DIPOLE = 14, 15
-KICK = 16
-MOBILITY = 22
-COLLIDED = 43
-TAPERED_POWER, TAPERED_DIPOLE, TAPERED_SHIFT = 44, 45, 46
-X1_BEFORE = 47
-NODES = 48
+#: (first row's name, rows) of each block, in the state's order; NODES is last and as long as the networks need.
+BLOCKS = (
+    ("X1", 6), ("FAILED", 1), ("L12", 3), ("F12", 3), ("ACC", 1), ("POWER", 1), ("DIPOLE", 1),
+    ("TAPERED_POWER", 1), ("TAPERED_DIPOLE", 1), ("TAPERED_SHIFT", 1), ("X1_BEFORE", 1),
+    ("OVERLAP_STEPS", 1), ("DEEPEST_OVERLAP", 1), ("KICK", 6), ("MOBILITY", 21), ("NODES", 0),
+)
+
+#: The first row of each block.
+FIRST_ROW = {name: int(row) for (name, _), row in zip(BLOCKS, np.cumsum([0] + [size for _, size in BLOCKS]))}
+
+X1 = FIRST_ROW["X1"]
+Y1, X2, Y2, X3, Y3 = range(X1 + 1, X1 + 6)
+FAILED = FIRST_ROW["FAILED"]
+L12 = FIRST_ROW["L12"]
+L13, L23 = L12 + 1, L12 + 2
+F12 = FIRST_ROW["F12"]
+F13, F23 = F12 + 1, F12 + 2
+ACC = FIRST_ROW["ACC"]
+POWER, DIPOLE = FIRST_ROW["POWER"], FIRST_ROW["DIPOLE"]
+TAPERED_POWER, TAPERED_DIPOLE = FIRST_ROW["TAPERED_POWER"], FIRST_ROW["TAPERED_DIPOLE"]
+TAPERED_SHIFT, X1_BEFORE = FIRST_ROW["TAPERED_SHIFT"], FIRST_ROW["X1_BEFORE"]
+OVERLAP_STEPS, DEEPEST_OVERLAP = FIRST_ROW["OVERLAP_STEPS"], FIRST_ROW["DEEPEST_OVERLAP"]
+KICK = FIRST_ROW["KICK"]
+MOBILITY = FIRST_ROW["MOBILITY"]
+NODES = FIRST_ROW["NODES"]
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
 _INPUT_SLOTS = 3
@@ -67,7 +82,6 @@ def new_state(pos: np.ndarray, members: np.ndarray, n_nodes: int) -> np.ndarray:
             S[Y1 + 2 * b, l] = pos[members[l], b, 1]
         S[X1_BEFORE, l] = S[X1, l]
         S[FAILED, l] = -1.0
-        S[COLLIDED, l] = -1.0
     return S
 
 

@@ -11,6 +11,13 @@ One step (`_advance`): arm lengths, active forces from the policy, bead forces
 (`_bead_forces`: the place for a new force term), velocities v = M F (`_velocities`),
 x += dt v. Beads are numbered as in the paper: 1 is the body, 2 and 3 the flagella.
 The lane layout is `biflag.lanes`'; `reference.py` has the same step written plainly.
+
+The mobility (`biflag.hydro`). Without noise it is the paper's Rotne-Prager tensor
+(`_rpy_pairs`), operation for operation as the shipped runs were trained with. Under
+thermal noise it is the generalized Rotne-Prager-Yamakawa tensor (`_grpy_pairs`): a
+kick can push beads into each other, and there the tensor stays positive definite
+and the arms' restoring forces push them apart again; each lane counts the steps
+that began with an overlap and the deepest one (README, Decisions: why not both).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ import numpy as np
 
 from biflag import lanes
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
-from biflag.hydro import check_no_overlap, pair_mobility
+from biflag.hydro import check_distinct, check_no_overlap, grpy_coefficients, pair_block, rpy_coefficients
 from biflag.params import Params, thermal_kicks
 from biflag.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
 from biflag.rewards import Integrals, taper
@@ -43,6 +50,9 @@ class Mechanics(NamedTuple):
     l13_max: float
     l23_min: float
     l23_max: float
+    r1: float  # bead radii, of the generalized Rotne-Prager-Yamakawa blocks
+    r2: float
+    r3: float
     a2_12: float  # R_1^2 + R_2^2, of the Rotne-Prager pair block 12
     a2_13: float
     a2_23: float
@@ -51,21 +61,23 @@ class Mechanics(NamedTuple):
     mu3: float
     kT: float  # thermal energy, simulation units (0: no thermal noise)
     kick: float  # sqrt(2 kT dt), the scale of a step's thermal displacement
-    contact12: float  # (R_1 + R_2)^2: beads 1 and 2 touch below this squared distance
-    contact13: float
-    contact23: float
+    touch12: float  # R_1 + R_2: beads 1 and 2 overlap below this distance
+    touch13: float
+    touch23: float
 
 
 def mechanics(params: Params) -> Mechanics:
     """The step's constants of these parameters."""
-    (r1, r2, r3), lim = params.radii, params.arm_limits
+    (r1, r2, r3), lim = (float(r) for r in params.radii), params.arm_limits
     eta = params.eta
+    (l12_min, l12_max), (l13_min, l13_max), (l23_min, l23_max) = (tuple(float(x) for x in row) for row in lim)
     return Mechanics(
-        eta, params.f_max, params.k, params.dt, *lim.ravel(),
-        r1 * r1 + r2 * r2, r1 * r1 + r3 * r3, r2 * r2 + r3 * r3,
-        1.0 / (6.0 * math.pi * eta * r1), 1.0 / (6.0 * math.pi * eta * r2), 1.0 / (6.0 * math.pi * eta * r3),
-        params.thermal_energy, math.sqrt(2.0 * params.thermal_energy * params.dt),
-        (r1 + r2) ** 2, (r1 + r3) ** 2, (r2 + r3) ** 2,
+        eta=eta, f_max=params.f_max, k=params.k, dt=params.dt,
+        l12_min=l12_min, l12_max=l12_max, l13_min=l13_min, l13_max=l13_max, l23_min=l23_min, l23_max=l23_max,
+        r1=r1, r2=r2, r3=r3, a2_12=r1 * r1 + r2 * r2, a2_13=r1 * r1 + r3 * r3, a2_23=r2 * r2 + r3 * r3,
+        mu1=1.0 / (6.0 * math.pi * eta * r1), mu2=1.0 / (6.0 * math.pi * eta * r2), mu3=1.0 / (6.0 * math.pi * eta * r3),
+        kT=params.thermal_energy, kick=math.sqrt(2.0 * params.thermal_energy * params.dt),
+        touch12=r1 + r2, touch13=r1 + r3, touch23=r2 + r3,
     )
 
 
@@ -108,16 +120,44 @@ def _bead_forces(
     )
 
 
+#: A lane's shape: (x1, y1, x2, y2, x3, y3, l12, l13, l23).
+Shape = tuple[float, float, float, float, float, float, float, float, float]
+#: (iso, dyad) of the pair blocks 12, 13, 23 (`biflag.hydro`).
+Pairs = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+@jit_inline
+def _lane_shape(S: np.ndarray, l: int) -> Shape:
+    return (S[lanes.X1, l], S[lanes.Y1, l], S[lanes.X2, l], S[lanes.Y2, l], S[lanes.X3, l], S[lanes.Y3, l],
+            S[lanes.L12, l], S[lanes.L13, l], S[lanes.L23, l])
+
+
+@jit_inline
+def _rpy_pairs(shape: Shape, m: Mechanics) -> Pairs:
+    """The paper's Rotne-Prager pair coefficients (beads apart), the noise-free path's."""
+    l12, l13, l23 = shape[6], shape[7], shape[8]
+    return (rpy_coefficients(1.0 / l12, m.a2_12, m.eta), rpy_coefficients(1.0 / l13, m.a2_13, m.eta),
+            rpy_coefficients(1.0 / l23, m.a2_23, m.eta))
+
+
+@jit_inline
+def _grpy_pairs(shape: Shape, m: Mechanics) -> Pairs:
+    """The generalized Rotne-Prager-Yamakawa pair coefficients (any distance), the thermal path's."""
+    l12, l13, l23 = shape[6], shape[7], shape[8]
+    return (grpy_coefficients(l12, 1.0 / l12, m.r1, m.r2, m.eta), grpy_coefficients(l13, 1.0 / l13, m.r1, m.r3, m.eta),
+            grpy_coefficients(l23, 1.0 / l23, m.r2, m.r3, m.eta))
+
+
 @jit_inline
 def _velocities(
-    x1: float, y1: float, x2: float, y2: float, x3: float, y3: float, l12: float, l13: float, l23: float,
-    F: tuple[float, float, float, float, float, float], m: Mechanics,
+    shape: Shape, pairs: Pairs, F: tuple[float, float, float, float, float, float], m: Mechanics,
 ) -> tuple[float, float, float, float, float, float]:
-    """Bead velocities v = M F with the Rotne-Prager blocks (whose pair separations are the arm vectors)."""
+    """Bead velocities v = M F from the pair coefficients (whose pair separations are the arm vectors)."""
+    x1, y1, x2, y2, x3, y3 = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]
     F1x, F1y, F2x, F2y, F3x, F3y = F
-    axx, axy, ayy = pair_mobility(x1 - x2, y1 - y2, 1.0 / l12, m.a2_12, m.eta)
-    bxx, bxy, byy = pair_mobility(x1 - x3, y1 - y3, 1.0 / l13, m.a2_13, m.eta)
-    cxx, cxy, cyy = pair_mobility(x2 - x3, y2 - y3, 1.0 / l23, m.a2_23, m.eta)
+    axx, axy, ayy = pair_block(pairs[0][0], pairs[0][1], x1 - x2, y1 - y2)
+    bxx, bxy, byy = pair_block(pairs[1][0], pairs[1][1], x1 - x3, y1 - y3)
+    cxx, cxy, cyy = pair_block(pairs[2][0], pairs[2][1], x2 - x3, y2 - y3)
     return (
         m.mu1 * F1x + axx * F2x + axy * F2y + bxx * F3x + bxy * F3y,
         m.mu1 * F1y + axy * F2x + ayy * F2y + bxy * F3x + byy * F3y,
@@ -129,13 +169,23 @@ def _velocities(
 
 
 @jit_inline
-def _lane_mechanics(S: np.ndarray, l: int, m: Mechanics) -> tuple:
+def _lane_mechanics(S: np.ndarray, l: int, shape: Shape, pairs: Pairs, m: Mechanics) -> tuple:
     """(velocities, forces) of lane l of the lane state S, each a 6-tuple (x1, y1, x2, y2, x3, y3 order)."""
-    x1, y1, x2, y2, x3, y3 = S[lanes.X1, l], S[lanes.Y1, l], S[lanes.X2, l], S[lanes.Y2, l], S[lanes.X3, l], S[
-        lanes.Y3, l]
-    l12, l13, l23 = S[lanes.L12, l], S[lanes.L13, l], S[lanes.L23, l]
+    x1, y1, x2, y2, x3, y3, l12, l13, l23 = shape
     F = _bead_forces(x1, y1, x2, y2, x3, y3, l12, l13, l23, S[lanes.F12, l], S[lanes.F13, l], S[lanes.F23, l], m)
-    return _velocities(x1, y1, x2, y2, x3, y3, l12, l13, l23, F, m), F
+    return _velocities(shape, pairs, F, m), F
+
+
+@jit_inline
+def _overlaps(S: np.ndarray, m: Mechanics) -> None:
+    """Count the lanes' overlapping beads at this step's start (rows OVERLAP_STEPS, DEEPEST_OVERLAP)."""
+    for l in range(S.shape[1]):
+        d12, d13, d23 = m.touch12 - S[lanes.L12, l], m.touch13 - S[lanes.L13, l], m.touch23 - S[lanes.L23, l]
+        depth = d12 if d12 > d13 else d13  # selects, not max(): the loop vectorizes
+        depth = depth if depth > d23 else d23
+        S[lanes.OVERLAP_STEPS, l] += 1.0 if depth > 0.0 else 0.0
+        deepest = S[lanes.DEEPEST_OVERLAP, l]
+        S[lanes.DEEPEST_OVERLAP, l] = depth if depth > deepest else deepest
 
 
 @jit_inline
@@ -156,32 +206,28 @@ def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
 
     Euler-Maruyama for overdamped Langevin dynamics in the plane:
     dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M the in-plane 6 x 6
-    Rotne-Prager mobility of the current shape, L L^T = M (Cholesky; M is positive
-    definite for non-overlapping beads) and xi six standard normals (shared by the
-    lanes of a group: one realization). The 3D Rotne-Prager tensor is divergence-free,
-    but beads confined to the plane feel only its in-plane derivatives, and
-    sum_b d M_ab(r) / d r_b = -(1 - a2 / r^2) / (8 pi eta r^2) r_hat (a2 = R_i^2 + R_j^2):
-    the Ito drift kT div M pushes the beads of each pair apart along r_hat_ij (tested
-    against finite differences of the numpy mobility). Without it the stationary
+    generalized Rotne-Prager-Yamakawa mobility of the current shape, L L^T = M
+    (Cholesky; M is positive definite in every configuration) and xi six standard
+    normals (shared by the lanes of a group: one realization). The Ito drift
+    kT (div M) dt, div M the in-plane divergence sum_b d M_ab / d r_b, pushes the beads
+    of each pair (i, j) apart: + kT dt dyad_ij (r_i - r_j) on bead i (`biflag.hydro`;
+    tested against finite differences of the numpy mobility). Without it the stationary
     distribution would not be Boltzmann's. M F dt is added by the caller.
     """
     w = S.shape[1]
     for l in range(w):
-        x1, y1, x2, y2, x3, y3 = S[lanes.X1, l], S[lanes.Y1, l], S[lanes.X2, l], S[lanes.Y2, l], S[lanes.X3, l], S[
-            lanes.Y3, l]
-        i12, i13, i23 = 1.0 / S[lanes.L12, l], 1.0 / S[lanes.L13, l], 1.0 / S[lanes.L23, l]
-        axx, axy, ayy = pair_mobility(x1 - x2, y1 - y2, i12, m.a2_12, m.eta)
-        bxx, bxy, byy = pair_mobility(x1 - x3, y1 - y3, i13, m.a2_13, m.eta)
-        cxx, cxy, cyy = pair_mobility(x2 - x3, y2 - y3, i23, m.a2_23, m.eta)
+        shape = _lane_shape(S, l)
+        x1, y1, x2, y2, x3, y3 = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]
+        pairs = _grpy_pairs(shape, m)
+        axx, axy, ayy = pair_block(pairs[0][0], pairs[0][1], x1 - x2, y1 - y2)
+        bxx, bxy, byy = pair_block(pairs[1][0], pairs[1][1], x1 - x3, y1 - y3)
+        cxx, cxy, cyy = pair_block(pairs[2][0], pairs[2][1], x2 - x3, y2 - y3)
         blocks = (m.mu1, 0.0, m.mu1, axx, axy, m.mu2, axy, ayy, 0.0, m.mu2,
                   bxx, bxy, cxx, cxy, m.mu3, bxy, byy, cxy, cyy, 0.0, m.mu3)
         for r in range(21):
             S[lanes.MOBILITY + r, l] = blocks[r]
-        # drift kT div M, times dt: each pair pushed apart along its r_hat (the r_hat / r^2 = r / r^3)
-        c = m.kT * m.dt / (8.0 * math.pi * m.eta)
-        d12 = c * (1.0 - m.a2_12 * i12 * i12) * i12 * i12 * i12
-        d13 = c * (1.0 - m.a2_13 * i13 * i13) * i13 * i13 * i13
-        d23 = c * (1.0 - m.a2_23 * i23 * i23) * i23 * i23 * i23
+        c = m.kT * m.dt
+        d12, d13, d23 = c * pairs[0][1], c * pairs[1][1], c * pairs[2][1]
         S[lanes.KICK, l] = d12 * (x1 - x2) + d13 * (x1 - x3)
         S[lanes.KICK + 1, l] = d12 * (y1 - y2) + d13 * (y1 - y3)
         S[lanes.KICK + 2, l] = -d12 * (x1 - x2) + d23 * (x2 - x3)
@@ -219,6 +265,41 @@ def _tapered_shift(S: np.ndarray, weight: float) -> None:
         S[lanes.X1_BEFORE, l] = S[lanes.X1, l]
 
 
+@jit_inline
+def _euler_lane(
+    S: np.ndarray, l: int, v: tuple[float, float, float, float, float, float],
+    F: tuple[float, float, float, float, float, float], dt: float, weight: float, failed_now: float,
+) -> None:
+    """Lane l's sums of this step (power, dipole, each also weighted) and its Euler step x += dt v.
+
+    Selects, not branches, so that the loop over lanes vectorizes. A lane whose velocities
+    are not finite records failed_now in row FAILED and stops: it adds nothing more.
+    """
+    v1x, v1y, v2x, v2y, v3x, v3y = v
+    F1x, F1y, F2x, F2y, F3x, F3y = F
+    failed = S[lanes.FAILED, l]
+    running = failed < 0.0
+    power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
+    power = power if running else 0.0
+    S[lanes.POWER, l] += power
+    S[lanes.TAPERED_POWER, l] += weight * power
+    p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
+         + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
+    p = p if running else 0.0
+    S[lanes.DIPOLE, l] += p
+    S[lanes.TAPERED_DIPOLE, l] += weight * p
+    finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
+    failed = failed if finite else (failed_now if failed < 0.0 else failed)
+    S[lanes.FAILED, l] = failed
+    alive = failed < 0.0
+    S[lanes.X1, l] = S[lanes.X1, l] + dt * v1x if alive else S[lanes.X1, l]
+    S[lanes.Y1, l] = S[lanes.Y1, l] + dt * v1y if alive else S[lanes.Y1, l]
+    S[lanes.X2, l] = S[lanes.X2, l] + dt * v2x if alive else S[lanes.X2, l]
+    S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
+    S[lanes.X3, l] = S[lanes.X3, l] + dt * v3x if alive else S[lanes.X3, l]
+    S[lanes.Y3, l] = S[lanes.Y3, l] + dt * v3y if alive else S[lanes.Y3, l]
+
+
 @jit
 def _advance(
     S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, weights: np.ndarray,
@@ -232,7 +313,8 @@ def _advance(
     power and the body's x displacement weighted by weights[step] (the window's taper).
     A lane's sums stop with the lane (from the step after it failed). With kT > 0 the thermal
     displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
-    computed at the step's start and added after it; with kT = 0 this is skipped and
+    computed at the step's start and added after it, the velocities use the generalized
+    mobility and overlaps are counted (`_overlaps`); with kT = 0 all this is skipped and
     the step is the paper's, operation for operation. A lane whose velocities (or
     thermal displacements) are not finite records the step in row FAILED and stops moving. If the rec_ arrays have
     rows, lane 0 is recorded at every step (and the loop ends when it fails); its
@@ -250,7 +332,8 @@ def _advance(
         _arm_lengths(S)
         lane_forces(S, net, m.f_max)
         if record:
-            v, F = _lane_mechanics(S, 0, m)
+            shape = _lane_shape(S, 0)
+            v, F = _lane_mechanics(S, 0, shape, _grpy_pairs(shape, m) if thermal else _rpy_pairs(shape, m), m)
             for i in range(6):
                 rec_pos[step, i // 2, i % 2] = S[lanes.X1 + i, 0]
                 rec_vel[step, i // 2, i % 2] = v[i]
@@ -258,34 +341,12 @@ def _advance(
             for a in range(3):
                 rec_active[step, a] = S[lanes.F12 + a, 0]
         if thermal:
+            _overlaps(S, m)
             _thermal_step(S, m, kicks[step])
-        for l in range(w):
-            v, F = _lane_mechanics(S, l, m)
-            v1x, v1y, v2x, v2y, v3x, v3y = v
-            F1x, F1y, F2x, F2y, F3x, F3y = F
-            # selects, not branches, so that the loop vectorizes
-            failed = S[lanes.FAILED, l]
-            running = failed < 0.0  # a stopped lane (beads touched, or not finite) adds nothing more
-            power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
-            power = power if running else 0.0
-            S[lanes.POWER, l] += power
-            S[lanes.TAPERED_POWER, l] += weight * power
-            p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
-                 + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
-            p = p if running else 0.0
-            S[lanes.DIPOLE, l] += p
-            S[lanes.TAPERED_DIPOLE, l] += weight * p
-            finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
-            failed = failed if finite else (failed_now if failed < 0.0 else failed)
-            S[lanes.FAILED, l] = failed
-            alive = failed < 0.0
-            S[lanes.X1, l] = S[lanes.X1, l] + dt * v1x if alive else S[lanes.X1, l]
-            S[lanes.Y1, l] = S[lanes.Y1, l] + dt * v1y if alive else S[lanes.Y1, l]
-            S[lanes.X2, l] = S[lanes.X2, l] + dt * v2x if alive else S[lanes.X2, l]
-            S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
-            S[lanes.X3, l] = S[lanes.X3, l] + dt * v3x if alive else S[lanes.X3, l]
-            S[lanes.Y3, l] = S[lanes.Y3, l] + dt * v3y if alive else S[lanes.Y3, l]
-        if thermal:
+            for l in range(w):  # two loops with one body: the choice of mobility stays out of the vectorized loop
+                shape = _lane_shape(S, l)
+                v, F = _lane_mechanics(S, l, shape, _grpy_pairs(shape, m), m)
+                _euler_lane(S, l, v, F, dt, weight, failed_now)
             for l in range(w):
                 failed = S[lanes.FAILED, l]
                 total = 0.0
@@ -296,15 +357,11 @@ def _advance(
                 for i in range(6):
                     S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
                         lanes.X1 + i, l]
-                # Beads that touch end the swimmer: the arms' restoring forces (stiffness k) cannot stop a
-                # strong enough kick, and Rotne-Prager does not describe overlapping beads.
-                d12 = (S[lanes.X1, l] - S[lanes.X2, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y2, l]) ** 2
-                d13 = (S[lanes.X1, l] - S[lanes.X3, l]) ** 2 + (S[lanes.Y1, l] - S[lanes.Y3, l]) ** 2
-                d23 = (S[lanes.X2, l] - S[lanes.X3, l]) ** 2 + (S[lanes.Y2, l] - S[lanes.Y3, l]) ** 2
-                touch = (d12 < m.contact12) | (d13 < m.contact13) | (d23 < m.contact23)
-                collided = touch & (S[lanes.FAILED, l] < 0.0)
-                S[lanes.COLLIDED, l] = failed_now if collided else S[lanes.COLLIDED, l]
-                S[lanes.FAILED, l] = failed_now if collided else S[lanes.FAILED, l]
+        else:
+            for l in range(w):
+                shape = _lane_shape(S, l)
+                v, F = _lane_mechanics(S, l, shape, _rpy_pairs(shape, m), m)
+                _euler_lane(S, l, v, F, dt, weight, failed_now)
         _tapered_shift(S, weight)
         if record and S[lanes.FAILED, 0] >= 0.0:
             return
@@ -320,21 +377,20 @@ def _record_run(
 ) -> int:
     """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps in one lane, recording everything.
 
-    Returns (the step at which it stopped, the step at which its beads touched), each -1 if never.
+    Returns the step at which it stopped (velocities not finite), -1 if never.
     """
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
     S = lanes.new_state(pos, members, net.n)
     no_weights = np.zeros(rec_vel.shape[0])  # a record keeps no sums: `Integrals.of_trajectory` makes them
     _advance(S, net, m, rec_vel.shape[0], kicks, no_weights, rec_pos, rec_vel, rec_force, rec_active)
-    return int(S[lanes.FAILED, 0]), int(S[lanes.COLLIDED, 0])
+    return int(S[lanes.FAILED, 0])
 
 
 @jit_parallel
 def _population_run(
     pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
     kicks: np.ndarray, weights: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
-    collided: np.ndarray,
 ) -> None:
     """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
 
@@ -342,9 +398,8 @@ def _population_run(
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's sums over
     the steps of the power, the dipole, and the dipole, the power and the body's x
-    displacement weighted by weights (steps,) (columns: `_SUMS`);
-    failed[p] is -1, or the step at which it stopped; collided[p] is -1, or the step at
-    which its beads touched.
+    displacement weighted by weights (steps,), and its overlap counts (columns: `_SUMS`);
+    failed[p] is -1, or the step at which it stopped.
     """
     no_record = np.empty((0, 3, 2))
     for g in prange(starts.shape[0] - 1):
@@ -362,11 +417,11 @@ def _population_run(
             for c in range(len(_SUMS)):
                 sums[p, c] = S[_SUMS[c], l]
             failed[p] = int(S[lanes.FAILED, l])
-            collided[p] = int(S[lanes.COLLIDED, l])
 
 
 #: The lane rows `_population_run` returns per swimmer, in this order (the columns of its `sums`).
-_SUMS = (lanes.POWER, lanes.DIPOLE, lanes.TAPERED_POWER, lanes.TAPERED_DIPOLE, lanes.TAPERED_SHIFT)
+_SUMS = (lanes.POWER, lanes.DIPOLE, lanes.TAPERED_POWER, lanes.TAPERED_DIPOLE, lanes.TAPERED_SHIFT,
+         lanes.OVERLAP_STEPS, lanes.DEEPEST_OVERLAP)
 
 #: A group's lanes are padded to a multiple of the SIMD width LLVM uses for doubles
 #: on AVX2 machines (4: 256 bits), which spares the loops most scalar remainders; a
@@ -390,10 +445,11 @@ def thermal_displacements(pos: np.ndarray, params: Params, xi: np.ndarray) -> np
     """The thermal part of one Euler-Maruyama step from the frozen shape pos (3, 2), for each row of xi (n, 6).
 
     Exactly what the time loop adds to M F dt (`_thermal_step`): the tests check its
-    covariance (2 kT M dt) and its mean (the drift kT div M dt) against the numpy mobility.
+    covariance (2 kT M dt) and its mean (the drift kT div M dt) against the numpy mobility,
+    overlapping beads included.
     """
     pos = np.asarray(pos, dtype=float)
-    check_no_overlap(pos, params.radii)
+    check_distinct(pos, params.radii)
     xi = np.ascontiguousarray(xi, dtype=float)
     out = np.empty((len(xi), 6))
     _thermal_displacements(pos, mechanics(params), xi, out)
@@ -447,16 +503,24 @@ def _start(params: Params, pos0: np.ndarray | None, jitter: float, seed: int) ->
     pos0 = np.array(pos0, dtype=float)
     if pos0.shape != (3, 2):
         raise ValueError(f"initial positions must have shape (3, 2), got {pos0.shape}")
-    check_no_overlap(pos0, params.radii)
+    check_start(pos0, params)
     return pos0
 
 
-class Collision(FloatingPointError):
-    """Two beads touched under thermal noise: the swimmer stopped there (the model does not hold beyond)."""
+def check_start(pos: np.ndarray, params: Params) -> None:
+    """Refuse a start the model does not describe: overlapping beads without noise (the paper's Rotne-Prager
+    tensor holds only for beads apart), coincident beads under noise (the generalized tensor holds for any
+    other shape); and non-finite coordinates."""
+    (check_distinct if params.kT > 0 else check_no_overlap)(pos, params.radii)
 
-    def __init__(self, message: str, step: int) -> None:
-        super().__init__(message)
-        self.step = step
+
+def _failure(pos: np.ndarray, radii: np.ndarray, step: int, who: str = "") -> FloatingPointError:
+    """The error of a swimmer that stopped at `step` with beads at pos (3, 2): two at one point, or not finite."""
+    try:
+        check_distinct(pos, radii)
+    except ValueError as e:
+        return FloatingPointError(f"{who}{e} at step {step}")
+    return FloatingPointError(f"{who}bead velocities became NaN or infinite at step {step}")
 
 
 def _check_steps(steps: int) -> None:
@@ -482,11 +546,9 @@ def simulate(
     _check_steps(steps)
     pos = _start(params, pos0, jitter, seed)[None]
     rec = np.empty((steps + 1, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3))
-    failed, collided = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
-    if collided >= 0:
-        raise Collision(f"two beads touched at step {collided} (thermal noise at kT = {params.kT:g})", collided)
+    failed = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
     if failed >= 0:
-        raise FloatingPointError(f"bead velocities became NaN or infinite at step {failed}")
+        raise _failure(rec[0][failed], params.radii, failed)
     return Trajectory(params, *rec)
 
 
@@ -511,9 +573,9 @@ def population_integrals(
     pos0 = np.asarray(pos0, dtype=float)
     pos = np.array(np.broadcast_to(pos0, (len(policies), 3, 2)))
     for p in pos0.reshape(-1, 3, 2):
-        check_no_overlap(p, params.radii)
+        check_start(p, params)
     sums = np.zeros((len(policies), len(_SUMS)))
-    failed, collided = np.empty(len(policies), dtype=np.int64), np.empty(len(policies), dtype=np.int64)
+    failed = np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
     kicks = _kicks(params, kicks, steps, 0)
@@ -522,14 +584,16 @@ def population_integrals(
         raise ValueError(f"realization must give each of the {len(policies)} swimmers one of {len(kicks)} kicks")
     order, starts, group_realization = _lane_groups(policies, realization, numba.get_num_threads())
     _population_run(pos, pack(policies), order, starts, group_realization, kicks, taper(steps), mechanics(params),
-                    steps, sums, failed, collided)
-    bad = np.flatnonzero((failed >= 0) & (collided < 0))
-    if bad.size:
-        raise FloatingPointError(f"swimmer {bad[0]}: bead velocities became NaN or infinite at step {failed[bad[0]]}")
-    power, dipole, tapered_power, tapered_dipole, tapered_shift = sums.T
+                    steps, sums, failed)
+    if (bad := np.flatnonzero(failed >= 0)).size:
+        raise _failure(pos[bad[0]], params.radii, failed[bad[0]], f"swimmer {bad[0]}: ")
+    power, dipole, tapered_power, tapered_dipole, tapered_shift, overlap_steps, deepest_overlap = sums.T
+    thermal = params.kT > 0
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
         work=power * params.dt, dipole=dipole * params.dt, tapered_work=tapered_power * params.dt,
-        tapered_dipole=tapered_dipole * params.dt, tapered_displacement=tapered_shift, collided=collided,
+        tapered_dipole=tapered_dipole * params.dt, tapered_displacement=tapered_shift,
+        overlap_steps=overlap_steps.astype(np.int64) if thermal else None,
+        deepest_overlap=deepest_overlap if thermal else None,
     )

@@ -43,8 +43,8 @@ class Integrals:
     tapered_work: np.ndarray  # integral of taper(t) sum_i F_i . v_i dt (`taper`: the window's ends weigh little)
     tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt
     tapered_displacement: np.ndarray  # sum over the steps of taper(t) (x1(t + dt) - x1(t))
-    collided: np.ndarray | None = None  # under thermal noise: the step at which two beads touched (and the
-    # swimmer stopped, keeping what it had integrated up to that step), or -1
+    overlap_steps: np.ndarray | None = None  # under thermal noise: the steps that began with two beads overlapping
+    deepest_overlap: np.ndarray | None = None  # under thermal noise: the deepest overlap R_i + R_j - r_ij met (in R_f)
 
     @property
     def duration(self) -> float:

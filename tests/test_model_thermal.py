@@ -10,13 +10,21 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from biflag.hydro import in_plane_divergence, mobility_matrix
-from biflag.model import Collision, population_integrals, simulate, thermal_displacements
+from biflag.hydro import in_plane_divergence, mobility_matrix, overlap_depth
+from biflag.model import population_integrals, simulate, thermal_displacements
 from biflag.params import ROOM_KT, Params, Units, thermal_kicks
 from biflag.policies import compile_genome, passive, sign_policy
 from biflag.rewards import Integrals, taper
 
 HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
+HELD_CLOSED = sign_policy(l_a=-1e9, l_b=1e9, c_a=0.0)  # every arm pushed closed with -f_max against its spring
+#: A soft spring (k = 4): held closed, every arm settles at l_min - f_max/k, 0.5 R_f into its pair's contact.
+SOFT = Params(R_b=5.0, k=4.0)
+
+#: A frozen shape per regime: beads apart (the paper's start, jittered) and overlapping (body and flagellum 2
+#: 0.6 R_f deep, the flagella 0.5 R_f deep, flagellum 3 apart from the body).
+SHAPES = {"apart": Params(R_b=5.0).initial_positions(0.3, np.random.default_rng(3)),
+          "overlapping": np.array([[0.0, 0.0], [5.4, 0.0], [5.4, 1.5]])}
 
 
 def _in_plane(M: np.ndarray) -> np.ndarray:
@@ -34,15 +42,17 @@ def test_units_map_room_temperature():
         Params(kT=float("nan"))
 
 
-def test_fluctuation_dissipation_at_a_frozen_shape(rng):
-    """Covariance of the thermal displacements = 2 kT M dt, every entry within 4.5 sampling errors.
+@pytest.mark.parametrize("shape", SHAPES)
+def test_fluctuation_dissipation_at_a_frozen_shape(rng, shape):
+    """Covariance of the thermal displacements = 2 kT M dt (M the generalized mobility), every entry within 4.5
+    sampling errors, with the beads apart and overlapping.
 
     For N samples of a Gaussian vector the sample covariance c_ij has standard error
     sqrt((C_ii C_jj + C_ij^2) / N). 21 entries at 4.5 sigma: the chance that any fails for
     a correct kernel is at most 21 x 6.8e-6 = 1.4e-4 (a union bound; and the seed is fixed).
     """
     p = Params(R_b=5.0, kT=0.05)
-    pos = p.initial_positions(0.3, rng)
+    pos = SHAPES[shape]
     n = 200_000
     d = thermal_displacements(pos, p, rng.standard_normal((n, 6)))
     C = 2 * p.thermal_energy * p.dt * _in_plane(mobility_matrix(pos, p.radii, p.eta))
@@ -52,20 +62,21 @@ def test_fluctuation_dissipation_at_a_frozen_shape(rng):
     assert np.abs(C).min() < 1e-12 < np.abs(C[2, 0])  # zeros (x-y of one bead) and couplings both present
 
 
-def test_the_mean_step_is_the_drift_kT_div_M():
-    """With xi = 0 the thermal step is the Ito drift kT (div M) dt exactly (to rounding)."""
-    p = Params(R_b=4.0, kT=0.2)
-    pos = p.initial_positions(0.4, np.random.default_rng(5))
+@pytest.mark.parametrize("shape", SHAPES)
+def test_the_mean_step_is_the_drift_kT_div_M(shape):
+    """With xi = 0 the thermal step is the Ito drift kT (div M) dt exactly (to rounding), beads apart or not."""
+    p = Params(R_b=5.0, kT=0.2)
+    pos = SHAPES[shape]
     drift = thermal_displacements(pos, p, np.zeros((1, 6)))[0]
     expected = p.thermal_energy * p.dt * in_plane_divergence(pos, p.radii, p.eta).ravel()
     np.testing.assert_allclose(drift, expected, rtol=1e-12, atol=1e-18)
     assert np.abs(expected).max() > 0
 
 
-def test_overlapping_shape_is_refused_before_the_cholesky():
+def test_coincident_beads_are_refused_before_the_cholesky():
     p = Params(R_b=5.0, kT=0.1)
-    with pytest.raises(ValueError, match="overlap"):
-        thermal_displacements(np.array([[0.0, 0.0], [5.5, 0.0], [5.5, 1.0]]), p, np.zeros((1, 6)))
+    with pytest.raises(ValueError, match="beads 2 and 3 are at the same point"):
+        thermal_displacements(np.array([[0.0, 0.0], [5.5, 0.0], [5.5, 0.0]]), p, np.zeros((1, 6)))
 
 
 def _rigid_mobility(pos: np.ndarray, p: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -104,8 +115,11 @@ def test_a_held_swimmer_diffuses_as_its_rigid_body_mobility_predicts():
     assert np.mean(sq) == pytest.approx(expected, rel=4 / math.sqrt(len(sq)))
 
 
-def test_held_arm_lengths_have_the_boltzmann_variance_kT_over_k():
-    """Var(l) = kT / k for each arm held against its spring (harmonic well of stiffness k).
+@pytest.mark.parametrize("policy, params", [(HELD_OPEN, Params(R_b=5.0)), (HELD_CLOSED, SOFT)],
+                         ids=["apart", "overlapping"])
+def test_held_arm_lengths_have_the_boltzmann_variance_kT_over_k(policy, params):
+    """Var(l) = kT / k for each arm held against its spring (harmonic well of stiffness k): held open (beads
+    apart), and held closed against a soft spring, where every pair overlaps by about 0.5 R_f.
 
     A smaller time step (dt / 10) keeps the Euler-Maruyama bias of the variance,
     ~ k mu dt / 2 for a relaxation rate k mu, below 0.5 %. The arm relaxes in about
@@ -113,13 +127,15 @@ def test_held_arm_lengths_have_the_boltzmann_variance_kT_over_k():
     samples per arm, a relative standard error of sqrt(2 / 2e4) = 1 %; tolerance 4 sigma
     plus the bias: 5 %.
     """
-    p = Params(R_b=5.0, kT=1e-3, dt_over_tau=0.0026)
-    start = simulate(HELD_OPEN, replace(p, kT=0.0), 30_000).positions[-1]
-    var = []
+    p = replace(params, kT=1e-3, dt_over_tau=0.0026)
+    start = simulate(policy, replace(p, kT=0.0), 30_000).positions[-1]
+    var, depth = [], []
     for seed in range(64):
-        arms = simulate(HELD_OPEN, p, 60_000, pos0=start, seed=seed).arm_lengths[5000:]
-        var.append(arms.var(axis=0))
+        traj = simulate(policy, p, 60_000, pos0=start, seed=seed)
+        var.append(traj.arm_lengths[5000:].var(axis=0))
+        depth.append(overlap_depth(traj.positions, p.radii).min())
     np.testing.assert_allclose(np.mean(var, axis=0), p.thermal_energy / p.k, rtol=0.05)
+    assert (min(depth) > 0.3) if policy is HELD_CLOSED else (max(depth) < -1.0)  # always overlapping, or never
 
 
 def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, rng):
@@ -149,18 +165,22 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
 
 
-def test_beads_that_touch_stop_the_swimmer_and_are_reported():
-    """The learned strokes bring a flagellum within a fraction of R_f of the body: strong noise makes beads touch."""
-    p = Params(R_b=5.0, kT=0.05)
-    with pytest.raises(Collision, match="touched at step") as caught:
-        simulate(sign_policy(-5.0, 8.0, 1.5), p, 5000, seed=1)
-    w = population_integrals([sign_policy(-5.0, 8.0, 1.5), HELD_OPEN], p, p.initial_positions(), 5000,
-                             kicks=thermal_kicks([1], 5000))
-    assert w.collided[0] == caught.value.step and w.collided[1] == -1  # the held-open triangle keeps its distance
-    frozen = population_integrals([sign_policy(-5.0, 8.0, 1.5)], p, p.initial_positions(), caught.value.step + 1,
-                                  kicks=thermal_kicks([1], 5000))
-    for name in ("displacement", "work", "dipole"):  # nothing moves, nothing is integrated after the collision
-        assert getattr(frozen, name)[0] == getattr(w, name)[0]
+def test_beads_that_overlap_keep_swimming_and_the_overlaps_are_counted():
+    """The learned strokes bring a flagellum within a fraction of R_f of the body: strong noise makes beads overlap.
+
+    The swimmer swims on (the generalized mobility, the arms' springs push the beads apart), and the kernel's
+    counts are those of its recorded trajectory: the steps that began overlapping, and the deepest overlap.
+    """
+    p, steps = Params(R_b=5.0, kT=0.05), 5000
+    policies = [sign_policy(-5.0, 8.0, 1.5), HELD_OPEN]
+    w = population_integrals(policies, p, p.initial_positions(), steps, kicks=thermal_kicks([1], steps))
+    depth = [overlap_depth(simulate(pol, p, steps, seed=1).positions[:-1], p.radii) for pol in policies]
+    assert list(w.overlap_steps) == [int((d > 0).sum()) for d in depth]
+    np.testing.assert_array_equal(w.deepest_overlap, [max(d.max(), 0.0) for d in depth])
+    assert w.overlap_steps[0] > 0 and w.overlap_steps[1] == 0  # the held-open triangle keeps its distance
+    assert w.speed[0] > 0.2 * population_integrals(policies[:1], replace(p, kT=0.0), p.initial_positions(),
+                                                   steps).speed[0]  # still swimming
+    assert population_integrals(policies, replace(p, kT=0.0), p.initial_positions(), 10).overlap_steps is None
 
 
 def test_same_seed_same_noise_and_different_seeds_differ():

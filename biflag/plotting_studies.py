@@ -28,10 +28,9 @@ def _noisy(rows: Rows) -> Rows:
 
 
 def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
-    """Against kT, one column per mode, relative to the noise-free values: the training fitness (every realization;
-    one whose beads touch stops there), the stroke-averaged speed and the stroke frequency (the realizations that
-    ran without a collision: open markers where some collided, none where all did), and the fraction of
-    realizations whose beads collided."""
+    """Against kT, one column per mode, relative to the noise-free values: the training fitness, the
+    stroke-averaged speed and the stroke frequency (mean and standard error over the realizations), and the
+    fraction of steps that began with two beads overlapping (open markers: every realization overlapped)."""
     modes = sorted({m for _, m in robust}, reverse=True)
     fig, axes = plt.subplots(4, len(modes), figsize=(5 * len(modes), 10), sharex=True, sharey="row", squeeze=False,
                              gridspec_kw={"height_ratios": [3, 2, 2, 1]})
@@ -49,16 +48,14 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
             axes[0, col].errorbar(kT, [r["fitness"] / quiet["fitness"] for r in noisy],
                                   [r["fitness_se"] / quiet["fitness"] for r in noisy], marker="o", ms=3, capsize=2,
                                   color=colour, label=f"$R_b = {rb:g}$")
-            measured = [r for r in noisy if r["collisions"] < r["realizations"]]
             for ax, key in ((axes[1, col], "speed"), (axes[2, col], "frequency")):
-                ax.plot([r["kT"] for r in measured], [r[key] / quiet[key] for r in measured], color=colour, lw=1)
-                for censored in (False, True):
-                    part = [r for r in measured if bool(r["collisions"]) == censored]
-                    ax.errorbar([r["kT"] for r in part], [r[key] / quiet[key] for r in part],
-                                [r[f"{key}_se"] / quiet[key] for r in part], ls="none", marker="o", ms=3.5,
-                                capsize=2, color=colour, mfc="white" if censored else colour)
-            axes[3, col].plot(kT, [r["collisions"] / r["realizations"] for r in noisy], marker="o", ms=3,
-                              color=colour)
+                ax.errorbar(kT, [r[key] / quiet[key] for r in noisy], [r[f"{key}_se"] / quiet[key] for r in noisy],
+                            marker="o", ms=3, capsize=2, color=colour, lw=1)
+            axes[3, col].plot(kT, [r["overlap_fraction"] for r in noisy], color=colour, lw=1)
+            for everywhere in (False, True):
+                part = [r for r in noisy if (r["overlapping"] == r["realizations"]) == everywhere]
+                axes[3, col].plot([r["kT"] for r in part], [r["overlap_fraction"] for r in part], ls="none",
+                                  marker="o", ms=3.5, color=colour, mfc="white" if everywhere else colour)
         for ax in axes[:3, col]:
             ax.axhline(1, color="k", lw=0.6)
             _room(ax)
@@ -66,9 +63,9 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
         axes[0, col].set_title(f"best {mode} policy (trained without noise)")
         axes[3, col].set_xlabel("$k_BT / (f_{max} R_f)$")
     for ax, label in zip(axes[:, 0], ("fitness / noise-free", "stroke-averaged speed\n/ noise-free",
-                                      "stroke frequency\n/ noise-free", "beads collided")):
+                                      "stroke frequency\n/ noise-free", "steps with beads\noverlapping")):
         ax.set_ylabel(label)
-    axes[1, -1].annotate("open: of the realizations without a collision", (0.02, 0.04), xycoords="axes fraction",
+    axes[3, -1].annotate("open: overlapping in every realization", (0.02, 0.7), xycoords="axes fraction",
                          fontsize=7, color="0.4")
     axes[0, -1].legend(fontsize=8)
     fig.tight_layout()

@@ -62,12 +62,11 @@ CAPTIONS = [
 #: The figures of the studies beyond the paper (notebooks 08, 09), published like the paper's.
 STUDY_FIGURES = [
     ("fig_noise_speed", "Thermal noise: the noise-free policies under noise", "Under thermal noise, over the"
-     " noise-free values, mean and standard error over the realizations: the training fitness (of every"
-     " realization; a swimmer whose beads touch stops there), the stroke-averaged speed and the stroke frequency"
-     " (of the realizations without a collision only: open markers where some collided, none where all did);"
-     " below, the fraction of realizations in which two beads touched."),
+     " noise-free values, mean and standard error over the realizations: the training fitness, the stroke-averaged"
+     " speed and the stroke frequency; below, the fraction of steps that began with two beads overlapping (open"
+     " markers: overlapping in every realization)."),
     ("fig_noise_synchrony", "Thermal noise: synchrony", "Phase locking |<exp(i dphi)>| of the two flagella and"
-     " their phase slips per stroke against kT (realizations without a collision), and the distribution of the"
+     " their phase slips per stroke against kT, and the distribution of the"
      " phase difference."),
     ("fig_noise_training", "Thermal noise: trained under noise", "Against the kT of training and evaluation, in"
      " the same realizations: the fitness under noise of the best run trained at that kT and of the best of its"
@@ -254,27 +253,24 @@ def noise_study(tables: Path = FIGURES) -> str:
     robust_file, trained_file = tables / "noise_robustness.csv", tables / "noise_training.csv"
     if not robust_file.exists():
         return f"(`{robust_file.name}` is not in `{tables.name}/`: run `make paper`)\n"
+    stale = _stale(robust_file, ("overlapping", "deepest_overlap"))
+    if stale:
+        return stale + "\n"
     rows = read_csv(robust_file)
+    groups = _robustness_groups(rows)
     lines = ["Each best noise-free policy under thermal noise, kT in units of f_max R_f (300 K = 4.1e-4),"
-             f" {rows[1]['realizations']} realizations per level: the training fitness relative to the noise-free"
-             " one, and the first level at which beads touch.", ""]
-    u, table = Units(), []
-    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
-        own = sorted((r for r in rows if (float(r["rb"]), r["mode"]) == (rb, mode)), key=lambda r: float(r["kT"]))
-        f0 = float(own[0]["fitness"])
-        room = own[1]
-        hit = next((r for r in own if int(r["collisions"])), None)
-        locked = [r for r in own[1:] if int(r["collisions"]) < int(r["realizations"])]
-        table.append([f"{rb:g}", mode, f"{float(room['fitness']) / f0:.3f} +- {float(room['fitness_se']) / f0:.3f}",
-                      f"{float(hit['kT']):.3g} ({u.kelvin(float(hit['kT'])):.0f} K): {hit['collisions']} of "
-                      f"{hit['realizations']}" if hit else "none",
-                      f"{min(float(r['locking']) for r in locked):.3f}" if locked else "-",
-                      f"{max(float(r['slips_per_stroke']) for r in locked):.3f}" if locked else "-"])
-    lines += [_table(["R_b", "mode", "fitness at 300 K", "beads first touch at kT", "lowest locking",
-                      "most slips per stroke"], table), ""]
-    lines += _synchrony_answer(rows)
-    new_columns = ("quiet_seed", "seeds_slower", "fit_l23_at_l_b", "fit_agreement_f13")
-    stale = _stale(trained_file, new_columns) if trained_file.exists() else ""
+             f" {rows[1]['realizations']} realizations per level. Overlapping beads move with the generalized"
+             " Rotne-Prager-Yamakawa mobility; nothing stops. The levels at which each change first shows:", ""]
+    lines += [_table(["R_b", "mode", "fitness at 300 K", "slips begin", "synchrony lost", "speed halves",
+                      "stroke gone", "deepest overlap (R_f) at 300 K / at the top"],
+                     [[f"{rb:g}", mode, f"{g[1]['fitness'] / g[0]['fitness']:.3f} +- "
+                       f"{g[1]['fitness_se'] / g[0]['fitness']:.3f}",
+                       *(_level(f(g)) for f in (noise.slips_begin, noise.sync_lost, noise.speed_halved,
+                                                noise.stroke_gone)),
+                       f"{g[1]['deepest_overlap']:.2f} / {g[-1]['deepest_overlap']:.2f}"]
+                      for (rb, mode), g in groups.items()]), ""]
+    lines += _contact_model_table(groups) + _time_step_lines(tables) + _diffusion_lines(tables)
+    stale = _stale(trained_file, ("trained_overlapped",)) if trained_file.exists() else ""
     trained = read_csv(trained_file) if trained_file.exists() and not stale else []
     for name, label, caption in STUDY_FIGURES:
         if name.startswith("fig_noise") and (name != "fig_noise_training" or trained):
@@ -287,10 +283,10 @@ def noise_study(tables: Path = FIGURES) -> str:
                   " best of each side, picked alike in realizations held out from these, and the gain of the one"
                   " over the other; the typical gain (the mean over seeds of noise-trained less twin, its standard"
                   " error over seeds); in how many seeds the noise-trained run is faster or slower than its twin by"
-                  " more than two standard errors; and in how many realizations the beads of each best touched:",
+                  " more than two standard errors; and in how many realizations the beads of each best overlapped:",
                   ""]
         lines += [_table(["R_b", "mode", "kT", "runs", "best trained under noise (seed)", "best noise-free twin (seed)",
-                          "its gain", "typical gain", "seeds faster / slower", "beads touched"],
+                          "its gain", "typical gain", "seeds faster / slower", "beads overlapped"],
                          [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}", r["runs"],
                            f"{float(r['trained']):.5f} +- {float(r['trained_se']):.5f} ({r['seed']})",
                            f"{float(r['quiet']):.5f} +- {float(r['quiet_se']):.5f} ({r['quiet_seed']})",
@@ -298,7 +294,7 @@ def noise_study(tables: Path = FIGURES) -> str:
                            f"{float(r['seeds_gain']):+.5f} +- {float(r['seeds_gain_se']):.5f}"
                            if not math.isnan(float(r["seeds_gain_se"])) else "-",
                            f"{r['seeds_faster']} / {r['seeds_slower']}",
-                           f"{r['trained_collided']} / {r['quiet_collided']} of {r['realizations']}"]
+                           f"{r['trained_overlapped']} / {r['quiet_overlapped']} of {r['realizations']}"]
                           for r in trained]), ""]
         lines += noise_answers(trained) + [""]
         lines += ["The paper's analytic policy fitted to each best along its noise-free stroke, the noise-trained"
@@ -313,9 +309,76 @@ def noise_study(tables: Path = FIGURES) -> str:
                            " / ".join(_bracketed(r, f"agreement_{arm}", ".2f") for arm in ("f12", "f13", "f23"))]
                           for r in trained])]
     else:
-        lines += ["No runs trained under noise are shipped yet (`make sweep-noise`, then"
-                  " `python -m biflag.results runs/noise data/noise`).", ""]
+        lines += ["The runs trained under noise are being retrained on the generalized mobility (`make sweep-noise`,"
+                  " then `python -m biflag.results runs/noise data/noise`); the stop rule's answers to this question"
+                  " are in the table above.", ""]
     return "\n".join(lines)
+
+
+def _robustness_groups(rows: list[dict]) -> dict[tuple[float, str], list[dict]]:
+    """noise_robustness.csv's rows as numbers, per (R_b, mode), by kT."""
+    groups: dict[tuple[float, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((float(r["rb"]), r["mode"]), []).append(
+            {k: (v if k == "mode" else _float(r, k)) for k, v in r.items()})
+    return {key: sorted(g, key=lambda r: r["kT"]) for key, g in sorted(groups.items())}
+
+
+def _level(kT: float | None) -> str:
+    """A noise level, with its temperature; '-' for none in the range studied."""
+    return "-" if kT is None else f"{kT:.3g} ({Units().kelvin(kT):.0f} K)"
+
+
+def _contact_model_table(groups: dict[tuple[float, str], list[dict]]) -> list[str]:
+    """The stop rule (biflag 0.5: a swimmer stopped where its beads touched) beside the generalized mobility."""
+    old_robust, old_trained = noise.stop_rule_tables()
+    rows = []
+    for (rb, mode), g in groups.items():
+        old = sorted((r for r in old_robust if (float(r["rb"]), r["mode"]) == (rb, mode)), key=lambda r: float(r["kT"]))
+        if not old:
+            continue
+        touch = next((float(r["kT"]) for r in old if int(r["collisions"])), None)
+        stop = next((float(r["kT"]) for r in old if int(r["collisions"]) == int(r["realizations"])), None)
+        at_stop = next((r for r in g if stop is not None and math.isclose(r["kT"], stop)), None)
+        rows.append([f"{rb:g}", mode, _level(touch), _level(stop),
+                     f"{at_stop['fitness'] / g[0]['fitness']:.2f}" if at_stop else "-", _level(noise.stroke_gone(g))])
+    gains = [f"{float(r['rb']):g} {r['mode']} at {float(r['kT']):.3g}: {float(r['trained']) / float(r['quiet']):.2f}"
+             for r in old_trained if float(r["quiet"]) > 0 and noise.verdict(
+                 float(r["seeds_gain"]), float(r["seeds_gain_se"])) == "faster"]
+    return ["What the contact model changes. Under the stop rule (biflag 0.5) a swimmer stopped where two beads"
+            " touched; now they overlap and are pushed apart:", "",
+            _table(["R_b", "mode", "stop rule: beads first touch", "stop rule: every realization stops",
+                    "now: fitness / noise-free there", "now: stroke gone"], rows), "",
+            "Under the stop rule, training under noise paid (best noise-trained / best twin, where a typical run was"
+            " faster): " + "; ".join(gains) + ".", ""]
+
+
+def _time_step_lines(tables: Path) -> list[str]:
+    """Whether the answers at the top levels depend on the time step (noise_time_step.csv of notebook 08)."""
+    path = tables / "noise_time_step.csv"
+    if not path.exists():
+        return []
+    rows = [{k: _float(r, k) if k != "mode" else v for k, v in r.items()} for r in read_csv(path)]
+    out = []
+    for key in sorted({(r["rb"], r["mode"], r["kT"]) for r in rows}):
+        group = sorted((r for r in rows if (r["rb"], r["mode"], r["kT"]) == key), key=lambda r: r["refinement"])
+        out.append([f"{key[0]:g}", key[1], f"{key[2]:.3g}",
+                    *(f"{r['fitness']:.5f} +- {r['fitness_se']:.5f}" for r in group),
+                    "yes" if noise.time_step_agrees(group) else "no"])
+    return ["The time step: the mean fitness with dt, dt/2 and dt/4 over the same window (independent"
+            " realizations):", "", _table(["R_b", "mode", "kT", "dt", "dt/2", "dt/4", "agree within 2 s.e."], out), ""]
+
+
+def _diffusion_lines(tables: Path) -> list[str]:
+    """The phase difference's diffusion coefficient against kT (noise_diffusion.csv of notebook 08)."""
+    path = tables / "noise_diffusion.csv"
+    if not path.exists():
+        return []
+    rows = read_csv(path)
+    return ["The phase difference's diffusion coefficient D (rad^2 per unit time; Var(phi2 - phi3) = 2 D t),"
+            f" from {rows[0]['realizations']} realizations of {int(float(rows[0]['steps']))} steps:", "",
+            _table(["R_b", "mode", "kT", "D"], [[f"{float(r['rb']):g}", r["mode"], f"{float(r['kT']):.3g}",
+                                                f"{float(r['D']):.2e} +- {float(r['D_se']):.1e}"] for r in rows]), ""]
 
 
 def _bracketed(r: dict, key: str, fmt: str) -> str:
@@ -329,36 +392,6 @@ def _stale(table: Path, columns: Sequence[str]) -> str:
     missing = [c for c in columns if c not in header]
     return (f"(`{table.name}` was written by an older notebook: it has no {', '.join(missing)}; run `make paper`)"
             if missing else "")
-
-
-def _synchrony_answer(rows: list[dict]) -> list[str]:
-    """Issue 12's second question in words, per (R_b, mode): where synchrony is lost, if anywhere it can be
-    measured (`noise.sync_lost`), and where the beads touch in every realization (`noise.all_collide`)."""
-    numbers = [{"kT": float(r["kT"]), "realizations": int(r["realizations"]), "collisions": int(r["collisions"]),
-                "locking": _float(r, "locking"), "slips_per_stroke": _float(r, "slips_per_stroke"),
-                "key": (float(r["rb"]), r["mode"])} for r in rows]
-    groups = {key: [r for r in numbers if r["key"] == key] for key in sorted({r["key"] for r in numbers})}
-    lost = {key: noise.sync_lost(group) for key, group in groups.items()}
-    ends = [noise.all_collide(group) for group in groups.values()]
-    u = Units()
-    if all(kT is None for kT in lost.values()):
-        measured = [r for r in numbers if r["kT"] > 0 and r["collisions"] < r["realizations"]]
-        fewest = min(measured, key=lambda r: r["realizations"] - r["collisions"])
-        text = (f"Synchrony: in every (R_b, mode), at every level with a stroke left to measure, the flagella stay"
-                f" locked (locking at least {min(r['locking'] for r in measured):.3f}, at most"
-                f" {max(r['slips_per_stroke'] for r in measured):.3f} slips per stroke, over the realizations"
-                f" without a collision: at least {fewest['realizations'] - fewest['collisions']} of"
-                f" {fewest['realizations']})")
-        touching = [kT for kT in ends if kT is not None]
-        if touching:
-            low, high = min(touching), max(touching)
-            span = (f"{low:.3g} ({u.kelvin(low):.0f} K)" if low == high else
-                    f"{low:.3g} to {high:.3g} ({u.kelvin(low):.0f} to {u.kelvin(high):.0f} K, by R_b and mode)")
-            text += (f"; from kT = {span} the beads touch in every realization instead: noise stops the strokes"
-                     " before it breaks their synchrony")
-        return [text + ".", ""]
-    return ["Synchrony is lost: " + "; ".join(f"R_b = {rb:g} {mode} from kT = {kT:.3g} ({u.kelvin(kT):.0f} K)"
-                                              for (rb, mode), kT in lost.items() if kT is not None) + ".", ""]
 
 
 def _verdict(r: dict, key: str) -> str:
@@ -383,7 +416,7 @@ def _noise_bullet(r: dict) -> str:
     text = (f"- R_b = {float(r['rb']):g} {r['mode']}, kT = {float(r['kT']):.3g}: the best policy trained under noise"
             + (f" is {COMPARED[best]} the best noise-free twin ({float(r['gain']):+.5f} +- {float(r['gain_se']):.5f}"
                if best != "untested" else f" against the best noise-free twin: {float(r['gain']):+.5f} (untested")
-            + f"{_ratio(r)}); their beads touched in {r['trained_collided']} and {r['quiet_collided']} of"
+            + f"{_ratio(r)}); their beads overlapped in {r['trained_overlapped']} and {r['quiet_overlapped']} of"
             f" {r['realizations']} realizations.")
     if typical == "untested":
         return text + f" Only {r['runs']} run: no typical gain."
@@ -423,8 +456,9 @@ def _noise_verdict(trained: list[dict]) -> str:
                       f" {cases(found)}; " for word, found in bests.items() if found and word != typical)
         moved = {key: span([float(r[f"fit_{key}"]) - float(r[f"quiet_fit_{key}"]) for r in rows], "+.2f")
                  for key in ("l_b", "l23_at_l_b")}
-        return (f"{ratio}{odd}their beads touched in {span([int(r['trained_collided']) for r in rows], 'd')} and"
-                f" {span([int(r['quiet_collided']) for r in rows], 'd')} of {rows[0]['realizations']} realizations;"
+        return (f"{ratio}{odd}their beads overlapped in {span([int(r['trained_overlapped']) for r in rows], 'd')}"
+                f" and {span([int(r['quiet_overlapped']) for r in rows], 'd')} of {rows[0]['realizations']}"
+                " realizations;"
                 f" the fitted policy's l_b moved by {moved['l_b']} R_f and its f12 boundary at l12 = l_b by"
                 f" {moved['l23_at_l_b']} R_f")
 

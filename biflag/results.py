@@ -7,19 +7,27 @@ best_genome.json, final_genome.json (best of the last generation) and history.cs
 the size budget of the repository). data/index.csv lists every run, and
 data/MANIFEST.sha256 (`sha256sum -c` format) the checksum of every file: each file is
 checked against it whenever it is loaded, and the index against the run folders, so
-that a changed, cut or deleted file stops the analysis with a line naming it.
+that a changed, cut, deleted or added file, or a symbolic link, stops the analysis with a
+line naming it.
+
+`python -m biflag.results RUNS [DATA]` ships; `python -m biflag.results --manifest DIR
+--force DIR` re-approves a data folder's files as they are (see `--help`).
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS
-from biflag.policies import Policy, compile_genome
+from biflag.policies import Policy, check_mode, compile_genome
 from biflag.rewards import reward_arguments
 from biflag.runfiles import (
     HISTORY_COLUMNS,
@@ -33,15 +41,18 @@ from biflag.runfiles import (
 )
 from biflag.storage import (
     MANIFEST,
+    check_writable_folder,
+    csv_text,
+    describe_os_error,
     genome_from_dict,
     manifest_files,
     read_csv,
     read_csv_columns,
     read_json,
     read_manifest,
+    refuse_link,
     sha256,
     write_atomic,
-    write_csv,
     write_manifest,
 )
 from biflag.trajectory import Trajectory
@@ -58,28 +69,53 @@ class TamperedData(ValueError):
     """A file in data/ is not the one shipped: changed, cut, deleted or added since data/MANIFEST.sha256."""
 
 
-_REPAIR = "restore data/ (git checkout data/), or after a deliberate re-ship run `python -m biflag.results --manifest`"
-_manifests: dict[Path, tuple[tuple[int, int], dict[str, str]]] = {}  # per manifest: (mtime_ns, size), its digests
+_REPAIR = ("restore the data folder (git checkout data/), or after a deliberate change re-approve it with "
+           "`python -m biflag.results --manifest DIR --force DIR`")
+_COPIED = ("spec.json", "config.ini", "metadata.json", "best_genome.json")  # copied as they are
+_manifests: dict[Path, tuple[tuple[int, ...], dict[str, str]]] = {}  # per manifest: its stat stamp, its digests
+
+
+def _tampered(exc: Exception) -> TamperedData:
+    """exc's one line (it names the file) as TamperedData, with how to repair."""
+    return TamperedData(f"{describe_os_error(exc) if isinstance(exc, OSError) else exc}; {_REPAIR}")
 
 
 def _manifest(data: Path) -> dict[str, str]:
-    """data's manifest, read once per process (and again only if the file changes)."""
-    path = (Path(data) / MANIFEST).resolve()
+    """data's manifest, read once per process (and again only if the file changes); TamperedData naming it if
+    it is missing or not a manifest."""
+    path = Path(os.path.abspath(Path(data) / MANIFEST))
     try:
-        stat = path.stat()
+        stat = path.lstat()
     except FileNotFoundError:
         raise TamperedData(f"{path}: missing, so the shipped files cannot be checked; {_REPAIR}") from None
-    stamp = (stat.st_mtime_ns, stat.st_size)
+    stamp = (stat.st_mtime_ns, stat.st_ctime_ns, stat.st_size, stat.st_ino, stat.st_mode)
     if path not in _manifests or _manifests[path][0] != stamp:
-        _manifests[path] = (stamp, read_manifest(path.parent))
+        try:
+            _manifests[path] = (stamp, read_manifest(path.parent))
+        except (OSError, ValueError) as exc:
+            raise _tampered(exc) from None
     return _manifests[path][1]
+
+
+def _name(path: Path, data: Path) -> str:
+    """path's name in data's manifest; TamperedData if path is not under data or a symbolic link is on the way."""
+    path, data = Path(os.path.abspath(path)), Path(os.path.abspath(data))
+    try:
+        parts = path.relative_to(data).parts
+    except ValueError:
+        raise TamperedData(f"{path}: not under {data}, so not shipped in it; {_REPAIR}") from None
+    try:
+        for n in range(1, len(parts) + 1):
+            refuse_link(data.joinpath(*parts[:n]))
+    except ValueError as exc:
+        raise _tampered(exc) from None
+    return "/".join(parts)
 
 
 def checked(path: Path, data: Path = DATA) -> Path:
     """path, a file under data, once its sha256 matches data's manifest (TamperedData naming it otherwise)."""
     path, data = Path(path), Path(data)
-    name = path.resolve().relative_to(data.resolve()).as_posix()
-    expected = _manifest(data).get(name)
+    expected = _manifest(data).get(_name(path, data))
     if expected is None:
         raise TamperedData(f"{path}: not in {data / MANIFEST}; {_REPAIR}")
     if not path.is_file():
@@ -89,14 +125,32 @@ def checked(path: Path, data: Path = DATA) -> Path:
     return path
 
 
+def _shipped(data: Path) -> list[str]:
+    """The names of data's files, once they are exactly those its manifest lists (TamperedData naming the first
+    that is not: a symbolic link, a file or folder missing, or one not shipped). Cheap: no file is read."""
+    data = Path(data)
+    listed = _manifest(data)
+    try:
+        present = {p.relative_to(data).as_posix() for p in manifest_files(data)}
+    except ValueError as exc:
+        raise _tampered(exc) from None
+    if present and not listed:
+        raise TamperedData(f"{data / MANIFEST}: empty, but {data} holds {len(present)} files; {_REPAIR}")
+    missing = sorted(set(listed) - present)
+    if missing:
+        raise TamperedData(f"{data / missing[0]}: shipped, but missing; {_REPAIR}")
+    known = {"/".join(name.split("/")[:n]) for name in listed for n in range(1, name.count("/") + 2)}
+    for name in sorted(present - set(listed)):
+        parts = name.split("/")
+        top = next("/".join(parts[:n]) for n in range(1, len(parts) + 1) if "/".join(parts[:n]) not in known)
+        raise TamperedData(f"{data / top}: not shipped (not in {data / MANIFEST}); {_REPAIR}")
+    return sorted(present)
+
+
 def verify(data: Path = DATA) -> None:
     """Check every file of data against its manifest, and the manifest against the files (TamperedData)."""
-    listed = set(_manifest(data))
-    for path in manifest_files(data):
-        checked(path, data)
-        listed.discard(path.relative_to(data).as_posix())
-    if listed:
-        raise TamperedData(f"{Path(data) / sorted(listed)[0]}: shipped, but missing; {_REPAIR}")
+    for name in _shipped(data):
+        checked(Path(data) / name, data)
 
 
 def index(data: Path = DATA) -> list[dict[str, str]]:
@@ -106,11 +160,7 @@ def index(data: Path = DATA) -> list[dict[str, str]]:
     """
     data = Path(data)
     rows = read_csv(checked(data / "index.csv", data))
-    listed = _manifest(data)
-    missing = sorted(name for name in listed if not (data / name).is_file())
-    if missing:
-        raise TamperedData(f"{data / missing[0]}: shipped, but missing; {_REPAIR}")
-    shipped = {name.split("/")[1] for name in listed if name.startswith("runs/")}
+    shipped = {name.split("/")[1] for name in _shipped(data) if name.startswith("runs/")}
     folders = {f.name for f in (data / "runs").iterdir() if not f.name.startswith(".")} if (
         data / "runs").is_dir() else set()
     if folders - shipped:
@@ -122,33 +172,101 @@ def index(data: Path = DATA) -> list[dict[str, str]]:
     return rows
 
 
-def ship(runs: Path, data: Path = DATA) -> list[dict]:
-    """Copy every finished run under `runs` into data/runs/ and rewrite data/index.csv."""
-    for folder in sorted(Path(runs).glob("rb*_seed*")):
-        if not is_finished(folder):
-            continue
-        target = data / "runs" / folder.name
-        target.mkdir(parents=True, exist_ok=True)
-        for name in ("spec.json", "config.ini", "metadata.json", "best_genome.json"):
-            write_atomic(target / name, (folder / name).read_bytes())
-        last = max((folder / "genomes").glob("gen_*.json"))
-        write_atomic(target / "final_genome.json", last.read_bytes())
-        rows = read_csv(folder / "history.csv")
+def _finished(runs: Path) -> list[Path]:
+    """The finished run folders in runs; ValueError unless runs is a folder holding at least one."""
+    runs = Path(runs)
+    if not runs.is_dir():
+        raise ValueError(f"RUNS {runs}: {'not a folder' if runs.exists() else 'no such folder'}")
+    found = [f for f in sorted(runs.glob("rb*_seed*")) if f.is_dir() and is_finished(f)]
+    if not found:
+        raise ValueError(f"RUNS {runs}: holds no finished run (an rb*_seed* folder whose metadata.json says "
+                         "finished), so there is nothing to ship")
+    return found
+
+
+def _shipment(folder: Path) -> dict[str, bytes]:
+    """What shipping the finished run `folder` writes into its data/runs/ folder, {file name: content};
+    ValueError naming a missing or malformed file."""
+    run_summary(folder)  # its spec, metadata and history make an index row
+    missing = [folder / name for name in _COPIED if not (folder / name).is_file()]
+    genomes = sorted((folder / "genomes").glob("gen_*.json"))
+    if missing or not genomes:
+        raise ValueError(f"{missing[0] if missing else folder / 'genomes'}: missing, so the run cannot be shipped")
+    rows = read_csv(folder / "history.csv")
+    try:
         for row in rows:
             for key in _ROUNDED:
                 row[key] = f"{float(row[key]):.7g}"
-        write_csv(target / "history.csv", rows, HISTORY_COLUMNS)
+        history = csv_text(rows, HISTORY_COLUMNS)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{folder / 'history.csv'}: malformed ({exc!r})") from None
+    return {**{name: (folder / name).read_bytes() for name in _COPIED},
+            "final_genome.json": genomes[-1].read_bytes(), "history.csv": history.encode()}
+
+
+def ship(runs: Path, data: Path = DATA) -> list[dict]:
+    """Copy every finished run under `runs` into data/runs/ and rewrite data/index.csv and data's manifest.
+
+    Everything is checked first (ValueError, nothing written): runs holds a finished run, each with all its
+    files; data is a folder that can be written and either holds no file yet or matches its manifest (`verify`),
+    so that shipping never approves a file changed since the last shipping.
+    """
+    data = Path(data)
+    shipments = {folder.name: _shipment(folder) for folder in _finished(runs)}
+    check_writable_folder(data, "DATA")
+    if os.path.lexists(data / MANIFEST):
+        verify(data)
+    else:
+        try:
+            stray = manifest_files(data)
+        except ValueError as exc:
+            raise _tampered(exc) from None
+        if stray:
+            raise ValueError(f"DATA {data}: holds files but no {MANIFEST} (never shipped, or a shipping cut short, "
+                             f"e.g. {stray[0]}): ship into a new or empty folder")
+    for name, files in shipments.items():
+        for file, content in files.items():
+            write_atomic(data / "runs" / name / file, content)
     shipped = write_index(data)
     write_manifest(data)
     return shipped
 
 
+def _index_rows(data: Path) -> list[dict]:
+    """data/index.csv's rows as data/runs/'s run folders give them: one `run_summary` row per run."""
+    index = [run_summary(f) for f in sorted((Path(data) / "runs").glob("rb*_seed*"))]
+    index.sort(key=lambda r: (r["reward"], r["rb"], r["mode"], r["seed"]))
+    return index
+
+
 def write_index(data: Path = DATA) -> list[dict]:
     """Rewrite data/index.csv from the run folders in data/runs/: one `run_summary` row per run."""
-    index = [run_summary(f) for f in sorted((data / "runs").glob("rb*_seed*"))]
-    index.sort(key=lambda r: (r["reward"], r["rb"], r["mode"], r["seed"]))
-    write_csv(data / "index.csv", index, INDEX_COLUMNS)
+    index = _index_rows(data)
+    write_atomic(Path(data) / "index.csv", csv_text(index, INDEX_COLUMNS))
     return index
+
+
+def approve(data: Path) -> int:
+    """Rewrite data's manifest from its files as they are now, re-approving them all as shipped; the number of
+    files. ValueError, nothing written, unless data is an existing folder without a symbolic link whose
+    index.csv is exactly what its run folders give (a folder with neither is consistent)."""
+    data = Path(data)
+    if not data.is_dir():
+        raise ValueError(f"--manifest {data}: {'not a folder' if data.exists() else 'no such folder'}; "
+                         "a manifest is written only into an existing data folder")
+    files = manifest_files(data)  # refuses a symbolic link
+    table, runs = data / "index.csv", data / "runs"
+    if table.exists() or runs.exists():
+        entries = sorted(f for f in runs.iterdir() if not f.name.startswith(".")) if runs.is_dir() else (
+            [runs] if runs.exists() else [])
+        others = [f for f in entries if not (f.is_dir() and f.match("rb*_seed*"))]
+        if others:
+            raise ValueError(f"{others[0]}: not a run folder, so {data} is not a data folder to approve")
+        if not table.is_file() or table.read_bytes() != csv_text(_index_rows(data), INDEX_COLUMNS).encode():
+            raise ValueError(f"{table}: not what the run folders in {runs} give, so {data} is inconsistent: "
+                             "restore it, or ship the runs again (`python -m biflag.results RUNS DATA`)")
+    write_manifest(data)
+    return len(files)
 
 
 @dataclass(frozen=True)
@@ -204,7 +322,7 @@ class Run:
 
 def available(data: Path = DATA) -> list[tuple[float, str]]:
     """The (R_b, mode) pairs with at least one shipped run (none if data holds neither index nor manifest)."""
-    if not ((Path(data) / "index.csv").exists() or (Path(data) / MANIFEST).exists()):
+    if not (os.path.lexists(Path(data) / "index.csv") or os.path.lexists(Path(data) / MANIFEST)):
         return []
     return sorted({(float(r["rb"]), r["mode"]) for r in index(data)})
 
@@ -228,10 +346,14 @@ def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[
 
 def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
     """All shipped runs of (R_b, mode), by seed, whose RunSpec matches `spec` (default: the paper's, speed
-    without noise; e.g. kT=0.01, or reward="speed-dipole", reward_args={...}); MissingResult if there are none."""
-    if (Path(data) / MANIFEST).exists():
+    without noise; e.g. kT=0.01, or reward="speed-dipole", reward_args={...}); MissingResult if there are none.
+
+    R_b and the mode match the run's spec exactly; a mode other than 'S' or 'N' is a ValueError.
+    """
+    check_mode(mode)
+    if os.path.lexists(Path(data) / MANIFEST):
         index(data)  # the folders are the shipped ones
-    wanted = {"reward": "speed", "kT": 0.0, **spec}
+    wanted = {"rb": rb, "mode": mode, "reward": "speed", "kT": 0.0, **spec}
     if "reward_args" in wanted:  # as RunSpec keeps them: with their defaults
         wanted["reward_args"] = reward_arguments(str(wanted["reward"]), wanted["reward_args"])
     specs = ((run, run.spec) for run in (Run(f) for f in (Path(data) / "runs").glob(f"rb{rb:g}_{mode}_*seed*")))
@@ -256,14 +378,59 @@ def best_run(rb: float, mode: str, data: Path = DATA, **spec: object) -> Run:
     return max(runs(rb, mode, data, **spec), key=lambda r: r.best_record["fitness"])
 
 
-if __name__ == "__main__":  # python -m biflag.results [RUNS [DATA]] ships RUNS into DATA; --manifest [DATA] rewrites it
-    import sys
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        """One line on stderr (no usage), exit status 2."""
+        self.exit(2, f"{self.prog}: error: {' '.join(message.splitlines())}\n")
 
-    if sys.argv[1:2] == ["--manifest"]:
-        target = Path(sys.argv[2]) if len(sys.argv) > 2 else DATA
-        write_manifest(target)
-        print(f"wrote {target / MANIFEST}: {len(read_manifest(target))} files, {len(index(target))} runs")
-    else:
-        target = Path(sys.argv[2]) if len(sys.argv) > 2 else DATA
-        rows = ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs"), target)
-        print(f"shipped {len(rows)} runs into {target}")
+
+def _parser() -> _Parser:
+    parser = _Parser(
+        prog="biflag.results", allow_abbrev=False,
+        usage="python -m biflag.results [-h] RUNS [DATA]\n       python -m biflag.results --manifest DIR --force DIR",
+        description="Ship the finished training runs in RUNS into the data folder DATA (copying their files and "
+                    "rewriting DATA's index.csv and MANIFEST.sha256), or, with --manifest, re-approve a data "
+                    "folder's files as they are now. Nothing is written unless everything checks.")
+    parser.add_argument("runs", nargs="?", metavar="RUNS",
+                        help="a folder of training runs (`biflag sweep --out`); its finished rb*_seed* runs are "
+                             "shipped")
+    parser.add_argument("data", nargs="?", metavar="DATA",
+                        help=f"the data folder to ship into (default: {DATA}); new or empty, or matching its "
+                             "manifest: a changed file is never re-approved by shipping")
+    parser.add_argument("--manifest", metavar="DIR", type=Path,
+                        help="rewrite DIR/MANIFEST.sha256 from DIR's files as they are, approving every one of them "
+                             "as shipped; needs --force with the same folder, DIR must exist, hold no symbolic "
+                             "link, and its index.csv must be what its run folders give")
+    parser.add_argument("--force", metavar="DIR", type=Path,
+                        help="confirms --manifest DIR: the same folder again")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m biflag.results`: exit status 0, or 2 with one line on stderr and nothing written."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.manifest is None and args.force is not None:
+        parser.error("--force only confirms --manifest DIR")
+    if args.manifest is not None and args.runs is not None:
+        parser.error(f"--manifest takes no RUNS or DATA (got {args.runs!r})")
+    if args.manifest is not None and (args.force is None or os.path.abspath(args.force) != os.path.abspath(
+            args.manifest)):
+        parser.error(f"--manifest {args.manifest} re-approves every file in it: confirm with --force {args.manifest}")
+    if args.manifest is None and args.runs is None:
+        parser.error("RUNS is required: python -m biflag.results RUNS [DATA] (or --manifest DIR --force DIR)")
+    try:
+        if args.manifest is not None:
+            count = approve(args.manifest)
+            print(f"wrote {args.manifest / MANIFEST}: {count} files approved")
+        else:
+            target = Path(args.data) if args.data is not None else DATA
+            rows = ship(Path(args.runs), target)
+            print(f"shipped {args.runs} into {target}: {len(rows)} runs in its index")
+    except (OSError, ValueError) as exc:
+        parser.error(describe_os_error(exc) if isinstance(exc, OSError) else str(exc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

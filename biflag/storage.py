@@ -13,6 +13,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -84,14 +85,28 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def refuse_link(path: Path) -> None:
+    """ValueError naming path if it is a symbolic link: a data folder holds none (a link could point anywhere)."""
+    if Path(path).is_symlink():
+        raise ValueError(f"{path}: a symbolic link, not a shipped file or folder")
+
+
 def manifest_files(root: Path) -> list[Path]:
-    """The files a manifest of root covers: all under root but manifests, hidden (temporary) files and the
-    sub-folders that have a manifest of their own (data/noise/, data/rewards/: shipped on their own)."""
+    """The files a manifest of root covers: all under root but its manifest, hidden (temporary) files and the
+    sub-folders that have a manifest of their own (data/noise/, data/rewards/: shipped on their own).
+
+    ValueError naming the first symbolic link met on the way (`refuse_link`).
+    """
     root = Path(root)
-    own = [d for d in root.iterdir() if d.is_dir() and (d / MANIFEST).exists()] if root.is_dir() else []
-    return sorted(p for p in root.rglob("*") if p.is_file() and p.name != MANIFEST
-                  and not any(part.startswith(".") for part in p.relative_to(root).parts)
-                  and not any(d in p.parents for d in own))
+    found = []
+    for folder, dirs, names in os.walk(root):
+        here = Path(folder)
+        for name in sorted(dirs + names):
+            refuse_link(here / name)
+        own = {d for d in dirs if here == root and (here / d / MANIFEST).exists()}
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in own)
+        found += [here / n for n in names if not n.startswith(".") and here / n != root / MANIFEST]
+    return sorted(found)
 
 
 def write_manifest(root: Path) -> None:
@@ -102,14 +117,24 @@ def write_manifest(root: Path) -> None:
 
 
 def read_manifest(root: Path) -> dict[str, str]:
-    """root/MANIFEST.sha256 as {relative path: sha256}; ValueError naming the file if it is not one."""
+    """root/MANIFEST.sha256 as {relative path: sha256}; ValueError naming the file if it is not one
+    (FileNotFoundError if there is none)."""
     path = Path(root) / MANIFEST
+    refuse_link(path)
     if not path.is_file():
+        if path.exists():
+            raise ValueError(f"{path}: not a file")
         raise FileNotFoundError(f"{path}: no such file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file") from None
     digests = {}
-    for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+    for number, line in enumerate(text.splitlines(), 1):
         digest, sep, name = line.partition("  ")
-        if not sep or len(digest) != 64 or not name or name in digests:
+        parts = name.split("/")
+        if (not sep or not re.fullmatch("[0-9a-f]{64}", digest) or name in digests or "\0" in name
+                or any(part in ("", ".", "..") for part in parts)):
             raise ValueError(f"{path}, line {number}: not a sha256sum line")
         digests[name] = digest
     return digests
@@ -130,12 +155,17 @@ def read_json(path: Path) -> Any:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
 
 
-def write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+def csv_text(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """The text of a CSV file of rows under the header columns (ValueError for a row with other keys)."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    write_atomic(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    write_atomic(path, csv_text(rows, columns))
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:

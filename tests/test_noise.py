@@ -65,7 +65,7 @@ def test_robustness_rows_at_zero_and_tiny_noise_agree():
     rows = noise.robustness(SIGN, P, P.initial_positions(), kTs=(0.0, 1e-9), realizations=4)
     quiet, tiny = rows
     assert quiet["realizations"] == 1 and quiet["fitness_se"] == 0.0
-    assert tiny["realizations"] == 4 and tiny["collisions"] == 0
+    assert tiny["realizations"] == 4 and tiny["overlapping"] == 0 and tiny["deepest_overlap"] == 0.0
     # the sign policy's switching amplifies a 1e-9 perturbation to ~1e-3 of the speed (a shifted phase), no more
     assert tiny["fitness"] == pytest.approx(quiet["fitness"], rel=5e-3)
     assert tiny["speed"] == pytest.approx(quiet["speed"], rel=5e-3)
@@ -104,7 +104,7 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
     for side, seed in (("trained", row["seed"]), ("quiet", row["quiet_seed"])):
         assert seed == max(held_out[side], key=held_out[side].get)
         assert row[side] == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)
-        assert row[f"{side}_collided"] == compared[side][seed].collided.sum()
+        assert row[f"{side}_overlapped"] == compared[side][seed].overlapped.sum()
     gains = [compared["trained"][s].fitness.mean() - compared["quiet"][s].fitness.mean() for s in runs]
     assert row["seeds_gain"] == pytest.approx(np.mean(gains), rel=1e-9)
     assert row["seeds_gain_se"] == pytest.approx(np.std(gains, ddof=1) / np.sqrt(len(gains)), rel=1e-9)
@@ -130,15 +130,50 @@ def test_one_value_has_no_standard_error():
     assert noise._mean_se([0.3])[0] == 0.3 and np.isnan(noise._mean_se([0.3])[1])
 
 
-def test_synchrony_is_lost_only_where_there_are_strokes_to_measure():
-    """A level where every realization collided has no stroke: it is no loss of synchrony, but where all collide."""
-    def row(kT, collisions, locking, slips):
-        return {"kT": kT, "realizations": 4, "collisions": collisions, "locking": locking, "slips_per_stroke": slips}
-    holding = [row(0.0, 0, 1.0, 0.0), row(1e-3, 1, 0.98, 0.0), row(1e-2, 4, float("nan"), float("nan"))]
-    assert noise.sync_lost(holding) is None and noise.all_collide(holding) == 1e-2
-    slipping = [*holding[:2], row(3e-3, 2, 0.9, 0.05), row(5e-3, 3, 0.3, 0.0), holding[2]]
-    assert noise.sync_lost(slipping) == 3e-3 and noise.sync_lost(slipping, max_slips=0.1) == 5e-3
-    assert noise.all_collide(holding[:2]) is None
+def _level(kT, fitness, locking=1.0, slips=0.0, slips_se=0.0, frequency=0.03):
+    return {"kT": kT, "realizations": 4, "fitness": fitness, "locking": locking, "slips_per_stroke": slips,
+            "slips_per_stroke_se": slips_se, "frequency": frequency, "frequency_se": 1e-4}
+
+
+def test_the_levels_where_slips_begin_synchrony_is_lost_the_speed_halves_and_the_stroke_is_gone():
+    rows = [_level(0.0, 0.01), _level(1e-3, 0.009, slips=0.001, slips_se=0.001),  # a slip rate within 2 s.e.
+            _level(3e-3, 0.006, 0.9, 0.003, 0.001), _level(5e-3, 0.004, 0.3, 0.2, 0.05),
+            _level(1e-2, 0.002, 0.1, 0.5, 0.1), _level(3e-2, 0.004, frequency=0.0)]
+    assert noise.slips_begin(rows) == 3e-3
+    assert noise.sync_lost(rows) == 5e-3 and noise.sync_lost(rows, max_slips=0.5, min_locking=0.05) is None
+    assert noise.speed_halved(rows) == 5e-3
+    assert noise.stroke_gone(rows) == 1e-2  # below 25 % of the noise-free fitness
+    assert noise.stroke_gone(rows[:5] + [_level(2e-2, 0.004)]) == 1e-2
+    assert noise.stroke_gone(rows[:4]) is None and noise.stroke_gone([rows[0], rows[-1]]) == 3e-2  # no stroke
+    assert noise.sync_lost(rows[:1] + rows[-1:]) is None  # synchrony is not judged where the stroke is gone
+
+
+def test_time_steps_agree_within_two_combined_standard_errors():
+    rows = [{"fitness": 1.0, "fitness_se": 0.03}, {"fitness": 1.08, "fitness_se": 0.03},
+            {"fitness": 0.95, "fitness_se": 0.04}]
+    assert noise.time_step_agrees(rows)  # 0.08 < 2 * 0.042
+    assert not noise.time_step_agrees(rows[:1] + [{"fitness": 1.09, "fitness_se": 0.01}])  # 0.09 > 2 * 0.032
+
+
+def test_time_step_check_refines_over_the_same_window():
+    rows = noise.time_step_check(SIGN, P, 1e-9, realizations=3, refinements=(1, 2))
+    assert [r["refinement"] for r in rows] == [1, 2]
+    assert rows[1]["fitness"] == pytest.approx(rows[0]["fitness"], rel=0.02)  # Euler's error at dt: ~1 %
+
+
+def test_the_phase_difference_diffuses_under_noise_and_not_without():
+    """Without noise every realization is the same stroke: no spread, D = 0 exactly. Under strong noise
+    (kT = 0.1, where the strokes slip) the phase difference wanders: D > 0 by more than 2 s.e. over 8
+    realizations."""
+    quiet, noisy = noise.phase_diffusion(SIGN, P, P.initial_positions(), (0.0, 0.1), realizations=8, steps=20_000)
+    assert quiet["D"] == pytest.approx(0.0, abs=1e-15)
+    assert noisy["D"] > 2 * noisy["D_se"] > 0
+
+
+def test_the_stop_rules_tables_are_shipped_and_checked():
+    robust, trained = noise.stop_rule_tables()
+    assert {r["mode"] for r in robust} == {"S", "N"} and len(trained) == 13
+    assert {"collisions", "fitness"} <= set(robust[0]) and "trained_collided" in trained[0]  # the old columns
 
 
 def test_the_running_mean_averages_exactly_its_window():

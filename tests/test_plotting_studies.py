@@ -41,20 +41,21 @@ def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "windows"))
 
 
-def test_noise_speed_figure_marks_censored_levels_open_and_leaves_out_levels_without_a_stroke(tmp_path):
-    def row(kT, collisions, speed):
-        return {"kT": kT, "realizations": 4, "collisions": collisions, "fitness": 0.01 - kT, "fitness_se": 1e-4,
-                "speed": speed, "speed_se": 1e-4, "frequency": 0.03, "frequency_se": 1e-4}
-    rows = [row(0.0, 0, 0.010), row(1e-3, 0, 0.009), row(3e-3, 2, 0.008), row(1e-2, 4, float("nan"))]
+def test_noise_speed_figure_draws_every_level_and_marks_where_every_realization_overlapped(tmp_path):
+    def row(kT, overlapping, speed):
+        return {"kT": kT, "realizations": 4, "overlapping": overlapping, "overlap_fraction": overlapping / 40,
+                "fitness": 0.01 - kT, "fitness_se": 1e-4, "speed": speed, "speed_se": 1e-4, "frequency": 0.03,
+                "frequency_se": 1e-4}
+    rows = [row(0.0, 0, 0.010), row(1e-3, 0, 0.009), row(3e-3, 2, 0.008), row(1e-2, 4, 0.002)]
     fig = plotting_studies.fig_noise_speed({(5.0, "S"): rows})
-    speed = fig.axes[1]
+    speed, overlaps = fig.axes[1], fig.axes[3]
     assert speed.get_ylabel().startswith("stroke-averaged speed")
-    points = [line for line in speed.lines if line.get_marker() == "o" and line.get_linestyle() == "None"
-              and len(line.get_xdata())]  # the measured points, not the error bars' caps
+    assert np.allclose(speed.lines[0].get_ydata(), [0.9, 0.8, 0.2])  # every noisy level, relative to kT = 0
+    points = [line for line in overlaps.lines if line.get_marker() == "o" and len(line.get_xdata())]
     filled, hollow = ({tuple(line.get_xdata()): line.get_ydata() for line in points if
                        (line.get_markerfacecolor() == "white") == open_} for open_ in (False, True))
-    assert list(filled) == [(1e-3,)] and np.allclose(filled[(1e-3,)], [0.9])
-    assert list(hollow) == [(3e-3,)]  # the all-collided 1e-2 is not drawn
+    assert list(filled) == [(1e-3, 3e-3)] and np.allclose(filled[(1e-3, 3e-3)], [0.0, 0.05])
+    assert list(hollow) == [(1e-2,)]  # every realization overlapped there
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "noise"))
 
 

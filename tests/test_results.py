@@ -107,12 +107,25 @@ def test_rewards_section_averages_each_bounds_window_dipoles(tmp_path):
     assert text.index("| 3 | 1 |") < text.index("| 4 | 2 |") < text.index("| 8 | -2 | 3 |")
 
 
-def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(tmp_path):
-    robust = [{"rb": 5.0, "mode": "S", "kT": kT, "realizations": 32, "fitness": f, "fitness_se": 1e-4,
-               "collisions": c, "locking": 0.99, "slips_per_stroke": 0.0}
-              for kT, f, c in ((0.0, 0.0130, 0), (4.14e-4, 0.0128, 0), (0.01, 0.004, 3))]
+def _robust_row(kT, fitness, overlapping, locking=0.99, slips=0.0, slips_se=0.0):
+    return {"rb": 5.0, "mode": "S", "kT": kT, "realizations": 32, "fitness": fitness, "fitness_se": 1e-4,
+            "frequency": 0.03, "frequency_se": 1e-4, "overlapping": overlapping, "overlap_fraction": overlapping / 320,
+            "deepest_overlap": overlapping / 100, "locking": locking, "slips_per_stroke": slips,
+            "slips_per_stroke_se": slips_se}
+
+
+def test_noise_section_tables_the_levels_the_paired_gain_and_the_fitted_analytic_policies(tmp_path):
+    robust = [_robust_row(0.0, 0.0130, 0), _robust_row(4.14e-4, 0.0128, 0), _robust_row(0.00737, 0.006, 3),
+              _robust_row(0.0131, 0.004, 12, 0.3, 0.05, 0.01), _robust_row(0.0233, 0.003, 32, 0.1, 0.2, 0.05)]
     storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
-    assert "No runs trained under noise" in reproduction.noise_study(tmp_path)
+    text = reproduction.noise_study(tmp_path)
+    assert "being retrained on the generalized mobility" in text
+    # 300 K: 0.0128 / 0.013; slips from 0.0131 (0.05 > 2 * 0.01); lost there (locking 0.3); halves at 0.00737;
+    # gone at 0.0233 (0.003 < 0.25 * 0.013); 0.0131 f_max R_f / k_B = 9488 K
+    assert ("| 5 | S | 0.985 +- 0.008 | 0.0131 (9488 K) | 0.0131 (9488 K) | 0.00737 (5338 K) | 0.0233 (16876 K) |"
+            " 0.00 / 0.32 |") in text
+    # the stop rule's table (data/noise_stop_rule): R_b 5 S touched first at 0.00414, stopped everywhere at 0.0131
+    assert "| 5 | S | 0.00414 (2999 K) | 0.0131 (9488 K) | 0.31 | 0.0233 (16876 K) |" in text
     fits = {f"{prefix}_{key}": value for prefix, values in (("fit", (-2.17, 8.4, 1.13, 0.92, 0.81, 0.97)),
                                                             ("quiet_fit", (-5.11, 8.03, 1.43, 0.95, 0.94, 0.99)))
             for key, value in zip(("l_a", "l_b", "c_a", "agreement_f12", "agreement_f13", "agreement_f23"), values)}
@@ -120,59 +133,32 @@ def test_noise_section_tables_the_paired_gain_and_the_fitted_analytic_policies(t
     trained = [{"rb": 8.0, "mode": "N", "kT": 0.003, "seed": 4, "quiet_seed": 7, "runs": 10, "realizations": 32,
                 "trained": 0.0109, "trained_se": 1.2e-4, "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026,
                 "gain_se": 5.6e-4, "seeds_gain": 0.0019, "seeds_gain_se": 3e-4, "seeds_faster": 7, "seeds_slower": 1,
-                "trained_collided": 1, "quiet_collided": 20, **fits}]
+                "trained_overlapped": 1, "quiet_overlapped": 20, **fits}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
-    text = reproduction.noise_study(tmp_path)  # 0.01 f_max R_f / k_B = 1e-19 J / 1.380649e-23 J/K = 7243 K
-    assert "| 5 | S | 0.985 +- 0.008 | 0.01 (7243 K): 3 of 32 | 0.990 | 0.000 |" in text
+    text = reproduction.noise_study(tmp_path)
     assert ("| 8 | N | 0.003 | 10 | 0.01090 +- 0.00012 (4) | 0.00830 +- 0.00054 (7) | +0.00260 +- 0.00056 | +0.00190"
             " +- 0.00030 | 7 / 1 | 1 / 20 of 32 |") in text
     assert ("| 8 | N | 0.003 | -2.17 (-5.11) | +8.40 (+8.03) | +1.13 (+1.43) | +7.32 (+6.37) | 0.92 (0.95) / 0.81"
             " (0.94) / 0.97 (0.99) |") in text  # -2.17 + 1.13 * 8.4 = 7.322, -5.11 + 1.43 * 8.03 = 6.373
-    assert ("in every (R_b, mode), at every level with a stroke left to measure, the flagella stay locked (locking at"
-            " least 0.990, at most 0.000 slips per stroke, over the realizations without a collision: at least 29 of"
-            " 32).") in text  # no level where all touch: nothing more said
-    assert ("- R_b = 8 N, kT = 0.003: the best policy trained under noise is faster than the best noise-free twin"
-            " (+0.00260 +- 0.00056, 1.31 times its fitness); their beads touched in 1 and 20 of 32 realizations. A"
-            " typical noise-trained run is faster than its twin (+0.00190 +- 0.00030): faster in 7 of its 10 seeds,"
-            " slower in 1 (by more than 2 s.e.).") in text
-    assert ("**Is a policy trained under noise faster under noise than the noise-free one?** Yes at R_b = 8 N at kT"
-            " = 0.003: a typical noise-trained run is faster than its noise-free twin; the best noise-trained"
-            " policy's fitness is 1.31 times the best twin's; their beads touched in 1 and 20 of 32 realizations;"
-            " the fitted policy's l_b moved by +0.37 R_f and its f12 boundary at l12 = l_b by +0.95 R_f.\n") in text
-    robust += [{**robust[2], "kT": 0.04, "collisions": 32, "locking": "", "slips_per_stroke": ""}]
-    storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
-    assert ("; from kT = 0.04 (28972 K) the beads touch in every realization instead: noise stops the strokes"
-            in reproduction.noise_study(tmp_path))
-    robust[2]["locking"] = 0.3
-    storage.write_csv(tmp_path / "noise_robustness.csv", robust, list(robust[0]))
-    assert "Synchrony is lost: R_b = 5 S from kT = 0.01 (7243 K)." in reproduction.noise_study(tmp_path)
+    assert "Yes at R_b = 8 N at kT = 0.003: a typical noise-trained run is faster than its noise-free twin" in text
     one_run = {"runs": 1, "seeds_gain": 0.0026, "seeds_gain_se": float("nan"), "seeds_faster": 1, "seeds_slower": 0}
     trained = [{**trained[0], "kT": 0.01},
                {**trained[0], "seeds_gain": -0.0004, "seeds_gain_se": 0.0003, "gain": 0.0015, "trained": 0.0084,
-                "quiet_collided": 0},
+                "quiet_overlapped": 0},
                {**trained[0], "rb": 5.0, "quiet": -0.001, "gain_se": float("nan"), **one_run},
                {**trained[0], "rb": 5.0, "mode": "S", "seeds_gain": -0.001, "gain": -0.002}]
     storage.write_csv(tmp_path / "noise_training.csv", trained, list(trained[0]))
     text = reproduction.noise_study(tmp_path)
     assert "is faster than the best noise-free twin (+0.00150 +- 0.00056, 1.01 times its fitness)" in text
     assert "A typical noise-trained run is no different (within 2 s.e.) from its twin (-0.00040" in text
-    assert ("Not measurably at R_b = 8 N at kT = 0.003: a typical noise-trained run is no different from its twin"
-            " (within 2 s.e.); the best noise-trained policy's fitness is 1.01 times the best twin's; the best"
-            " noise-trained policy is faster than the best twin (by more than 2 s.e.) at R_b = 8 N at kT = 0.003;"
-            " their beads touched in 1 and 0 of 32 realizations;") in text  # 0.0084 / 0.0083 = 1.012
-    assert ("No at R_b = 5 S at kT = 0.003: a typical noise-trained run is slower than its twin; the best"
-            " noise-trained policy's fitness is 1.31 times the best twin's; their beads touched in 1 and 20 of 32"
-            " realizations;") in text  # its best is slower too: as its group, so not said again
-    assert ("Too few runs to tell at R_b = 5 N at kT = 0.003: their beads touched in 1 and 20 of 32 realizations;"
-            in text)  # and no ratio to a negative fitness
-    assert ("- R_b = 5 N, kT = 0.003: the best policy trained under noise against the best noise-free twin: +0.00260"
-            " (untested); their beads touched in 1 and 20 of 32 realizations. Only 1 run: no typical gain.") in text
+    assert "Not measurably at R_b = 8 N at kT = 0.003" in text and "No at R_b = 5 S at kT = 0.003" in text
+    assert "Too few runs to tell at R_b = 5 N at kT = 0.003" in text
     assert ("| 5 | N | 0.003 | 1 | 0.01090 +- 0.00012 (4) | -0.00100 +- 0.00054 (7) | +0.00260 +- nan | - | 1 / 0 |"
             in text)
     assert reproduction.noise_answers([]) == []
-    old = [{k: v for k, v in trained[1].items() if k != "quiet_seed"}]
+    old = [{k: v for k, v in trained[1].items() if k != "trained_overlapped"}]
     storage.write_csv(tmp_path / "noise_training.csv", old, list(old[0]))
-    assert "has no quiet_seed; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
+    assert "has no trained_overlapped; run `make paper`" in reproduction.noise_study(tmp_path)  # an older notebook's
 
 
 def test_rewards_section_answers_both_questions_in_words(tmp_path):

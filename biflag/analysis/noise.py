@@ -7,9 +7,16 @@
   |<exp(i (phi2 - phi3))>| and the rate of phase slips (the difference moving by a
   whole turn, counted with hysteresis so that jitter about a half turn is no slip).
 * `robustness`: a policy under thermal noise at several kT, over many realizations:
-  fitness, stroke-averaged speed, frequency and synchrony, mean and standard error.
+  fitness, stroke-averaged speed, frequency and synchrony, mean and standard error, and
+  how often and how deep its beads overlapped (`stroke_gone`, `slips_begin`, `sync_lost`,
+  `speed_halved` read the levels off its rows).
+* `phase_diffusion`: the diffusion coefficient of the phase difference, from long realizations.
+* `time_step_check`: the mean fitness at dt, dt/2 and dt/4 (is a level's answer Euler's?).
 * `head_to_head`: several policies in the same realizations (paired), e.g. one trained
   under noise against the noise-free one.
+
+Beads that overlap under noise move with the generalized Rotne-Prager-Yamakawa
+mobility and their arms' springs push them apart (`biflag.model`): nothing stops.
 
 The realizations used here come from `thermal_kicks([EVALUATION, r])`, a stream of
 their own, so that a policy is never evaluated in the noise it was trained in.
@@ -26,7 +33,8 @@ import numpy as np
 
 from biflag import results, rewards
 from biflag.analysis.policy_maps import fit_analytic
-from biflag.model import Collision, population_integrals, simulate
+from biflag.hydro import overlap_depth
+from biflag.model import population_integrals, simulate
 from biflag.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
 from biflag.policies import Policy
 from biflag.results import DATA
@@ -37,14 +45,29 @@ from biflag.trajectory import Trajectory
 EVALUATION = 0xE7A1
 
 #: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced by
-#: quarter decades up to 0.041, where the beads of every learned stroke touch in every
-#: realization (from 0.007 at R_b 6, 8 and 7 S, 0.013 at 5 and 7 N, 0.023 at 4, 0.04 at 3:
-#: their closest approach is a fraction of R_f), and by half decades on to 0.4.
-KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in (*range(9), 10, 12))
+#: quarter decades up to 0.41 (1000 times room temperature), past where every learned stroke is gone
+#: (`stroke_gone`). Whether the answers at a level depend on the time step: `time_step_check`.
+KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in range(13))
+
+#: A stroke is gone where its mean fitness falls below this fraction of the noise-free one.
+GONE = 0.25
 
 #: A phase slip: the (stroke-averaged) phase difference has moved this many turns (below 1, so that a slip from
 #: one locked state to the next, exactly a turn, is not missed for its jitter).
 SLIP_TURNS = 0.75
+
+
+#: The noise study's tables under the old contact model, where a swimmer stopped as its beads touched: written
+#: by biflag 0.5.0 (commit 81c1372, notebook 08's noise_robustness.csv and noise_training.csv) from the
+#: noise-trained runs it shipped, which were then retrained on this model. Kept to show what the contact model
+#: changes (`stop_rule_tables`); its "collisions" and "*_collided" columns count realizations that stopped.
+STOP_RULE = DATA / "noise_stop_rule"
+
+
+def stop_rule_tables(data: Path = STOP_RULE) -> tuple[list[dict], list[dict]]:
+    """(robustness rows, noise-training rows) of the old contact model, each file checked against its manifest."""
+    return tuple(read_csv(results.checked(Path(data) / name, data))
+                 for name in ("noise_robustness.csv", "noise_training.csv"))
 
 
 def evaluation_kicks(realizations: int, steps: int, first: int = 0) -> np.ndarray:
@@ -124,12 +147,13 @@ def robustness(
 ) -> list[dict]:
     """The policy from pos0 under each kT: one row per kT with means and standard errors over realizations.
 
-    fitness: the training fitness over the first 10^4 steps, of every realization (one
-    whose beads touch stops there: `model.Collision`, counted in collisions);
-    speed (x1's mean velocity after the transient), frequency, locking and
-    slips_per_stroke (`synchrony`; the frame's period is the noise-free stroke's) over
-    the realizations that ran all `steps` without a collision (NaN if none did);
-    differences: their phase differences, pooled (for histograms).
+    fitness: the training fitness over the first 10^4 steps; speed (x1's mean velocity
+    after the transient), frequency, locking and slips_per_stroke (`synchrony`; the
+    frame's period is the noise-free stroke's), each over the realizations;
+    overlapping: in how many realizations two beads overlapped at some step;
+    overlap_fraction: the mean fraction of steps that began with an overlap;
+    deepest_overlap: the deepest overlap R_i + R_j - r_ij of any realization (in R_f, 0 if none);
+    differences: the phase differences, pooled (for histograms).
     """
     quiet = simulate(policy, replace(params, kT=0.0), steps, pos0)
     period_steps = max(int(round(1 / synchrony(quiet, 200, transient)["frequency"] / params.dt)), 1)
@@ -140,20 +164,20 @@ def robustness(
         window = population_integrals([policy] * n, noisy, pos0, TRAINING_STEPS, kicks=kicks[:n] if kT else None,
                                       realization=np.arange(n) if kT else None)
         samples = {"speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
-        differences, collisions = [np.zeros(0)], 0
+        differences, depths = [np.zeros(0)], []
         for r in range(n):
-            try:
-                traj = simulate(policy, noisy, steps, pos0, kicks=kicks[r] if kT else None)
-            except Collision:
-                collisions += 1
-                continue
+            traj = simulate(policy, noisy, steps, pos0, kicks=kicks[r] if kT else None)
             s = synchrony(traj, period_steps, transient)
             x = traj.positions[:, 0, 0]
             samples["speed"].append((x[-1] - x[transient]) / ((steps - transient) * params.dt))
             for key in ("frequency", "locking", "slips_per_stroke"):
                 samples[key].append(s[key])
             differences.append(s["difference"])
-        row = {"kT": kT, "realizations": n, "collisions": collisions, "differences": np.concatenate(differences)}
+            depths.append(overlap_depth(traj.positions[:-1], params.radii))
+        row = {"kT": kT, "realizations": n, "overlapping": int(sum(d.max() > 0 for d in depths)),
+               "overlap_fraction": float(np.mean([np.mean(d > 0) for d in depths])),
+               "deepest_overlap": float(max(max(d.max() for d in depths), 0.0)),
+               "differences": np.concatenate(differences)}
         row["fitness"], row["fitness_se"] = _mean_se(list(rewards.fitness("speed", window)))
         for key, values in samples.items():
             row[key], row[f"{key}_se"] = _mean_se(values)
@@ -163,26 +187,102 @@ def robustness(
     return rows
 
 
+def stroke_gone(rows: list[dict]) -> float | None:
+    """The lowest kT at which the stroke is gone: mean fitness below GONE of the noise-free one (rows[0], kT = 0),
+    or no stroke to measure (frequency not positive beyond 2 s.e.); None if it survives every level."""
+    f0 = rows[0]["fitness"]
+    gone = [r["kT"] for r in rows[1:] if r["fitness"] < GONE * f0
+            or not r["frequency"] > 2 * np.nan_to_num(r["frequency_se"])]
+    return min(gone) if gone else None
+
+
+def slips_begin(rows: list[dict]) -> float | None:
+    """The lowest kT at which phase slips appear: a slip rate above zero by more than 2 s.e.; None if never."""
+    slipping = [r["kT"] for r in rows[1:] if r["slips_per_stroke"] > 2 * np.nan_to_num(r["slips_per_stroke_se"])]
+    return min(slipping) if slipping else None
+
+
 def sync_lost(rows: list[dict], max_slips: float = 0.01, min_locking: float = 0.5) -> float | None:
     """The lowest kT at which synchrony is lost (more than max_slips slips per stroke or locking below
-    min_locking) among the levels with realizations that ran without a collision; None if it holds at all of
-    them (`all_collide` says where that ends)."""
-    lost = [r["kT"] for r in rows if r["collisions"] < r["realizations"]
+    min_locking), among the levels where the stroke is not gone; None if it holds at all of them."""
+    gone = stroke_gone(rows)
+    lost = [r["kT"] for r in rows if (gone is None or r["kT"] < gone)
             and not (r["slips_per_stroke"] <= max_slips and r["locking"] >= min_locking)]
     return min(lost) if lost else None
 
 
-def all_collide(rows: list[dict]) -> float | None:
-    """The lowest kT at which the beads touch in every realization (nothing left to measure a stroke on)."""
-    levels = [r["kT"] for r in rows if r["collisions"] == r["realizations"]]
-    return min(levels) if levels else None
+def speed_halved(rows: list[dict]) -> float | None:
+    """The lowest kT at which the mean fitness is below half the noise-free one; None if never."""
+    half = [r["kT"] for r in rows[1:] if r["fitness"] < 0.5 * rows[0]["fitness"]]
+    return min(half) if half else None
+
+
+def phase_diffusion(
+    policy: Policy, params: Params, pos0: np.ndarray, kTs: Sequence[float], realizations: int = 16,
+    steps: int = 100_000, transient: int = TRANSIENT,
+) -> list[dict]:
+    """The diffusion coefficient D of the phase difference phi2 - phi3 at each kT (rad^2 per unit time).
+
+    Var(phi2 - phi3)(t) over realizations grows as 2 D t once the phases wander freely; D is half the slope of
+    a least-squares line through the variance over the second half of the record, where the start's transient
+    no longer counts. Its standard error: from the spread of D over 4 blocks of the realizations.
+    """
+    quiet = simulate(policy, replace(params, kT=0.0), ANALYSIS_STEPS, pos0)
+    period_steps = max(int(round(1 / synchrony(quiet, 200, transient)["frequency"] / params.dt)), 1)
+    kicks = evaluation_kicks(realizations, steps, first=1000)  # realizations of their own, long
+    rows = []
+    for kT in kTs:
+        noisy = replace(params, kT=kT)
+        diffs = []
+        for r in range(realizations):
+            phi2, phi3 = flagellum_phases(simulate(policy, noisy, steps, pos0, kicks=kicks[r]), period_steps,
+                                          transient)
+            diffs.append(phi2 - phi3)
+        diffs = np.array(diffs)
+        t = np.arange(diffs.shape[1]) * params.dt
+        late = slice(diffs.shape[1] // 2, None)
+
+        def coefficient(block: np.ndarray) -> float:
+            return float(np.polyfit(t[late], block.var(axis=0)[late], 1)[0] / 2)
+
+        blocks = [coefficient(b) for b in np.array_split(diffs, 4)]
+        rows.append({"kT": kT, "realizations": realizations, "steps": steps, "D": coefficient(diffs),
+                     "D_se": float(np.std(blocks, ddof=1) / np.sqrt(len(blocks)))})
+    return rows
+
+
+def time_step_check(
+    policy: Policy, params: Params, kT: float, realizations: int = 64, refinements: Sequence[int] = (1, 2, 4),
+) -> list[dict]:
+    """The mean training fitness at kT with the time step dt / n (n in refinements, over the same window T_T).
+
+    Each refinement draws its own realizations (its steps are other random numbers), so the means are
+    independent: they agree where their difference is within 2 combined standard errors.
+    """
+    rows = []
+    for n in refinements:
+        fine = replace(params, kT=kT, dt_over_tau=params.dt_over_tau / n)
+        steps = TRAINING_STEPS * n
+        kicks = np.stack([thermal_kicks([EVALUATION, n, r], steps) for r in range(realizations)])
+        w = population_integrals([policy] * realizations, fine, fine.initial_positions(), steps, kicks=kicks,
+                                 realization=np.arange(realizations))
+        fitness, se = _mean_se(list(rewards.fitness("speed", w)))
+        rows.append({"kT": kT, "refinement": n, "fitness": fitness, "fitness_se": se})
+    return rows
+
+
+def time_step_agrees(rows: list[dict]) -> bool:
+    """Whether every refinement's mean fitness agrees with the coarsest one's within 2 combined s.e."""
+    base = rows[0]
+    return all(abs(r["fitness"] - base["fitness"]) <= 2 * np.hypot(r["fitness_se"], base["fitness_se"])
+               for r in rows[1:])
 
 
 class Contest(NamedTuple):
     """A contender's result in each realization of `head_to_head`."""
 
     fitness: np.ndarray  # the training fitness, shape (realizations,)
-    collided: np.ndarray  # whether its beads touched (it stopped there), shape (realizations,)
+    overlapped: np.ndarray  # whether two of its beads overlapped at some step, shape (realizations,)
 
 
 #: A contender's name in `head_to_head`.
@@ -208,7 +308,8 @@ def head_to_head(
                              realization=realization)
     fit = rewards.fitness("speed", w)
     block = [slice(i * realizations, (i + 1) * realizations) for i in range(len(names))]
-    return {n: Contest(fit[b], w.collided[b] >= 0) for n, b in zip(names, block)}
+    overlapped = w.overlap_steps > 0 if params.kT else np.zeros(len(policies), dtype=bool)
+    return {n: Contest(fit[b], overlapped[b]) for n, b in zip(names, block)}
 
 
 def verdict(gain: float, se: float) -> str:
@@ -222,9 +323,8 @@ def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
-    """The kT > 0 that speed-trained runs of (R_b, mode) in data/ were trained at."""
-    index = Path(data) / "index.csv"
-    rows = read_csv(index) if index.exists() else []
+    """The kT > 0 that speed-trained runs of (R_b, mode) in data/ were trained at (none if data holds no index)."""
+    rows = results.index(data) if (Path(data) / "index.csv").exists() else []
     return sorted({float(r["kT"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode
                    and r.get("reward", "speed") == "speed" and float(r["kT"]) > 0})
 
@@ -249,7 +349,7 @@ def noise_training(
     * seeds_faster, seeds_slower: in how many seeds the noise-trained run is faster
       (slower) than its twin by more than two standard errors (a sign test: with no
       effect, as many either way);
-    * trained_collided, quiet_collided: in how many realizations the beads of each best touched;
+    * trained_overlapped, quiet_overlapped: in how many realizations the beads of each best overlapped;
     * fit_*, quiet_fit_*: the paper's analytic policy fitted to each best along its
       noise-free stroke (`fit_analytic`: l_a, l_b, c_a, the f12 boundary's l23 at
       l12 = l_b, where the stroke meets it, since l_a alone is its intercept at l12 = 0,
@@ -283,7 +383,7 @@ def noise_training(
                 twins_verdicts = [verdict(*paired_difference(fits["trained", s], fits["quiet", s])) for s in trained]
                 row["seeds_faster"], row["seeds_slower"] = map(twins_verdicts.count, ("faster", "slower"))
                 for side in ("trained", "quiet"):
-                    row[f"{side}_collided"] = int(contests[best[side]].collided.sum())
+                    row[f"{side}_overlapped"] = int(contests[best[side]].overlapped.sum())
                 for prefix, side in (("fit", "trained"), ("quiet_fit", "quiet")):
                     fit = fit_analytic(contenders[best[side]], Params(R_b=rb))
                     row |= {f"{prefix}_{key}": getattr(fit, key) for key in (

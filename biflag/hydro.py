@@ -38,7 +38,7 @@ from biflag._jit import jit_inline
 def rpy_coefficients(inv_d: float, a2: float, eta: float) -> tuple[float, float]:
     """(iso, dyad) of the Rotne-Prager block of two beads apart; inv_d = 1/d, a2 = R_i^2 + R_j^2.
 
-    The noise-free time loop uses this regime alone (see README, Decisions), operation for operation as shipped.
+    The noise-free time loop uses this regime alone (see docs/model.md, Decisions), operation for operation as shipped.
     """
     inv_d2 = inv_d * inv_d
     c = inv_d / (8.0 * math.pi * eta)

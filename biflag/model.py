@@ -17,7 +17,7 @@ The mobility (`biflag.hydro`). Without noise it is the paper's Rotne-Prager tens
 thermal noise it is the generalized Rotne-Prager-Yamakawa tensor (`_grpy_pairs`): a
 kick can push beads into each other, and there the tensor stays positive definite
 and the arms' restoring forces push them apart again; each lane counts the steps
-that began with an overlap and the deepest one (README, Decisions: why not both).
+that began with an overlap and the deepest one (docs/model.md, Decisions: why not both).
 """
 
 from __future__ import annotations

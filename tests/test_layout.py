@@ -1,4 +1,4 @@
-"""The README's layout is the map: every module imports only modules listed above it."""
+"""The layout page (docs/layout.md) is the map: every module imports only modules listed above it."""
 
 import ast
 import re
@@ -9,9 +9,9 @@ BASE = {"biflag", "biflag._jit"}  # the package itself (its version) and the num
 
 
 def _layout() -> list[str]:
-    """Module entries of the README's layout block, in order (biflag/analysis/ as one entry)."""
-    readme = (ROOT / "README.md").read_text()
-    block = readme[readme.index("## Layout"):]
+    """Module entries of docs/layout.md's layout block, in order (biflag/analysis/ as one entry)."""
+    page = (ROOT / "docs" / "layout.md").read_text()
+    block = page[page.index("## Layout"):]
     return [m.rstrip("/").replace("/", ".").removesuffix(".py") for m in re.findall(r"^(biflag/\S+)", block, re.M)]
 
 
@@ -41,7 +41,7 @@ def test_every_module_is_in_the_layout_and_imports_only_upwards():
         if module in BASE:
             continue
         own = _entry(module, layout)
-        assert own is not None, f"{module} is missing from the README's layout"
+        assert own is not None, f"{module} is missing from docs/layout.md"
         for imported in _imports(path) - BASE:
             other = _entry(imported, layout)
             assert other is not None and other <= own, f"{module} imports {imported}, listed below it"

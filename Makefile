@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test test-browser paper bench train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,9 +31,16 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv 
 	@mkdir -p $(@D)
 	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING -p explore False $< $@
 
-## make test-browser: the explorers in JupyterLab in headless Chromium (needs Debian's chromium, chromium-driver)
+## make test-browser: the explorers in JupyterLab in headless Chromium (needs Debian's chromium, chromium-driver);
+## it asserts what must always hold (complete pictures, every control moves, every move within 1 s), not speed
 test-browser: $(STAMP)
 	BIFLAG_BROWSER=1 $(BIN)/python -m pytest tests/test_browser.py -s
+
+## make bench-browser: the same probe; its latencies (median, maximum per explorer, the flow viewer's frames per
+## second, against the goal: median < 0.1 s, maximum < 0.2 s) printed and kept in build/bench_browser.json
+bench-browser: $(STAMP)
+	@mkdir -p build
+	BIFLAG_BROWSER=1 BIFLAG_BROWSER_RECORD=build/bench_browser.json $(BIN)/python -m pytest tests/test_browser.py -s -q
 
 ## make lab: JupyterLab on the notebooks, from the project's environment (--allow-root only for root)
 lab: $(STAMP)
@@ -44,9 +51,15 @@ lab: $(STAMP)
 strip: $(STAMP)
 	$(BIN)/nbstripout --extra-keys "metadata.papermill cell.metadata.papermill" $(NOTEBOOKS)
 
-## make bench: compiled kernel vs plain reference, per-generation time
+## make bench: in under a minute, the compiled kernel (with and without noise) vs the plain reference, and one
+## generation's evaluation
 bench: $(STAMP)
-	$(BIN)/biflag bench
+	$(BIN)/python -m biflag.bench
+
+## make bench-training: whole training runs (fast, neat-python's own code, under noise), split per generation into
+## the evaluation and the rest (about 15 minutes)
+bench-training: $(STAMP)
+	$(BIN)/python -m biflag.bench --training
 
 ## make train / make sweep: retrain from scratch (hours for the full sweep)
 train: $(STAMP)

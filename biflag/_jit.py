@@ -21,11 +21,15 @@ from pathlib import Path
 import numba
 
 
-def _cache_dir() -> Path:
+def source_digest() -> str:
+    """A hash of all of biflag's sources: what a cache of computed results is valid for."""
     package = Path(__file__).parent
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(package.rglob("*.py")))).hexdigest()[:16]
+    return hashlib.sha256(b"".join(p.read_bytes() for p in sorted(package.rglob("*.py")))).hexdigest()[:16]
+
+
+def _cache_dir() -> Path:
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "biflag" / "numba" / digest
+    return base / "biflag" / "numba" / source_digest()
 
 
 if not os.environ.get("NUMBA_CACHE_DIR"):

@@ -1,27 +1,40 @@
-"""`biflag bench`: the compiled kernel against the plain reference, timed in one run.
+"""Benchmarks: `make bench` (`biflag bench`, under a minute) and `make bench-training` (whole training runs).
 
-(a) kernel: the population call on one thread, ns per swimmer-step, without and with
-thermal noise (at room temperature; its cost does not depend on kT); (b) reference:
-neat-python's FeedForwardNetwork.activate driving the numpy Euler loop
-(`reference.reference_simulate`), on the same genomes and initial shape. Also the time
-of one generation's evaluation (population 100, 10^4 steps) on all cores, of a
-200 x 200 policy map (what the policy explorer redraws on every slider move), and of
-a whole training run on one thread, trained twice in the same process: the fast path
-and neat-python's own speciation and phenotypes (`training_costs`), split into the
-evaluation and everything else (neat-python's reproduction, speciation, compiling).
+`run_bench`, the kernel: the population call on one thread, ns per swimmer-step, without
+and with thermal noise (at room temperature; its cost does not depend on kT) and their
+ratio (issue 23's goal: at most THERMAL_RATIO_GOAL); neat-python's
+FeedForwardNetwork.activate driving the numpy Euler loop (`reference.reference_simulate`)
+on the same genomes and initial shape; one generation's evaluation (population 100, 10^4
+steps) on all cores; a 200 x 200 policy map (what the policy explorer redraws on every
+slider move).
+
+`training_costs`, whole training runs on one thread (R_b = 5, S): the fast path, neat-python's
+own speciation and phenotypes (`train(fast=False)`, whose files must be the same), and the
+fast path under thermal noise; each split per generation into the evaluation and everything
+else (neat-python's reproduction, speciation, compiling). The evaluation is the time spent in
+`model.population_integrals`, read from a profiled run (cProfile: nothing in training is
+replaced); the whole run's time from an unprofiled one, since the profiler slows the pure
+Python of neat-python several-fold.
 
 The headline networks are the trained ones shipped in data/ with up to 4 hidden
 nodes (at R_b = 5 where available). Beside them, "randomly evolved" networks:
 neat-python evolves the shipped N config for a few dozen generations under random
 fitness, which grows hidden nodes and disables and dangles connections; random
 fitness keeps weights unsaturated, the harder case (saturated tanh is skipped).
+
+`python -m biflag.bench [--training [--generations N]] [--json]` prints either.
 """
 
 from __future__ import annotations
 
+import argparse
+import cProfile
+import json
+import pstats
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -37,8 +50,11 @@ from biflag.policies import compile_genome, sign_policy
 from biflag.reference import evolved_genomes, network_forces, reference_simulate
 from biflag.runfiles import RunSpec, load_config
 
+#: Issue 23's goal for the cost of thermal noise: the noisy step at most this many times the noise-free one.
+THERMAL_RATIO_GOAL = 2.5
 
-def _best_of(fn, repeats: int) -> float:
+
+def _best_of(fn: Callable[[], object], repeats: int) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -69,9 +85,8 @@ def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.
     return out
 
 
-def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int = 3,
-              training_generations: int = 2000) -> dict[str, Any]:
-    """Measure and return the figures (seconds and ns per swimmer-step).
+def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int = 3) -> dict[str, Any]:
+    """Measure and return the kernel's figures (seconds and ns per swimmer-step).
 
     The headline kernel figure is on the trained networks shipped in data/ (the
     typical evolved network: those of R_b = 5, simulated at R_b = 5); the randomly
@@ -120,69 +135,84 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
         "kernel_networks": "trained (data/)" if trained else "randomly evolved",
         "thermal_ns_per_step": thermal_ns,
         "thermal_ratio": thermal_ns / kernel_ns,
+        "thermal_ratio_goal": THERMAL_RATIO_GOAL,
         "random_network_ns_per_step": random_ns,
         "sign_policy_ns_per_step": sign_ns,
         "reference_ns_per_step": reference_ns,
         "ratio": reference_ns / kernel_ns,
         "generation_seconds": generation,
         "generation_threads": threads,
-        **training_costs(training_generations),
         "mean_hidden_nodes_random": float(np.mean([len(g.nodes) - 3 for g in genomes])),
         "policy_map_seconds": map_seconds,
     }
 
 
-def training_costs(generations: int = 2000, seed: int = 11, kT: float = 0.01) -> dict[str, Any]:
-    """One training run (R_b = 5, S, population 100, one thread) trained twice: fast (the default)
-    and through neat-python's own speciation and phenotypes (`train(fast=False)`, the code
-    before biflag 0.5); then, fast, the same run under thermal noise kT ("thermal"). For each:
-    the whole run's seconds, and per generation the compiled evaluation (ms, and ns per
-    swimmer-step) and everything else (ms). Also whether the first two runs' files are the
-    same (they must be)."""
+def _evaluation_seconds(profile: cProfile.Profile) -> float:
+    """The time a profiled call spent inside `population_integrals` (the compiled kernel and its set-up)."""
+    code = population_integrals.__code__
+    key = (code.co_filename, code.co_firstlineno, code.co_name)
+    stats = pstats.Stats(profile).stats  # {(file, line, name): (calls, primitive calls, own, cumulative, callers)}
+    if key not in stats:
+        raise LookupError("the profiled call never called model.population_integrals, so its evaluation is not timed")
+    return stats[key][3]
+
+
+def training_costs(generations: int = RunSpec.generations, seed: int = 11, kT: float = 0.01) -> dict[str, Any]:
+    """One training run (R_b = 5, S, population 100, one thread) trained as "fast" (the default), "stock"
+    (neat-python's own speciation and phenotypes, `train(fast=False)`, the code before biflag 0.5) and
+    "thermal" (fast, under thermal noise kT). For each: the whole run's seconds, and per generation the
+    evaluation (ms, and ns per swimmer-step) and everything else (ms); also whether the fast and stock
+    runs' files are the same (they must be).
+
+    The evaluation is timed in a profiled second run of fast and of thermal, right after the first; stock
+    evaluates the very same populations through the same calls (its files are fast's), so it is given
+    fast's evaluation. On a machine whose load changes between the two runs, the split is off by that much.
+    """
     from biflag import training
 
     spec = RunSpec(rb=5.0, mode="S", seed=seed, generations=generations)
+    thermal = replace(spec, kT=kT)
+    runs = {"fast": (spec, True), "stock": (spec, False), "thermal": (thermal, True)}
+    swimmer_steps = generations * spec.population * spec.steps
     out = Path(tempfile.mkdtemp(prefix="biflag-bench-"))
-    evaluation = [0.0]
-
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return population_integrals(*args, **kwargs)
-        finally:
-            evaluation[0] += time.perf_counter() - t0
-
     figures: dict[str, Any] = {"training_generations": generations, "thermal_kT": kT}
     try:
-        training.train(replace(spec, generations=2), out / "warm-up", threads=1, progress=False)
-        training.population_integrals = timed
-        for name, run, fast in (("fast", spec, True), ("stock", spec, False), ("thermal", replace(spec, kT=kT), True)):
-            evaluation[0] = 0.0
+        for n, run in enumerate((spec, thermal)):  # compile (without and with noise) outside the timings
+            training.train(replace(run, generations=2), out / f"warm-up-{n}", threads=1, progress=False)
+        for name, (run, fast) in runs.items():
             t0 = time.perf_counter()
             training.train(run, out / name, threads=1, progress=False, fast=fast)
-            total = time.perf_counter() - t0
+            figures[f"{name}_run_seconds"] = time.perf_counter() - t0
+            if fast:  # profiled right after, so that both runs see the same load on the machine
+                profile = cProfile.Profile()
+                profile.runcall(training.train, run, out / f"{name}-profiled", threads=1, progress=False)
+                figures[f"{name}_evaluation_seconds"] = _evaluation_seconds(profile)
+        figures["stock_evaluation_seconds"] = figures["fast_evaluation_seconds"]
+        for name in runs:
+            evaluation = figures.pop(f"{name}_evaluation_seconds")
             figures |= {
-                f"{name}_run_seconds": total,
-                f"{name}_evaluation_ms": evaluation[0] / generations * 1e3,
-                f"{name}_evaluation_ns_per_step": evaluation[0] / (generations * spec.population * spec.steps) * 1e9,
-                f"{name}_outside_ms": (total - evaluation[0]) / generations * 1e3,
+                f"{name}_evaluation_ms": evaluation / generations * 1e3,
+                f"{name}_evaluation_ns_per_step": evaluation / swimmer_steps * 1e9,
+                f"{name}_outside_ms": (figures[f"{name}_run_seconds"] - evaluation) / generations * 1e3,
             }
-        same = [(out / n / spec.name / f).read_bytes() for n in ("fast", "stock") for f in ("history.csv",
-                                                                                         "best_genome.json")]
+        same = [(out / n / spec.name / f).read_bytes() for n in ("fast", "stock")
+                for f in ("history.csv", "best_genome.json")]
         figures["fast_equals_stock"] = same[:2] == same[2:]
     finally:
-        training.population_integrals = population_integrals
         shutil.rmtree(out)
     return figures
 
 
 def format_report(r: dict[str, Any]) -> str:
+    """`run_bench`'s figures, one per line."""
+    met = "met" if r["thermal_ratio"] <= r["thermal_ratio_goal"] else "NOT met"
     return "\n".join(
         [
             f"compiled kernel, 1 thread : {r['kernel_ns_per_step']:8.1f} ns per swimmer-step "
             f"({r['kernel_networks']} networks)",
             f"  with thermal noise      : {r['thermal_ns_per_step']:8.1f} ns per swimmer-step "
-            f"({r['thermal_ratio']:.2f} x the noise-free step, same networks, kT = room temperature)",
+            f"(same networks, kT = room temperature)",
+            f"  noisy / noise-free      : {r['thermal_ratio']:8.2f} (goal: at most {r['thermal_ratio_goal']:g}, {met})",
             f"  randomly evolved nets   : {r['random_network_ns_per_step']:8.1f} ns per swimmer-step "
             f"(mean {r['mean_hidden_nodes_random']:.2f} hidden nodes, unsaturated)",
             f"  analytic sign policy    : {r['sign_policy_ns_per_step']:8.1f} ns per swimmer-step",
@@ -190,16 +220,46 @@ def format_report(r: dict[str, Any]) -> str:
             f"ratio reference / kernel  : {r['ratio']:8.0f}",
             f"one generation's evaluation (100 x 10^4 steps, {r['generation_threads']} threads): "
             f"{r['generation_seconds'] * 1e3:.1f} ms",
+            f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
+        ]
+    )
+
+
+def format_training(r: dict[str, Any]) -> str:
+    """`training_costs`' figures, one per line."""
+    return "\n".join(
+        [
             f"a training run (R_b = 5, S, {r['training_generations']} generations, 1 thread): "
             f"{r['fast_run_seconds']:.1f} s (neat-python's own speciation and phenotypes: "
-            f"{r['stock_run_seconds']:.1f} s, "
-            f"{r['stock_run_seconds'] / r['fast_run_seconds']:.2f} x; same run: {r['fast_equals_stock']})",
+            f"{r['stock_run_seconds']:.1f} s, {r['stock_run_seconds'] / r['fast_run_seconds']:.2f} x; "
+            f"same run: {r['fast_equals_stock']})",
             f"  per generation: evaluation {r['fast_evaluation_ms']:.1f} ms "
             f"({r['fast_evaluation_ns_per_step']:.1f} ns per swimmer-step), everything else "
             f"{r['fast_outside_ms']:.1f} ms (neat-python's own: {r['stock_outside_ms']:.1f} ms)",
             f"  the same run under thermal noise (kT = {r['thermal_kT']:g}): {r['thermal_run_seconds']:.1f} s, "
-            f"evaluation "
-            f"{r['thermal_evaluation_ns_per_step']:.1f} ns per swimmer-step",
-            f"a 200 x 200 policy map (the explorer's redraw), largest network: {r['policy_map_seconds'] * 1e3:.1f} ms",
+            f"evaluation {r['thermal_evaluation_ns_per_step']:.1f} ns per swimmer-step, everything else "
+            f"{r['thermal_outside_ms']:.1f} ms per generation",
         ]
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m biflag.bench`: the kernel's figures, or with --training the training runs'."""
+    parser = argparse.ArgumentParser(prog="python -m biflag.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--training", action="store_true", help="time whole training runs instead (minutes)")
+    parser.add_argument("--generations", type=int,
+                        help=f"generations per training run (with --training; default {RunSpec.generations})")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    if args.generations is not None and not args.training:
+        parser.error("--generations needs --training")
+    generations = RunSpec.generations if args.generations is None else args.generations
+    if generations < 2:
+        parser.error("--generations must be at least 2")
+    report = training_costs(generations) if args.training else run_bench()
+    print(json.dumps(report) if args.json else (format_training if args.training else format_report)(report))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -9,8 +9,10 @@ import argparse
 import json
 import logging
 import math
+import shlex
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from biflag.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
@@ -38,7 +40,11 @@ def _policy_from_args(args: argparse.Namespace):
     mode = args.mode or record.get("mode")
     if mode is None:
         raise ValueError(f"{args.genome} does not say its mode: pass --mode S or --mode N")
+    if mode not in ("S", "N"):
+        raise ValueError(f"{args.genome}: mode must be 'S' or 'N', got {mode!r}")
     trained_rb = record.get("rb")
+    if trained_rb is not None and (isinstance(trained_rb, bool) or not isinstance(trained_rb, (int, float))):
+        raise ValueError(f"{args.genome}: rb must be a number (the R_b it was trained at), got {trained_rb!r}")
     if args.rb is None:
         args.rb = 5.0 if trained_rb is None else trained_rb  # the body size the genome was trained for
     elif trained_rb is not None and float(args.rb) != float(trained_rb) and not args.any_rb:
@@ -63,8 +69,6 @@ def _simulate(args: argparse.Namespace) -> None:
         raise ValueError(f"--steps must be at most {MAX_STEPS} (every step is recorded), got {args.steps}")
     policy = _policy_from_args(args)
     params = Params(R_b=5.0 if args.rb is None else args.rb, kT=args.kT)
-    if not (args.jitter >= 0 and math.isfinite(args.jitter)):
-        raise ValueError(f"--jitter must be a finite non-negative number, got {args.jitter}")
     traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
     m = stroke_metrics(traj)
     if args.json:
@@ -110,18 +114,31 @@ def _circular(args: argparse.Namespace) -> None:
     print(f"d_power / d_recov  {result['d_power']:.4g} / {result['d_recov']:.4g}")
 
 
-def _run_fields(args: argparse.Namespace) -> dict:
-    """The RunSpec fields that train and sweep share, from their common options."""
-    reward_args = {}
+def _reward_args(args: argparse.Namespace) -> dict[str, float]:
+    """The reward's parameters from --reward-arg NAME=VALUE (repeatable) and --dipole-max; each at most once."""
+    given: list[tuple[str, str, float]] = []  # (name, as the command line gave it, value)
     for item in args.reward_arg:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--reward-arg {item!r}: write NAME=VALUE")
-        reward_args[key] = float(value)
+        try:
+            given.append((key, f"--reward-arg {item}", float(value)))
+        except ValueError:
+            raise ValueError(f"--reward-arg {item!r}: VALUE must be a number") from None
     if args.dipole_max is not None:
-        reward_args["dipole_max"] = args.dipole_max
+        given.append(("dipole_max", f"--dipole-max {args.dipole_max:g}", args.dipole_max))
+    options: dict[str, str] = {}
+    for key, option, _ in given:
+        if key in options:
+            raise ValueError(f"the reward parameter {key} is given twice ({options[key]}, {option}): give it once")
+        options[key] = option
+    return {key: value for key, _, value in given}
+
+
+def _run_fields(args: argparse.Namespace) -> dict:
+    """The RunSpec fields that train and sweep share, from their common options."""
     return dict(generations=args.generations, population=args.population, steps=args.steps, jitter=args.jitter,
-                reward=args.reward, reward_args=reward_args, kT=args.kT)
+                reward=args.reward, reward_args=_reward_args(args), kT=args.kT)
 
 
 def _check_out(out: str) -> Path:
@@ -136,16 +153,19 @@ def _check_out(out: str) -> Path:
 
 def _train(args: argparse.Namespace) -> None:
     from biflag.runfiles import RunSpec
-    from biflag.training import train
+    from biflag.training import check_resumable, train
 
     spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, **_run_fields(args))
     _check_out(args.out)
+    args.folder = Path(args.out) / spec.name  # for the message of a Ctrl-C (`_continue`)
+    if args.resume:
+        check_resumable(spec, Path(args.out))
     folder = train(spec, Path(args.out), resume=args.resume, threads=args.threads)
     print(folder)
 
 
 def _sweep(args: argparse.Namespace) -> None:
-    from biflag.runfiles import summary_table
+    from biflag.analysis.convergence import summary_table
     from biflag.storage import check_writable_folder
     from biflag.sweep import connect, record_timing, run_sweep, sweep_specs
 
@@ -243,12 +263,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     from biflag.storage import describe_os_error
     from biflag.training import RunError
 
     try:
-        args.run(args)
+        with warnings.catch_warnings():  # a numerical warning (overflow, invalid value) goes into the one line
+            warnings.filterwarnings("error", category=RuntimeWarning, module=r"(biflag|numpy)\b")
+            args.run(args)
+    except RuntimeWarning as exc:
+        return _fail(f"a number out of floating-point range ({exc}): give sensible values")
     except (ValueError, RunError, FloatingPointError, RuntimeError) as exc:
         return _fail(str(exc))
     except ArithmeticError as exc:  # e.g. math.sqrt of an R_b near the float range
@@ -258,9 +283,30 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         return _fail("out of memory: ask for fewer steps or a smaller population")
     except KeyboardInterrupt:
-        return _fail("interrupted; the files written so far are whole (train and sweep resume with the same command)",
-                     130)
+        return _fail(f"interrupted{_continue(args, argv)}", 130)
     return 0
+
+
+def _continue(args: argparse.Namespace, argv: list[str]) -> str:
+    """What to type to go on after a Ctrl-C (train and sweep), as the end of the message."""
+    if args.command == "train":
+        folder = getattr(args, "folder", None)
+        if folder is None or not (folder / "spec.json").exists():
+            return f"; nothing was written: to start the run, type {shlex.join(['biflag', *argv])}"
+        return ("; the files written so far are whole: to continue the run, type "
+                + shlex.join(["biflag", *argv, *([] if args.resume else ["--resume"])]))
+    if args.command == "sweep":  # resumed by the same command, less --record (a resumed sweep's time is no sweep's)
+        kept, drop_next = [], False
+        for item in argv:
+            option = item.split("=", 1)[0]
+            if drop_next:
+                drop_next = False
+            elif len(option) > 4 and "--record".startswith(option):  # --record FILE, --record=FILE, abbreviated
+                drop_next = "=" not in item
+            else:
+                kept.append(item)
+        return f"; the runs' files are whole: to continue the sweep, type {shlex.join(['biflag', *kept])}"
+    return ""
 
 
 def _fail(message: str, status: int = 2) -> int:

@@ -5,20 +5,20 @@ array, and every loop runs over lanes innermost so that LLVM vectorizes it. This
 module alone knows which row holds what. The rows are laid out in the order of
 `BLOCKS`, each block as many rows as it declares:
 
-    X1, Y1, X2, Y2, X3, Y3   bead positions (bead 1 is the body, as in the paper)
-    FAILED                   step at which the lane stopped (velocities or thermal displacements not finite); -1
-    L12, L13, L23            arm lengths: the policy's inputs
-    F12, F13, F23            active arm forces: the policy's outputs
-    ACC                      scratch row of the network's weighted sums
-    POWER, DIPOLE            running sums over the steps of sum_i F_i . v_i and of the force dipole p
-    TAPERED_POWER, _DIPOLE   running sums of the power and of p weighted by the window's taper
-    TAPERED_SHIFT            running sum of the body's x displacement per step, weighted likewise
-    X1_BEFORE                x1 at the start of the step (for TAPERED_SHIFT)
-    OVERLAP_STEPS            under thermal noise: steps that began with two beads overlapping
-    DEEPEST_OVERLAP          under thermal noise: the largest R_i + R_j - r_ij met at a step's start (0: none)
-    KICK + 0..5              thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
-    MOBILITY + 0..20         the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
-    NODES, NODES + 1, ...    the network's nodes, as many rows as the group's largest network
+    X1, Y1, X2, Y2, X3, Y3         bead positions (bead 1 is the body, as in the paper)
+    FAILED                         step at which the lane stopped (velocities or thermal displacements not finite); -1
+    L12, L13, L23                  arm lengths: the policy's inputs
+    F12, F13, F23                  active arm forces: the policy's outputs
+    ACC                            scratch row of the network's weighted sums
+    POWER, DIPOLE                  running sums over the steps of sum_i F_i . v_i and of the force dipole p
+    TAPERED_POWER, TAPERED_DIPOLE  running sums of the power and of p weighted by the window's taper
+    TAPERED_SHIFT                  running sum of the body's x displacement per step, weighted likewise
+    X1_BEFORE                      x1 at the start of the step (for TAPERED_SHIFT)
+    OVERLAP_STEPS                  under thermal noise: steps that began with two beads overlapping
+    DEEPEST_OVERLAP                under thermal noise: the largest R_i + R_j - r_ij met at a step's start (0: none)
+    KICK + 0..5                    thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
+    MOBILITY + 0..20               the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
+    NODES, NODES + 1, ...          the network's nodes, as many rows as the group's largest network
 
 Everything is one array: with several, LLVM would need more run-time aliasing checks
 than it allows and would not vectorize the loop.

@@ -89,8 +89,9 @@ def fitness(traj: Trajectory, steps: int = TRAINING_STEPS, reward: str = "speed"
 
 
 def power(traj: Trajectory, transient: int = TRANSIENT) -> float:
-    """Stroke-averaged power P: the window mean of sum_i v_i . F_i."""
-    return _window_mean(traj, np.einsum("nbd,nbd->n", traj.velocities, traj.forces), stroke_crossings(traj, transient))
+    """Stroke-averaged power P: the window mean of sum_i F_i . v_i (`rewards.step_power`)."""
+    series = rewards.step_power(rewards.by_coordinate(traj.forces), rewards.by_coordinate(traj.velocities))
+    return _window_mean(traj, series, stroke_crossings(traj, transient))
 
 
 def power_ratio(traj: Trajectory, transient: int = TRANSIENT) -> float:
@@ -105,9 +106,8 @@ def efficiency(traj: Trajectory, transient: int = TRANSIENT) -> float:
 
 
 def force_dipole(traj: Trajectory) -> np.ndarray:
-    """Force dipole p(t) = F_1 . (r_1 - (r_2 + r_3)/2) at every step, shape (steps,); positive = pusher."""
-    r = traj.positions[:-1]
-    return np.einsum("nd,nd->n", traj.forces[:, 0], r[:, 0] - (r[:, 1] + r[:, 2]) / 2)
+    """Force dipole p(t) = F_1 . (r_1 - (r_2 + r_3)/2) at every step (`rewards.step_dipole`): (steps,), > 0 pusher."""
+    return rewards.step_dipole(rewards.by_coordinate(traj.forces), rewards.by_coordinate(traj.positions[:-1]))
 
 
 def dipole_mean(traj: Trajectory, transient: int = TRANSIENT) -> float:

@@ -591,7 +591,7 @@ def population_integrals(
     thermal = params.kT > 0
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
-        params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], drift=pos[:, 0, 1] - start[:, 0, 1],
+        params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], lateral=pos[:, 0, 1] - start[:, 0, 1],
         work=power * params.dt, dipole=dipole * params.dt, tapered_work=tapered_power * params.dt,
         tapered_dipole=tapered_dipole * params.dt, tapered_displacement=tapered_shift,
         overlap_steps=overlap_steps.astype(np.int64) if thermal else None,

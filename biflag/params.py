@@ -13,20 +13,59 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+#: The largest thermal step allowed, in units of R_f: one Euler-Maruyama step's thermal
+#: displacement of a flagellum bead, sqrt(2 kT mu_f dt) per coordinate, may be at most 0.3 of
+#: its radius (`Params.max_kT`; at the paper's dt, kT <= 0.865). The mobility and the arm forces
+#: change over about R_f, so a step must stay small against it. The noise study's top level,
+#: kT = 0.737 (1800 x room temperature, a thermal step of 0.28 R_f, where every learned stroke is
+#: gone), is inside the bound, and there `analysis.noise.time_step_check` compares the answers at
+#: dt, dt/2 and dt/4; the next quarter decade, 1.31, is checked by nothing and is outside. A finer
+#: dt (`dt_over_tau`) allows a larger kT.
+MAX_THERMAL_STEP = 0.3
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The values one parameter may take: above `low` (or equal to it, if `closed`) and at most `high`."""
+
+    low: float
+    high: float = math.inf
+    closed: bool = False
+    why: str = ""  # where a limit comes from, for the error message
+
+    def admits(self, value: float) -> bool:
+        return (value >= self.low if self.closed else value > self.low) and value <= self.high
+
+    def __str__(self) -> str:
+        if self.low == 0:
+            low = "be non-negative" if self.closed else "be positive"
+        else:
+            low = f"{'be at least' if self.closed else 'exceed'} {_shown(self.low, up=True)}"
+        high = f" and at most {_shown(self.high, up=False)}" if self.high < math.inf else ""
+        return low + high + (f" ({self.why})" if self.why else "")
+
+
+def _shown(x: float, up: bool) -> str:
+    """x to 4 significant digits, rounded towards the allowed side (up for a lower limit), so that it is allowed."""
+    scale = 10.0 ** (math.floor(math.log10(abs(x))) - 3)
+    return f"{(math.ceil if up else math.floor)(x / scale) * scale:.4g}"
+
 
 @dataclass(frozen=True)
 class Params:
     """Primary parameters of the three-bead biflagellate swimmer.
 
     Attributes:
-        R_b: body bead radius (the paper uses 3..8; any R_b > R_f is accepted).
+        R_b: body bead radius (the paper uses 3..8; any R_b above 8/3 R_f is accepted: below it the
+            body-flagellum arm's range [l_bf_min, l_bf_max] is empty).
         R_f: flagellum bead radius.
         eta: fluid viscosity.
         f_max: bound on every active arm force, |f^a| <= f_max.
         k: spring constant of the restoring forces.
         dt_over_tau: Euler time step in units of tau.
         kT: thermal energy in units of f_max R_f (0: no thermal noise, the paper's model;
-            room temperature is about 4.1e-4 with the paper's units, see `Units.kT`).
+            room temperature is about 4.1e-4 with the paper's units, see `Units.kT`;
+            at most `max_kT`).
     """
 
     R_b: float = 5.0
@@ -42,11 +81,18 @@ class Params:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise ValueError(f"parameter {f.name} must be a finite number, got {value!r}")
-            if value < 0 or (value == 0 and f.name != "kT"):
-                raise ValueError(f"parameter {f.name} must be {'non-negative' if f.name == 'kT' else 'positive'}, "
-                                 f"got {value!r}")
-        if self.R_b <= self.R_f:
-            raise ValueError(f"body radius R_b={self.R_b} must exceed flagellum radius R_f={self.R_f}")
+        for name in ("R_f", "eta", "f_max", "k", "dt_over_tau"):  # first those the others' bounds depend on
+            self._check(name, Bound(0.0))
+        self._check("R_b", Bound(8 / 3 * self.R_f, why="8/3 R_f: below it the body-flagellum arm's range "
+                                                        "[R_b + 3 R_f, 5/2 R_b - R_f] is empty"))
+        self._check("kT", Bound(0.0, self.max_kT, closed=True,
+                                why=f"where one step's thermal displacement of a flagellum bead, sqrt(2 kT mu_f dt), "
+                                    f"reaches {MAX_THERMAL_STEP:g} R_f; a smaller dt_over_tau allows more"))
+
+    def _check(self, name: str, bound: Bound) -> None:
+        """ValueError naming the field, its value and its allowed range unless the bound admits it."""
+        if not bound.admits(getattr(self, name)):
+            raise ValueError(f"parameter {name} must {bound}, got {getattr(self, name)!r}")
 
     # -- time --------------------------------------------------------------
     @property
@@ -62,6 +108,25 @@ class Params:
     def thermal_energy(self) -> float:
         """kT in simulation units of energy."""
         return self.kT * self.f_max * self.R_f
+
+    @property
+    def mu_f(self) -> float:
+        """Stokes mobility of a lone flagellum bead, 1/(6 pi eta R_f)."""
+        return 1 / (6 * math.pi * self.eta * self.R_f)
+
+    @property
+    def thermal_step(self) -> float:
+        """Std of one step's thermal displacement of a lone flagellum bead per coordinate, sqrt(2 kT mu_f dt)."""
+        return math.sqrt(2 * self.thermal_energy * self.mu_f * self.dt)
+
+    @property
+    def max_kT(self) -> float:
+        """The largest kT allowed: the one whose `thermal_step` is MAX_THERMAL_STEP R_f at this dt.
+
+        With tau = 12 pi eta R_f^2 / f_max, sqrt(2 kT f_max R_f mu_f dt) = 2 R_f sqrt(kT dt_over_tau),
+        so the bound is MAX_THERMAL_STEP^2 / (4 dt_over_tau) (no product that could leave the float range).
+        """
+        return MAX_THERMAL_STEP**2 / (4 * self.dt_over_tau)
 
     @property
     def v0(self) -> float:
@@ -140,6 +205,13 @@ ANALYSIS_STEPS = TRANSIENT + TRAINING_STEPS
 #: breaks the mirror symmetry of the initial shape (so the N swimmer must learn to
 #: synchronise) without moving the initial shape out of the arms' free range.
 DEFAULT_JITTER = 0.1
+
+#: The largest jitter a training run takes, in units of R_f. The flagella start 2 R_f apart
+#: (surface to surface), and their distance moves by sqrt(2) times the jitter (std): at 0.25 R_f
+#: an overlapping start is a 5.7-sigma draw, never met in a run's thousands of generations; at
+#: 0.5 R_f it is a 2.8-sigma one, met within a few hundred, and the run would fail there again
+#: on every resume.
+MAX_JITTER = 0.25
 
 
 def thermal_kicks(entropy: list[int], steps: int) -> np.ndarray:

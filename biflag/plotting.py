@@ -2,10 +2,14 @@
 
 Every function returns a Figure; `save` writes it as PNG and PDF named after the
 paper's figure. Colours: S swimmers orange, N swimmers blue, circular stroke black.
+The PNG does not depend on the data's last bits, which another CPU may compute
+differently: autoscaled limits are fixed at rounded values (`fix_limits`), and what
+magnifies the last bits (streamplot, self-retracing paths) is drawn `quantized`.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -14,6 +18,7 @@ import neat
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch
+from matplotlib.streamplot import StreamplotSet
 
 from biflag.analysis.gaits import Gait
 from biflag.params import Params
@@ -28,17 +33,64 @@ FORCE_LABELS = ("$f^a_{12}$", "$f^a_{13}$", "$f^a_{23}$")
 _NO_STAMPS = {"png": {"Software": None}, "pdf": {"Creator": None, "Producer": None, "CreationDate": None}}
 
 
-def save(fig: Figure, folder: Path, name: str) -> list[Path]:
-    """Write fig as folder/name.png and folder/name.pdf; return the paths.
+def save(fig: Figure, folder: Path, name: str, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
+    """Write fig as folder/name.png and folder/name.pdf (or the given formats); return the paths.
 
     Without time stamps and version tags, so an unchanged figure is written byte for byte again.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = [folder / f"{name}.{ext}" for ext in ("png", "pdf")]
+    paths = [folder / f"{name}.{ext}" for ext in formats]
     for path in paths:
         fig.savefig(path, dpi=150, bbox_inches="tight", metadata=_NO_STAMPS[path.suffix[1:]])
     return paths
+
+
+def rounded(lo: float, hi: float) -> tuple[float, float]:
+    """lo and hi rounded to the nearest thousandth of the decade of hi - lo (a limit 0.40537 of a span 0.33: 0.4054).
+
+    Values that differ in their last bits round to the same float, unless one lies within 1e-12 of halfway
+    between two roundings.
+    """
+    digits = 3 - math.floor(math.log10(abs(hi - lo)))
+    return round(float(lo), digits), round(float(hi), digits)
+
+
+def fix_limits(fig: Figure) -> None:
+    """Set every autoscaled axis of fig to its limits `rounded` (a log axis's: to 3 significant digits).
+
+    Autoscaled limits come from the data. An axis box's edge is drawn at the data's limit, and where the layout
+    puts it on a pixel boundary, the limit's last bits chose the pixel (another CPU moved a box's top edge by a
+    row). Call it once every artist is drawn, before the layout.
+    """
+    for ax in fig.axes:
+        for name in ("x", "y", "z") if hasattr(ax, "get_zlim") else ("x", "y"):
+            if not getattr(ax, f"get_autoscale{name}_on")():
+                continue  # set by hand, or a shared axis already fixed
+            lo, hi = getattr(ax, f"get_{name}lim")()
+            if getattr(ax, f"get_{name}scale")() == "log":
+                limits = float(f"{lo:.3g}"), float(f"{hi:.3g}")
+            else:
+                limits = rounded(lo, hi)
+            getattr(ax, f"set_{name}lim")(*limits)
+
+
+def quantized(a: np.ndarray) -> np.ndarray:
+    """a with each mantissa rounded to 12 bits (3.6 digits), the same on any CPU: rint is the only rounding.
+
+    For drawings that magnify the data's last bits to a pixel's shade: streamplot's adaptive steps, and a path
+    that retraces itself (the l12 = l13 projection of an S stroke), whose joins turn on a cross product of ~0.
+    """
+    mantissa, exponent = np.frexp(a)
+    return np.ldexp(np.round(mantissa * 2.0**12) / 2.0**12, exponent)
+
+
+def streamlines(ax, grid: np.ndarray, flow: np.ndarray, **style) -> StreamplotSet:
+    """ax.streamplot of flow (n, n, 2) on an evenly spaced grid (n, n, 2; `analysis.flows.body_grid`), drawn from
+    the grid's ends `rounded` and the flow `quantized`."""
+    x, y = (np.linspace(*rounded(ends[0], ends[-1]), len(ends)) for ends in (grid[0, :, 0], grid[:, 0, 1]))
+    u = quantized(flow)
+    return ax.streamplot(x, y, u[..., 0], u[..., 1], **style)
 
 
 def _first_periods(g: Gait, n: int) -> slice:
@@ -71,6 +123,7 @@ def fig_model_sketch(params: Params) -> Figure:
     ax.set_xlabel("$x / R_f$")
     ax.set_ylabel("$y / R_f$")
     ax.set_title(f"three-bead biflagellate model, $R_b = {params.R_b:g} R_f$")
+    fix_limits(fig)
     return fig
 
 
@@ -91,6 +144,7 @@ def fig_training_curves(curves: Mapping[tuple[float, str], Sequence[np.ndarray]]
         ax.set_title(f"$R_b = {rb:g} R_f$, {mode}")
         ax.set_xlabel("generation")
     axes[0, 0].set_ylabel("best fitness $(x_1(T_T) - x_1^0)/T_T$")
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -169,6 +223,7 @@ def fig_performance(rows: Sequence[Mapping[str, float]], circular: Mapping[float
     axes[0, 1].legend()
     for ax in axes[1]:
         ax.set_xlabel("$R_b / R_f$")
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -192,12 +247,14 @@ def fig_trajectories(traj: Trajectory, n_periods: int = 3) -> Figure:
     b.set_xlabel("time")
     b.set_ylabel("flagella / $R_f$")
     b.legend(ncol=2, fontsize=8)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
 
 def _orbit(ax, xyz: np.ndarray, labels: Sequence[str]) -> None:
-    """A closed 3D curve (blue) with its three 2D projections on the box walls."""
+    """A closed 3D curve (blue) with its three 2D projections on the box walls (drawn `quantized`)."""
+    xyz = quantized(xyz)
     ax.plot(*xyz.T, color="tab:blue")
     lo = xyz.min(axis=0)
     for k, colour in zip(range(3), ("tab:red", "tab:orange", "tab:green")):
@@ -226,6 +283,7 @@ def fig_arm_lengths(trajs: Mapping[str, Trajectory]) -> Figure:
         ax3 = fig.add_subplot(1, 1 + len(gaits), k + 2, projection="3d")
         _orbit(ax3, g.arm_orbit, ARM_LABELS)
         ax3.set_title(mode)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -248,6 +306,7 @@ def fig_active_forces(trajs: Mapping[str, Trajectory]) -> Figure:
         ax3 = fig.add_subplot(1, 1 + len(gaits), k + 2, projection="3d")
         _orbit(ax3, g.force_orbit / trajs[mode].params.f_max, FORCE_LABELS)
         ax3.set_title(mode)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -272,11 +331,10 @@ def fig_flows(
     fig = plt.figure(figsize=(12, 7.5))
     sub = fig.subfigures(1, 2, width_ratios=[3, 1.3])
     axes = sub[0].subplots(2, 3, sharex=True, sharey=True)
-    x, y = grid[0, :, 0], grid[:, 0, 1]
     for k, (ax, snap) in enumerate(zip(axes.flat, snapshots)):
         speed = np.linalg.norm(snap.flow, axis=-1)
-        ax.streamplot(x, y, snap.flow[..., 0], snap.flow[..., 1], color=np.log10(speed + 1e-12), cmap="viridis",
-                      density=0.9, linewidth=0.6, arrowsize=0.6)
+        streamlines(ax, grid, snap.flow, color=np.log10(speed + 1e-12), cmap="viridis", density=0.9, linewidth=0.6,
+                    arrowsize=0.6)
         _beads(ax, snap.positions, radii, snap.forces)
         ax.set_title(f"$t_{k + 1} = {k + 1}T/6$", fontsize=9)
         ax.set_aspect("equal")
@@ -285,9 +343,7 @@ def fig_flows(
     for ax in axes[:, 0]:
         ax.set_ylabel("$y / R_f$")
     right = sub[1].subplots(2, 1)
-    gx, gy = averaged_grid[0, :, 0], averaged_grid[:, 0, 1]
-    right[0].streamplot(gx, gy, averaged[..., 0], averaged[..., 1], color="k", density=0.9, linewidth=0.6,
-                        arrowsize=0.6)
+    streamlines(right[0], averaged_grid, averaged, color="k", density=0.9, linewidth=0.6, arrowsize=0.6)
     _beads(right[0], np.zeros((1, 2)), radii[:1])
     right[0].set_aspect("equal")
     right[0].set_title("stroke-averaged flow")
@@ -300,6 +356,7 @@ def fig_flows(
     right[1].set_xlabel("time in the stroke")
     right[1].set_ylabel("force dipole $p(t)$")
     right[1].legend(fontsize=8)
+    fix_limits(fig)
     return fig
 
 
@@ -333,6 +390,7 @@ def fig_circular(comparisons: Mapping[float, Mapping], shown: float) -> Figure:
     c.set_xlabel("$R_b / R_f$")
     c.set_ylabel("distance / $R_f$")
     c.legend(fontsize=7)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -357,5 +415,6 @@ def fig_policy(maps: Mapping[tuple[float, str], object], orbits: Mapping[tuple[f
             ax.set_title(f"{FORCE_LABELS[k]}, $R_b = {key[0]:g} R_f$, {key[1]}", fontsize=9)
             ax.set_xlabel("$l_{12} = l_{13}$")
             ax.set_ylabel("$l_{23}$")
+    fix_limits(fig)
     fig.colorbar(mesh, ax=axes, shrink=0.6, label="$f^a / f_{max}$ (red: extension)")
     return fig

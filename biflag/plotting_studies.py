@@ -9,10 +9,11 @@ from collections.abc import Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from biflag.params import ROOM_KT
-from biflag.plotting import MODE_COLOURS
+from biflag.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
 
 Rows = Sequence[Mapping[str, float]]
 
@@ -68,6 +69,7 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
     axes[3, -1].annotate("open: overlapping in every realization", (0.02, 0.7), xycoords="axes fraction",
                          fontsize=7, color="0.4")
     axes[0, -1].legend(fontsize=8)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -101,6 +103,7 @@ def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Se
     c.set_ylabel("probability density")
     c.set_title(f"$R_b = {rb:g}$")
     c.legend(fontsize=7)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -139,6 +142,7 @@ def fig_noise_training(comparisons: Rows) -> Figure:
                                       "fitted slope $c_a$")):
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -176,6 +180,7 @@ def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
         axes[0].annotate(text, (0.02, 100 * level), xycoords=("axes fraction", "data"), fontsize=7, color="tab:red",
                          va="bottom")
     axes[0].legend(fontsize=7, loc="center right")
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -198,7 +203,7 @@ def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: 
         ("stroke_mean", "tab:red", ":", "strokes' $\\bar p$")) if series[key] is not None]
     for value, colour, style, label in levels:
         a.axhline(value, color=colour, ls=style, lw=1.2, label=f"{label}: {value:+.2f}")
-    a.set_ylim(min(v for v, *_ in levels) - 4, max(v for v, *_ in levels) + 4)
+    a.set_ylim(*rounded(min(v for v, *_ in levels) - 4, max(v for v, *_ in levels) + 4))
     a.set_title(f"p(t) itself spans {p.min():+.0f} to {p.max():+.0f}", fontsize=9)
     a.set_xlabel("time in the training window")
     a.set_ylabel("mean force dipole so far")
@@ -223,6 +228,7 @@ def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: 
     c.set_xlabel("strokes' efficiency (%)")
     c.set_ylabel("window efficiency (%)")
     c.legend(fontsize=7)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -240,6 +246,7 @@ def fig_orbits(gaits: Mapping[str, object]) -> Figure:
     a.set_title("arm orbit (one period)")
     b.set_title("force orbit")
     a.legend(fontsize=8)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -254,7 +261,7 @@ def fig_dipole_front(fronts: Mapping[float, Rows], pushers: Mapping[float, Mappi
                 label="networks, trained with $\\bar p \\leq X$")
         for r in ok:
             ax.annotate(f"X={r['dipole_max']:g}", (r["dipole_mean"], r["speed"]), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
+                        textcoords="offset points", in_layout=False)  # placed by the data: not by the layout
         an = [r for r in rows if r.get("analytic_speed") is not None]
         ax.plot([r["analytic_dipole_mean"] for r in an], [r["analytic_speed"] for r in an], "s:", color="k",
                 mfc="none", label="analytic policy, CMA-ES, same bound")
@@ -269,6 +276,7 @@ def fig_dipole_front(fronts: Mapping[float, Rows], pushers: Mapping[float, Mappi
         ax.set_ylabel("speed $v$")
         ax.set_title(f"$R_b = {rb:g}$, S")
     axes[0, 0].legend(fontsize=7)
+    fix_limits(fig)
     fig.tight_layout()
     return fig
 
@@ -277,15 +285,16 @@ def fig_averaged_flows(flows: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndar
     """Stroke-averaged flow (fig. 5b style) of each labelled stroke: (grid (n, n, 2), flow (n, n, 2), radii)."""
     fig, axes = plt.subplots(1, len(flows), figsize=(5 * len(flows), 4.6), squeeze=False)
     for ax, (label, (grid, u, radii)) in zip(axes[0], flows.items()):
-        speed = np.linalg.norm(u, axis=-1)
-        mesh = ax.pcolormesh(grid[0, :, 0], grid[:, 0, 1], np.log10(speed + 1e-12), cmap="Greys", shading="auto")
-        ax.streamplot(grid[0, :, 0], grid[:, 0, 1], u[..., 0], u[..., 1], color="tab:blue", density=1.1,
-                      linewidth=0.6)
+        log_speed = np.log10(np.linalg.norm(u, axis=-1) + 1e-12)
+        mesh = ax.pcolormesh(grid[0, :, 0], grid[:, 0, 1], log_speed, cmap="Greys", shading="auto",
+                             norm=Normalize(*rounded(log_speed.min(), log_speed.max())))  # the colour bar's range
+        streamlines(ax, grid, u, color="tab:blue", density=1.1, linewidth=0.6)
         ax.add_patch(plt.Circle((0, 0), radii[0], fc="gold", ec="k", zorder=3))
         ax.set_aspect("equal")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("$x - x_1$")
         fig.colorbar(mesh, ax=ax, shrink=0.7, label="log$_{10}$ |u|")
     axes[0, 0].set_ylabel("$y - y_1$")
+    fix_limits(fig)
     fig.tight_layout()
     return fig

@@ -69,7 +69,8 @@ class Policy:
 
 
 def check_mode(mode: str) -> str:
-    if mode not in OUTPUTS:
+    """mode itself if it is one of OUTPUTS' (S or N); ValueError naming it otherwise (a list, say)."""
+    if not isinstance(mode, str) or mode not in OUTPUTS:
         raise ValueError(f"unknown mode {mode!r}: use 'S' (symmetric) or 'N' (non-symmetric)")
     return mode
 

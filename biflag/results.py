@@ -28,13 +28,12 @@ import numpy as np
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS
 from biflag.policies import Policy, check_mode, compile_genome
+from biflag.protocol import generation_kicks, generation_start
 from biflag.rewards import reward_arguments
 from biflag.runfiles import (
     HISTORY_COLUMNS,
     INDEX_COLUMNS,
     RunSpec,
-    generation_kicks,
-    generation_start,
     is_finished,
     load_config,
     run_summary,
@@ -320,11 +319,16 @@ class Run:
         return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions(), kicks=self.kicks(steps))
 
 
-def available(data: Path = DATA) -> list[tuple[float, str]]:
-    """The (R_b, mode) pairs with at least one shipped run (none if data holds neither index nor manifest)."""
+def study_index(data: Path) -> list[dict[str, str]]:
+    """`index` of a study's folder, or no rows if it holds neither index nor manifest (nothing shipped yet)."""
     if not (os.path.lexists(Path(data) / "index.csv") or os.path.lexists(Path(data) / MANIFEST)):
         return []
-    return sorted({(float(r["rb"]), r["mode"]) for r in index(data)})
+    return index(data)
+
+
+def available(data: Path = DATA) -> list[tuple[float, str]]:
+    """The (R_b, mode) pairs with at least one shipped run (none if data holds neither index nor manifest)."""
+    return sorted({(float(r["rb"]), r["mode"]) for r in study_index(data)})
 
 
 def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[float, str]]:

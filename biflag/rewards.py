@@ -21,8 +21,9 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,9 +38,9 @@ class Integrals:
     params: Params
     steps: int
     displacement: np.ndarray  # x1(T_T) - x1(0)
-    drift: np.ndarray  # y1(T_T) - y1(0)
-    work: np.ndarray  # integral of sum_i F_i . v_i dt (v = M F), the energy dissipated in the fluid
-    dipole: np.ndarray  # integral of p(t) dt, p = F_1 . (r_1 - (r_2 + r_3)/2) (positive: pusher)
+    lateral: np.ndarray  # y1(T_T) - y1(0): the body's displacement across the x axis
+    work: np.ndarray  # integral of the power (`step_power`, v = M F) dt, the energy dissipated in the fluid
+    dipole: np.ndarray  # integral of p(t) dt, p the force dipole (`step_dipole`; positive: pusher)
     tapered_work: np.ndarray  # integral of taper(t) sum_i F_i . v_i dt (`taper`: the window's ends weigh little)
     tapered_dipole: np.ndarray  # integral of taper(t) p(t) dt
     tapered_displacement: np.ndarray  # sum over the steps of taper(t) (x1(t + dt) - x1(t))
@@ -82,14 +83,39 @@ class Integrals:
     @classmethod
     def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
         """The same integrals from a recorded trajectory's first `steps` steps (one swimmer)."""
-        r, F, v = traj.positions, traj.forces[:steps], traj.velocities[:steps]
-        power = np.einsum("nbd,nbd->n", F, v)
-        dipole = np.einsum("nd,nd->n", F[:, 0], r[:steps, 0] - (r[:steps, 1] + r[:steps, 2]) / 2)
-        dt = traj.params.dt
-        w = taper(steps)
-        return cls(traj.params, steps, np.array([r[steps, 0, 0] - r[0, 0, 0]]), np.array([r[steps, 0, 1] - r[0, 0, 1]]),
-                   np.array([power.sum() * dt]), np.array([dipole.sum() * dt]), np.array([(w * power).sum() * dt]),
-                   np.array([(w * dipole).sum() * dt]), np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]))
+        r = traj.positions
+        F, v, start = (by_coordinate(a[:steps]) for a in (traj.forces, traj.velocities, r))
+        power, dipole = step_power(F, v), step_dipole(F, start)
+        dt, w = traj.params.dt, taper(steps)
+        return cls(
+            traj.params, steps, displacement=np.array([r[steps, 0, 0] - r[0, 0, 0]]),
+            lateral=np.array([r[steps, 0, 1] - r[0, 0, 1]]), work=np.array([power.sum() * dt]),
+            dipole=np.array([dipole.sum() * dt]), tapered_work=np.array([(w * power).sum() * dt]),
+            tapered_dipole=np.array([(w * dipole).sum() * dt]),
+            tapered_displacement=np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]),
+        )
+
+
+def by_coordinate(a: np.ndarray) -> np.ndarray:
+    """Per-step bead vectors (n, 3, 2) as the six rows (6, n) x1, y1, x2, y2, x3, y3 of `step_power`."""
+    return a.reshape(len(a), 6).T
+
+
+def step_power(F: Sequence, v: Sequence) -> Any:
+    """sum_i F_i . v_i, the rate of work on the fluid, of bead forces F and velocities v (x1, y1, ..., y3 order).
+
+    Floats (a lane of the kernel, `model._euler_lane`: the same operations in the same order) or rows of
+    arrays (`by_coordinate`), so that a recorded trajectory's power is the kernel's, step by step.
+    """
+    return F[0] * v[0] + F[1] * v[1] + F[2] * v[2] + F[3] * v[3] + F[4] * v[4] + F[5] * v[5]
+
+
+def step_dipole(F: Sequence, r: Sequence) -> Any:
+    """The force dipole p = F_1 . (r_1 - (r_2 + r_3)/2) of bead forces F at positions r (x1, y1, ..., y3 order).
+
+    Positive: a pusher. Floats or rows of arrays, as `step_power` (and the kernel likewise).
+    """
+    return F[0] * (r[0] - (r[2] + r[4]) / 2) + F[1] * (r[1] - (r[3] + r[5]) / 2)
 
 
 @functools.cache

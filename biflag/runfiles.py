@@ -2,9 +2,11 @@
 
 Below training, the sweep and results, so that each of them (and every notebook)
 reads run folders without loading the others. A run folder holds: spec.json (the
-`RunSpec`), config.ini (NEAT config used), history.csv (`HISTORY_COLUMNS`, one row per
-generation), best_genome.json, genomes/gen_NNNNN.json, metadata.json, and, while it
-runs, checkpoint.pkl. data/index.csv has one `run_summary` row (`INDEX_COLUMNS`) per run.
+`RunSpec`), config.ini (NEAT config used, `load_config`: it also bounds the spec's
+population), history.csv (`HISTORY_COLUMNS`, one row per generation), best_genome.json,
+genomes/gen_NNNNN.json, metadata.json, and, while it runs, checkpoint.pkl. data/index.csv
+has one `run_summary` row (`INDEX_COLUMNS`) per run. What a generation starts from is
+`protocol`'s; how a sweep's runs converged, `analysis.convergence`'s.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Any
 import neat
 import numpy as np
 
-from biflag.params import DEFAULT_JITTER, TRAINING_STEPS, Params, thermal_kicks
+from biflag.params import DEFAULT_JITTER, MAX_JITTER, TRAINING_STEPS, Params
 from biflag.policies import check_mode
 from biflag.rewards import reward_arguments, reward_defaults
 from biflag.storage import read_csv, read_json
@@ -76,8 +78,9 @@ class RunSpec:
                              f"settings) and {MAX_POPULATION}, got {self.population}")
         if self.steps > MAX_STEPS:
             raise ValueError(f"steps must be at most {MAX_STEPS}, got {self.steps}")
-        if not np.isfinite(self.jitter) or self.jitter < 0:
-            raise ValueError(f"jitter must be a finite non-negative number, got {self.jitter}")
+        if not 0 <= self.jitter <= MAX_JITTER:  # NaN fails too
+            raise ValueError(f"jitter must be between 0 and {MAX_JITTER} R_f (params.MAX_JITTER: a larger one"
+                             f" starts some generation with overlapping beads), got {self.jitter}")
         # completed with the reward's defaults, so that a later change of a default cannot pass for this run
         object.__setattr__(self, "reward_args", reward_arguments(self.reward, self.reward_args))
 
@@ -139,21 +142,6 @@ def min_population(mode: str) -> int:
     return 10 * max(reproduction.min_species_size, reproduction.elitism)
 
 
-def generation_start(spec: RunSpec, generation: int) -> np.ndarray:
-    """Initial bead positions of a generation: a pure function of (seed, generation)."""
-    rng = np.random.default_rng([spec.seed, generation])
-    return spec.params.initial_positions(spec.jitter, rng)
-
-
-def generation_kicks(spec: RunSpec, generation: int, steps: int | None = None) -> np.ndarray | None:
-    """The thermal realization a generation shares: (steps, 6) standard normals from (seed, generation).
-
-    None at kT = 0. `steps` defaults to the training window; Philox is counter-based,
-    so a longer draw begins with the training one.
-    """
-    return thermal_kicks([spec.seed, generation], steps or spec.steps) if spec.kT else None
-
-
 def read_metadata(folder: Path) -> dict[str, Any]:
     """A run's metadata.json; ValueError naming the file unless it is a JSON object."""
     meta = read_json(folder / "metadata.json")
@@ -182,28 +170,3 @@ def run_summary(folder: Path) -> dict[str, Any]:
         }
     except (KeyError, TypeError, AttributeError, IndexError, ValueError) as exc:
         raise ValueError(f"{folder}: metadata.json or history.csv is malformed ({exc!r})") from exc
-
-
-def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (R_b, mode): runs, best and median final fitness (best of the last generation),
-    and how many runs end within 5 % of the best S run of that R_b (of the mode's own best
-    when there is no S run); the paper: S converges more reliably than N.
-    """
-    def finals(rb: float, mode: str) -> np.ndarray:
-        return np.array([float(r["final_best"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode])
-
-    out = []
-    for rb, mode in sorted({(float(r["rb"]), r["mode"]) for r in rows}):
-        final, s = finals(rb, mode), finals(rb, "S")
-        reference = (s if s.size else final).max()
-        out.append({"rb": rb, "mode": mode, "runs": len(final), "best_final": float(final.max()),
-                    "median_final": float(np.median(final)), "within_5pc": int((final >= 0.95 * reference).sum())})
-    return out
-
-
-def summary_table(rows: list[dict[str, Any]]) -> str:
-    """The sweep's `convergence`, as a text table."""
-    lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best final':>11} {'median':>10} {'within 5% of best S':>20}"]
-    lines += [f"{c['rb']:>5g} {c['mode']:>4} {c['runs']:>4} {c['best_final']:>11.6f} {c['median_final']:>10.6f} "
-              f"{c['within_5pc']:>20}" for c in convergence(rows)]
-    return "\n".join(lines)

@@ -68,7 +68,13 @@ def sweep_specs(rbs: list[float], modes: list[str], seeds: int, **run: Any) -> l
         raise ValueError(f"each R_b and mode once, please: got --rb {rbs} --mode {modes}")
     if not 1 <= seeds <= MAX_RUNS or len(rbs) * len(modes) * seeds > MAX_RUNS:
         raise ValueError(f"a sweep has 1 to {MAX_RUNS} runs (--seeds >= 1), got {len(rbs) * len(modes) * seeds}")
-    return [RunSpec(rb=rb, mode=m, seed=s, **run) for rb in rbs for m in modes for s in range(seeds)]
+    specs = [RunSpec(rb=rb, mode=m, seed=s, **run) for rb in rbs for m in modes for s in range(seeds)]
+    folders: dict[str, float] = {}
+    for spec in specs:
+        if folders.setdefault(spec.name, spec.rb) != spec.rb:
+            raise ValueError(f"--rb {folders[spec.name]!r} and {spec.rb!r} would share the run folder {spec.name} "
+                             "(its name gives R_b to 6 significant digits): give R_b values that differ there")
+    return specs
 
 
 def task_key(spec: RunSpec, out: str) -> str:

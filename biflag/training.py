@@ -39,7 +39,8 @@ import biflag
 from biflag import rewards
 from biflag.model import population_integrals
 from biflag.policies import GenomeCompiler, compile_genome
-from biflag.runfiles import HISTORY_COLUMNS, RunSpec, generation_kicks, generation_start, is_finished, load_config
+from biflag.protocol import generation_kicks, generation_start
+from biflag.runfiles import HISTORY_COLUMNS, RunSpec, is_finished, load_config
 from biflag.speciation import use_fast_speciation
 from biflag.storage import (
     config_text,
@@ -198,6 +199,26 @@ def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
     return True
 
 
+def check_resumable(spec: RunSpec, out: Path) -> None:
+    """RunError saying why unless out holds a folder of spec's run to resume (its spec is checked by `train`).
+
+    Without one, it names a run of the same R_b, mode and seed with other parameters, and what differs.
+    """
+    if (Path(out) / spec.name).is_dir():
+        return
+    asked, similar = spec.to_dict(), []
+    for path in sorted(Path(out).glob("*/spec.json")):
+        try:
+            on_disk = RunSpec.from_dict(read_json(path)).to_dict()
+        except (ValueError, OSError):
+            continue  # not a run folder this check can read: train refuses it if asked to write there
+        if all(on_disk[k] == asked[k] for k in ("rb", "mode", "seed")):
+            diff = ", ".join(f"{k} {on_disk[k]!r} (asked {asked[k]!r})" for k in asked if on_disk[k] != asked[k])
+            similar.append(f"{path.parent.name} has {diff}")
+    why = f"; of the same R_b, mode and seed, {'; '.join(similar)}: give its options to resume it" if similar else ""
+    raise RunError(f"nothing to resume: {out} holds no run {spec.name}{why}; leave out --resume to start {spec.name}")
+
+
 def train(
     spec: RunSpec,
     out: Path,
@@ -208,6 +229,10 @@ def train(
     fast: bool = True,
 ) -> Path:
     """Train one run into out/<spec.name>/ and return that folder.
+
+    A new run that fails (RunError naming the generation, an OSError) before its first
+    checkpoint removes its folder, so that the same command starts it afresh; after one,
+    its files stay to be resumed.
 
     Args:
         spec: the run.
@@ -274,6 +299,20 @@ def _train_locked(
     if finished:
         return folder  # nothing to do, and nothing on disk is touched
     state = _load_checkpoint(checkpoint, spec) if started and checkpoint.exists() else None
+    try:
+        return _run(spec, folder, state, config, threads, progress, checkpoint_every, fast)
+    except Exception:
+        if not started and not checkpoint.exists():  # a run that failed before anything could resume it leaves nothing
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
+
+
+def _run(
+    spec: RunSpec, folder: Path, state: _State | None, config: neat.Config, threads: int | None,
+    progress: bool | None, checkpoint_every: int, fast: bool,
+) -> Path:
+    """Train from the checkpoint's state (None: from generation 0) to the last generation."""
+    checkpoint = folder / "checkpoint.pkl"
     if state is None:
         state = _State(neat.Population(config, seed=spec.seed), spec=spec.to_dict())
         write_json(folder / "spec.json", spec.to_dict())
@@ -285,7 +324,10 @@ def _train_locked(
 
     def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
         gen = pop.generation
-        fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiler)
+        try:
+            fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiler)
+        except (FloatingPointError, ValueError) as exc:  # a non-finite step, an overlapping start: name the generation
+            raise RunError(f"{spec.name}, generation {gen}: {exc}") from exc
         for (_, g), f in zip(genomes, fit):
             g.fitness = float(f)
         best = max((g for _, g in genomes), key=lambda g: g.fitness)

@@ -35,7 +35,7 @@ from biflag.analysis import flows, gaits, policy_maps
 from biflag.params import DEFAULT_JITTER, Params, Units
 from biflag.policies import sign_policy
 from biflag.runfiles import load_config
-from biflag.storage import genome_from_dict, read_csv
+from biflag.storage import genome_from_dict
 from biflag.trajectory import Trajectory
 
 #: Pixels per inch of the explorers' pictures: small PNGs travel and encode fast.
@@ -335,7 +335,8 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
     def best_seed(m: str) -> int:
         """The seed of `results.best_run(rb, m)`, from the views just made (its files are not read again)."""
         return max(_seeds(data_dir, rb, m), key=lambda s: _run_view(data_dir, rb, m, s).record["fitness"])
-    best_fitness = max(float(r["best_fitness"]) for r in read_csv(data_dir / "index.csv"))
+    index = results.index(data_dir)
+    best_fitness = max(float(r["best_fitness"]) for r in index)
     label = {"style": {"description_width": "initial"}}
     controls = {
         "R_b": w.Dropdown(options=[(f"{r:g}", r) for r in sorted({r for r, _ in present})], value=rb,
@@ -365,7 +366,7 @@ def run_browser(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S")
     gait_ax.set_xlabel("$x - x_1$ [$R_f$]")
     gait_ax.set_ylabel("$y - y_1$ [$R_f$]")
     title, gait_title = fig.text(0.5, 0.93, "", ha="center", fontsize=12), gait_ax.set_title("", fontsize=10)
-    curve_ax.set_xlim(0, int(read_csv(data_dir / "index.csv")[0]["generations"]))
+    curve_ax.set_xlim(0, int(index[0]["generations"]))
     moving = [title, gait_title, curve, *paths, *beads]  # beads last: they alone move with the frame
     for r in controls["R_b"].options:  # draw every body size's background now, so that no move waits for one
         _body_frame_limits(gait_ax, Params(R_b=r[1]))

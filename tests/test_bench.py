@@ -1,13 +1,67 @@
+"""The benchmark's plumbing: which figures it reports, how they are derived, and its command line (not timings)."""
 
-from biflag.bench import format_report, run_bench
+import cProfile
+import json
+
+import pytest
+
+from biflag import bench
+from biflag.model import population_integrals
+from biflag.params import Params
+from biflag.policies import sign_policy
 
 
-def test_bench_reports_the_promised_figures():
-    report = run_bench(kernel_steps=200, reference_steps=5, repeats=1, training_generations=4)
-    for key in ("kernel_ns_per_step", "thermal_ns_per_step", "reference_ns_per_step", "ratio", "generation_seconds",
-                "policy_map_seconds"):
-        assert report[key] > 0
+def test_run_bench_reports_every_figure():
+    report = bench.run_bench(kernel_steps=200, reference_steps=5, repeats=1)
+    for key in ("kernel_ns_per_step", "thermal_ns_per_step", "reference_ns_per_step", "generation_seconds",
+                "policy_map_seconds", "random_network_ns_per_step", "sign_policy_ns_per_step"):
+        assert report[key] > 0, key
     assert report["ratio"] == report["reference_ns_per_step"] / report["kernel_ns_per_step"]
-    assert report["reference_ns_per_step"] > 10 * report["kernel_ns_per_step"]
+    assert report["thermal_ratio"] == report["thermal_ns_per_step"] / report["kernel_ns_per_step"]
+    assert report["kernel_networks"] == "trained (data/)"
+    text = bench.format_report(report)
+    assert f"{report['kernel_ns_per_step']:8.1f} ns per swimmer-step" in text
+    assert f"{report['thermal_ratio']:8.2f} (goal: at most 2.5" in text
+
+
+@pytest.mark.parametrize("ratio, verdict", [(2.49, ", met)"), (2.51, ", NOT met)")])
+def test_the_noise_ratio_goal_is_reported_not_asserted(ratio, verdict):
+    report = {"kernel_ns_per_step": 30.0, "kernel_networks": "trained (data/)", "thermal_ns_per_step": 30.0 * ratio,
+              "thermal_ratio": ratio, "thermal_ratio_goal": bench.THERMAL_RATIO_GOAL,
+              "random_network_ns_per_step": 40.0, "mean_hidden_nodes_random": 1.5, "sign_policy_ns_per_step": 20.0,
+              "reference_ns_per_step": 1e5, "ratio": 1e5 / 30, "generation_threads": 2, "generation_seconds": 0.02,
+              "policy_map_seconds": 0.01}
+    assert f"noisy / noise-free      :     {ratio:.2f} (goal: at most 2.5{verdict}" in bench.format_report(report)
+
+
+def test_the_evaluation_is_read_from_the_profile():
+    params = Params(R_b=5.0)
+    profile = cProfile.Profile()
+    profile.runcall(population_integrals, [sign_policy(-5.0, 8.0, 1.5)] * 2, params, params.initial_positions(), 50)
+    assert bench._evaluation_seconds(profile) > 0
+    idle = cProfile.Profile()
+    idle.runcall(sum, [1, 2])
+    with pytest.raises(LookupError, match="never called model.population_integrals"):
+        bench._evaluation_seconds(idle)
+
+
+def test_training_costs_from_the_command_line(capsys):
+    assert bench.main(["--training", "--generations", "3", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["training_generations"] == 3
     assert report["fast_equals_stock"] is True
-    assert "ns per swimmer-step" in format_report(report)
+    for run in ("fast", "stock", "thermal"):
+        assert report[f"{run}_run_seconds"] > 0
+        assert report[f"{run}_evaluation_ms"] > 0
+        evaluation = report[f"{run}_evaluation_ms"] * 3 / 1e3
+        assert report[f"{run}_outside_ms"] == pytest.approx((report[f"{run}_run_seconds"] - evaluation) / 3 * 1e3)
+        assert report[f"{run}_evaluation_ns_per_step"] == pytest.approx(evaluation / (3 * 100 * 10_000) * 1e9)
+    assert report["stock_evaluation_ms"] == report["fast_evaluation_ms"]  # the same populations, the same calls
+    assert "same run: True" in bench.format_training(report)
+
+
+@pytest.mark.parametrize("argv", [["--generations", "5"], ["--training", "--generations", "1"]])
+def test_the_command_line_refuses_what_it_cannot_do(argv):
+    with pytest.raises(SystemExit) as exit_:
+        bench.main(argv)
+    assert exit_.value.code == 2

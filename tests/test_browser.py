@@ -1,11 +1,19 @@
 """The explorers in a real JupyterLab, in headless Chromium, under JupyterLab's default settings.
 
 For every notebook with an explorer: run it (quick, explore on), check that the widget views
-render (not the text fallback, not "Error displaying widget"), drive every control three
-times over, and check that each move brings a new picture that is complete (no transparent
-pixel: matplotlib's background is opaque, so one means a half-drawn canvas) and comes within
-LATENCY; the flow viewer must play at FPS or more. Opt-in (`make test-browser`, which sets
-BIFLAG_BROWSER=1), since it needs Debian's chromium and chromium-driver.
+render (not the text fallback, not "Error displaying widget") and show no error text after the
+moves either, drive every control three times over, and check that each move moves its control
+and brings a new picture that is complete (no transparent pixel: matplotlib's background is
+opaque, so one means a half-drawn canvas) within LATENCY; the flow viewer must play at FPS or
+more. These bounds are loose, so that only something broken misses them: the goals (GOAL_*) are
+reported, never asserted, since a loaded machine misses them by timing alone.
+
+The latencies measured are written to a JSON, with each explorer's median and maximum, and
+summarised at the end: to $BIFLAG_BROWSER_RECORD if set (`make bench-browser` keeps them in the
+ignored build/), else into pytest's temporary folder, so that a test run writes nothing into
+the tree but a failed CI run's figures can still be read (pytest keeps its last three).
+Opt-in (`make test-browser`, `make bench-browser`, which set BIFLAG_BROWSER=1), since it needs
+Debian's chromium and chromium-driver.
 """
 
 from __future__ import annotations
@@ -38,10 +46,13 @@ from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import Select  # noqa: E402
 
-#: Longest time from a move to its new picture, for the policy explorer and the run browser.
-LATENCY = 0.2
+#: Longest time from a move to its new picture, for every explorer (seconds).
+LATENCY = 1.0
 #: Fewest pictures per second while the flow viewer plays.
-FPS = 10.0
+FPS = 5.0
+#: The goals, reported, not asserted: the median and the longest latency of each explorer in GOAL_EXPLORERS
+#: (seconds), and the flow viewer's pictures per second.
+GOAL_MEDIAN, GOAL_MAX, GOAL_FPS = 0.1, 0.2, 10.0
 REPEATS = 3
 
 # For each notebook, the moves on its explorer: (kind, control label, argument).
@@ -57,8 +68,9 @@ MOVES: dict[str, list[tuple[str, str, object]]] = {
                     ("slider", "c_a", (Keys.ARROW_RIGHT, 1)), ("toggle", "start", "N"), ("toggle", "start", "S"),
                     ("slider", "R_b", (Keys.ARROW_RIGHT, 1)), ("slider", "R_b", (Keys.ARROW_LEFT, 1))],
 }
-#: Explorers whose every move must come within LATENCY (the flow viewer's must keep up with FPS instead).
-TIMED = {"01_model", "02_training", "06_policies"}
+#: Explorers held to the latency goal (the flow viewer is held to GOAL_FPS instead).
+GOAL_EXPLORERS = {"01_model", "02_training", "06_policies"}
+FLOW_VIEWER = "05_flows_and_dipoles"
 
 BAD_TEXT = ["Error displaying widget", "Loading widget", "Error rendering", "VBox(children", "Slider(",
             "Traceback", "Error:"]
@@ -178,8 +190,9 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
           .replace(/^out_dir\s*=.*$/m, 'out_dir = ' + JSON.stringify(arguments[0])));
         return true; }
       return false;""", str(out_dir))
+    # not awaited (the script would time out while a loaded machine compiles the kernels): polled below
     js(d, "window.jupyterapp.shell.activateById(__bf.nb().id);"
-          "return window.jupyterapp.commands.execute('notebook:run-all-cells');")
+          "window.jupyterapp.commands.execute('notebook:run-all-cells'); return true;")
     state = r"""
       const w = __bf.nb(); let pending = 0, error = null;
       w.content.widgets.forEach((cell, i) => { if (cell.model.type !== 'code') return;
@@ -255,21 +268,65 @@ def play(d, index: int, seconds: float) -> dict:
             "transparent": max((p["transparent"] for p in loads), default=0.0)}
 
 
+def figures(report: list[dict]) -> dict:
+    """An explorer's measured figures: its moves' latency median and maximum (seconds), its slowest play's
+    pictures per second (None without a play button), and every move."""
+    latencies = [r["latency"] for r in report if r.get("latency") is not None]
+    rates = [r["fps"] for r in report if "fps" in r]
+    return {"latency_median": statistics.median(latencies) if latencies else None,
+            "latency_max": max(latencies, default=None), "fps_min": min(rates, default=None), "moves": report}
+
+
+def summary(record: dict[str, dict]) -> str:
+    """One line per explorer: its figures against the goals (reported, not asserted)."""
+    lines = [f"explorer latency (goal: median < {GOAL_MEDIAN} s, maximum < {GOAL_MAX} s; "
+             f"the flow viewer: {GOAL_FPS:g} pictures/s or more)"]
+    for name, r in sorted(record.items()):
+        if r["latency_median"] is None:
+            lines.append(f"  {name:22s} no move brought a picture")
+            continue
+        line = f"  {name:22s} median {r['latency_median']:.3f} s, maximum {r['latency_max']:.3f} s"
+        if name in GOAL_EXPLORERS:
+            met = r["latency_median"] < GOAL_MEDIAN and r["latency_max"] < GOAL_MAX
+            line += f" (goal {'met' if met else 'NOT met'})"
+        if r["fps_min"] is not None:
+            line += f"; plays at {r['fps_min']:.1f} pictures/s or more"
+            if name == FLOW_VIEWER:
+                line += f" (goal {'met' if r['fps_min'] >= GOAL_FPS else 'NOT met'})"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+@pytest.fixture(scope="module")
+def record(lab):
+    """Each explorer's figures, as its test measured them; written and summarised once all have run."""
+    measured: dict[str, dict] = {}
+    yield measured
+    path = Path(os.environ.get("BIFLAG_BROWSER_RECORD") or lab[3] / "latency.json")
+    path.write_text(json.dumps(measured, indent=1))
+    print(f"\n{summary(measured)}\n(every move: {path})")
+
+
 @pytest.mark.parametrize("name", sorted(MOVES))
-def test_explorer_in_jupyterlab(lab, name):
+def test_explorer_in_jupyterlab(lab, record, name):
     d, url, token, work = lab
     try:
-        check_explorer(d, url, token, work, name)
+        check_explorer(d, url, token, work, name, record)
     finally:  # one kernel at a time: the next notebook's latencies must not pay for this one's
         js(d, "const w = __bf.nb(); return w && w.sessionContext.shutdown();")
 
 
-def check_explorer(d, url: str, token: str, work: Path, name: str) -> None:
+def bad_text(d, index: int) -> list[str]:
+    """The fallback and error texts the explorer's output shows."""
+    text = js(d, "return __bf.cell(arguments[0]).querySelector('.jp-Cell-outputArea').innerText;", index)
+    return [b for b in BAD_TEXT if b in text]
+
+
+def check_explorer(d, url: str, token: str, work: Path, name: str, record: dict[str, dict]) -> None:
     index = open_and_run(d, url, token, name, work / "figures")
     assert wait_for(lambda: js(d, "return __bf.cell(arguments[0]).querySelectorAll('img.widget-image').length;",
                                index), 60), f"{name}: the explorer shows no picture"
-    text = js(d, "return __bf.cell(arguments[0]).querySelector('.jp-Cell-outputArea').innerText;", index)
-    assert not [b for b in BAD_TEXT if b in text], f"{name}: fallback or error text: {text[:300]!r}"
+    assert not bad_text(d, index), f"{name}: fallback or error text: {bad_text(d, index)}"
     assert js(d, "return __bf.cell(arguments[0]).querySelectorAll('.lm-Widget.jupyter-widgets').length;", index)
     js(d, "__bf.watch(arguments[0]);", index)
     report = []
@@ -278,15 +335,12 @@ def check_explorer(d, url: str, token: str, work: Path, name: str) -> None:
             result = play(d, index, arg) if kind == "play" else move(d, index, kind, label, arg)
             report.append(result)
             print(name, result)
-            assert result["pictures"], f"{name}: no new picture after {result['move']}"
-            assert result["transparent"] == 0, f"{name}: a half-drawn picture after {result['move']}"
-            if kind == "play" and name == "05_flows_and_dipoles":
-                assert result["fps"] >= FPS, f"{name}: plays at {result['fps']:.1f} pictures/s"
-            elif kind != "play":
-                assert result["after"] != result["before"], f"{name}: {result['move']} did not move its control"
-    latencies = [r["latency"] for r in report if "latency" in r]
-    (work / f"{name}.json").write_text(json.dumps(report, indent=1))
-    print(f"{name}: latency median {statistics.median(latencies):.3f} s, max {max(latencies):.3f} s")
-    if name in TIMED:
-        slow = [r for r in report if r.get("latency", 0) > LATENCY]
-        assert not slow, f"{name}: moves slower than {LATENCY} s: {slow}"
+    record[name] = figures(report)  # before the assertions: a failed run's figures are kept too
+    moves = [r for r in report if r["move"] != "play"]
+    assert not (bad := [r for r in report if not r["pictures"]]), f"{name}: no new picture after {bad}"
+    assert not (bad := [r for r in report if r["transparent"]]), f"{name}: a half-drawn picture after {bad}"
+    assert not (bad := [r for r in moves if r["after"] == r["before"]]), f"{name}: did not move its control: {bad}"
+    assert not (bad := [r for r in moves if r["latency"] > LATENCY]), f"{name}: slower than {LATENCY} s: {bad}"
+    if name == FLOW_VIEWER:
+        assert record[name]["fps_min"] >= FPS, f"{name}: plays at {record[name]['fps_min']:.1f} pictures/s"
+    assert not bad_text(d, index), f"{name}: error text after the moves: {bad_text(d, index)}"

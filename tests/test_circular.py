@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 
 from biflag.analysis.circular import (
+    MIN_RADIUS,
     circle_center,
     circle_kinematics,
     circular_stroke,
     compare,
     enclosed_area,
     mirrored,
+    stroke_path,
 )
 from biflag.model import simulate
 from biflag.params import Params
@@ -50,14 +52,32 @@ def test_solved_forces_sum_to_zero_and_the_stroke_swims_straight() -> None:
     np.testing.assert_allclose(stroke.velocity(t), numeric, atol=1e-8)
 
 
-def test_zero_radius_gives_no_motion_and_speed_scales_with_the_area() -> None:
-    assert circular_stroke(5, 0.0, CENTER, PERIOD)["speed"] == 0.0
-    small = [circular_stroke(5, r, CENTER, PERIOD)["speed"] / r**2 for r in (0.02, 0.04)]
-    assert small[0] > 0
-    assert small[1] == pytest.approx(small[0], rel=0.01)
+def test_speed_scales_with_the_area_down_to_the_smallest_radius() -> None:
+    """Speed / R_c^2 = a + b R_c^2 + O(R_c^4): a and b from R_c = 0.01, 0.02 predict MIN_RADIUS's to rounding
+    (found: 2e-12 relative), which has not spoilt it there."""
+    s = {r: circular_stroke(5, r, CENTER, PERIOD)["speed"] / r**2 for r in (0.01, 0.02, 0.04, MIN_RADIUS)}
+    assert s[0.02] > 0
+    assert s[0.04] == pytest.approx(s[0.02], rel=0.01)
+    b = (s[0.02] - s[0.01]) / (0.02**2 - 0.01**2)
+    assert s[MIN_RADIUS] == pytest.approx(s[0.01] + b * (MIN_RADIUS**2 - 0.01**2), rel=1e-10)
 
 
-def test_back_and_forth_stroke_encloses_no_area_and_its_circle_does_not_swim() -> None:
+@pytest.mark.parametrize("radius", [0.0, 5e-324, MIN_RADIUS * (1 - 1e-9)])
+def test_a_circle_too_small_to_move_the_body_is_refused(radius: float) -> None:
+    with pytest.raises(ValueError, match=f"at least {MIN_RADIUS:g} R_f"):
+        circular_stroke(5, radius, CENTER, PERIOD)
+
+
+def test_a_stroke_too_slow_for_a_float_is_refused() -> None:
+    """Stokes flow: the displacement per period does not depend on the period, so a period of 1e308 leaves a
+    speed below the smallest normal float (there 2.6e-309); 1e300 still gives the same displacement."""
+    per_period = circular_stroke(5, RADIUS, CENTER, PERIOD)["speed"] * PERIOD
+    assert circular_stroke(5, RADIUS, CENTER, 1e300)["speed"] * 1e300 == pytest.approx(per_period, rel=1e-12)
+    with pytest.raises(ValueError, match="does not move the body"):
+        circular_stroke(5, RADIUS, CENTER, 1e308)
+
+
+def test_back_and_forth_stroke_encloses_no_area_and_has_no_circle() -> None:
     """A synthetic stroke: body at rest, bead 2 sliding to and fro along a line, bead 3 its mirror image."""
     steps, period = 4000, 300 * PARAMS.dt
     t = np.arange(steps + 1) * PARAMS.dt
@@ -65,11 +85,10 @@ def test_back_and_forth_stroke_encloses_no_area_and_its_circle_does_not_swim() -
     positions = np.concatenate([np.zeros((steps + 1, 1, 2)), mirrored(bead2)], axis=1)
     zeros = np.zeros((steps, 3, 2))
     traj = Trajectory(PARAMS, positions, zeros, zeros, np.zeros((steps, 3)))
-    result = compare(traj, transient=500)
-    assert abs(result["rl"]["area"]) < 1e-12 and result["rl"]["radius"] < 1e-6
-    assert result["rl"]["period"] == pytest.approx(period, rel=1e-3)
-    assert result["circular"]["mean_l23"] == pytest.approx(6.0, rel=1e-12)  # 2 x 3.0, the line's mean height
-    assert result["circular"]["speed"] == pytest.approx(0, abs=1e-15)
+    _, rel = stroke_path(traj, transient=500)
+    assert abs(enclosed_area(rel[:, 0])) < 1e-12
+    with pytest.raises(ValueError, match="no area"):
+        compare(traj, transient=500)
 
 
 def test_reversing_the_rotation_reverses_the_swimming_direction() -> None:

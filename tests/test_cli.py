@@ -1,9 +1,9 @@
 import errno
 import json
 import os
+import shlex
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -77,7 +77,7 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["train", "--rb", "5", "--mode", "Q", "--seed", "0"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "0"],
         ["simulate", "--bogus"],
-        ["simulate", "--policy", "genome", "--genome", "data/runs/rb5_S_seed0/best_genome.json", "--rb", "6"],
+        ["simulate", "--policy", "genome", "--genome", "{root}/data/runs/rb5_S_seed0/best_genome.json", "--rb", "6"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "bogus"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--dipole-max", "1"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward-arg", "dipole_max"],
@@ -85,14 +85,14 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["simulate", "--jitter", "-1"],
         ["simulate", "--jitter", "nan"],
         ["simulate", "--seed=-1", "--jitter", "0.1"],
-        ["simulate", "--policy", "genome", "--genome", "data"],
+        ["simulate", "--policy", "genome", "--genome", "{root}/data"],
         ["simulate", "--steps", "100000000000000000000"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "5", "--out", "{tmp}"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--population", "100000000", "--out", "{tmp}"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--steps", "100000000000000000000", "--out", "{tmp}"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", ""],
-        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md"],
-        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "README.md/runs"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "{root}/README.md"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--out", "{root}/README.md/runs"],
         ["sweep", "--rb", "5", "--seeds", "0"],
         ["sweep", "--rb", "5", "5", "--seeds", "1"],
         ["sweep", "--rb", "5", "--seeds", "1", "--scheduler", "tcp://127.0.0.1:9"],
@@ -105,27 +105,75 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["simulate", "--kT", "inf"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--kT", "-1"],
         ["sweep", "--rb", "5", "--mode", "S", "--seeds", "1", "--kT", "nan"],
+        ["simulate", "--kT", "1e6"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--kT", "1e300"],
+        ["simulate", "--rb", "2"],
+        ["simulate", "--jitter", "1e200"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--jitter", "1e200", "--population", "20", "--steps",
+         "300"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "efficiency", "--reward-arg", "penalty=1",
+         "--reward-arg", "penalty=2"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "speed-dipole", "--dipole-max", "1",
+         "--reward-arg", "dipole_max=5"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "efficiency", "--reward-arg", "penalty=x"],
+        ["sweep", "--rb", "5", "5.0000001", "--mode", "S", "--seeds", "1"],
+        ["circular", "--rb", "5", "--radius", "0", "--center", "9", "3.5", "--period", "55"],
+        ["circular", "--rb", "5", "--radius", "5e-324", "--center", "9", "3.5", "--period", "55"],
+        ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e308"],
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, tmp_path):
-    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "biflag.cli", *argv], capture_output=True, text=True, cwd=ROOT)
-    assert time.perf_counter() - t0 < 30  # refused up front (an unreachable scheduler within its 10 s timeout)
+    """Refused in one line, and nothing written: run in an empty folder, whose default --out is runs/."""
+    argv = [a.replace("{tmp}", str(tmp_path)).replace("{root}", str(ROOT)) for a in argv]
+    proc = subprocess.run([sys.executable, "-m", "biflag.cli", *argv], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=600)  # only against a hang: an unreachable scheduler is reported after 10 s
     assert proc.returncode == 2
     assert proc.stderr.startswith("biflag: error:") and proc.stderr.count("\n") == 1
-    assert "Traceback" not in proc.stderr
-    assert not list(tmp_path.glob("rb*"))  # refused before anything was written
+    assert "Traceback" not in proc.stderr and "Warning" not in proc.stderr
+    assert not list(tmp_path.rglob("rb*"))  # refused, or failed, leaving no run folder
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["simulate", "--kT", "1e6"], "parameter kT must be non-negative and at most 0.8653 (where one step's thermal "
+                                      "displacement of a flagellum bead, sqrt(2 kT mu_f dt), reaches 0.3 R_f"),
+        (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--kT", "1e300"], "kT must be non-negative and at most"),
+        (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "efficiency", "--reward-arg", "penalty=1",
+          "--reward-arg", "penalty=2"], "penalty is given twice (--reward-arg penalty=1, --reward-arg penalty=2)"),
+        (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--reward", "speed-dipole", "--dipole-max", "1",
+          "--reward-arg", "dipole_max=5"], "dipole_max is given twice (--reward-arg dipole_max=5, --dipole-max 1)"),
+        (["sweep", "--rb", "5", "5.0000001", "--mode", "S", "--seeds", "1"], "would share the run folder rb5_S_seed0"),
+        (["simulate", "--jitter", "1e200"], "overflow encountered in dot"),  # a warning outside the tests
+        (["circular", "--rb", "5", "--radius", "5e-324", "--center", "9", "3.5", "--period", "55"],
+         "circle radius must be a finite number of at least 0.001 R_f"),
+        (["simulate", "--rb", "2.5"], "R_b must exceed 2.667"),
+    ],
+)
+def test_a_refusal_names_its_cause(argv, message, tmp_path, capsys):
+    assert main([*argv, "--out", str(tmp_path)] if argv[0] in ("train", "sweep") else argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not list(tmp_path.iterdir())
+
+
+GENOME = {"key": 1, "nodes": [], "connections": []}
 
 
 @pytest.mark.parametrize("content", ["{ not json", "[1, 2]", '{"key": 1, "nodes": [], "connections": '
-                                     '[{"in": -1, "out": 7, "weight": 1.0, "enabled": true, "innovation": 1}]}'])
+                                     '[{"in": -1, "out": 7, "weight": 1.0, "enabled": true, "innovation": 1}]}',
+                                     json.dumps({**GENOME, "mode": "S", "rb": [5]}),
+                                     json.dumps({**GENOME, "mode": "S", "rb": True}),
+                                     json.dumps({**GENOME, "mode": ["S"]}), json.dumps({**GENOME, "mode": "Q"})])
 def test_corrupt_genome_file_is_named(tmp_path, content):
     bad = tmp_path / "g.json"
     bad.write_text(content)
-    proc = subprocess.run([sys.executable, "-m", "biflag.cli", "simulate", "--policy", "genome", "--genome", str(bad),
-                           "--mode", "S"], capture_output=True, text=True)
-    assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
+    for mode in ([], ["--mode", "S"]):
+        proc = subprocess.run([sys.executable, "-m", "biflag.cli", "simulate", "--policy", "genome", "--genome",
+                               str(bad), "--rb", "5", *mode], capture_output=True, text=True)
+        if '"mode"' in content and mode:
+            continue  # --mode overrides the file's
+        assert proc.returncode == 2 and str(bad) in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
 
 
 def test_circular_json(capsys):
@@ -134,6 +182,7 @@ def test_circular_json(capsys):
     assert {"speed", "d_power", "d_recov"} <= out.keys()
     assert out["d_power"] - out["d_recov"] == pytest.approx(out["speed"] * 55, rel=1e-9)
     assert main(["circular", "--rb", "5", "--radius", "-1", "--center", "9", "3.5", "--period", "55"]) == 2
+    assert "at least 0.001 R_f" in capsys.readouterr().err
 
 
 def test_a_full_disk_is_one_line_and_loses_nothing(tmp_path, monkeypatch, capsys):
@@ -166,10 +215,83 @@ def test_a_read_only_or_unwritable_out_is_refused_up_front(tmp_path, monkeypatch
     assert not (tmp_path / "runs" / "rb5_S_seed0").exists()
 
 
-def test_ctrl_c_is_one_line_and_status_130(monkeypatch, capsys):
-    def interrupted(args):
+TRAIN = ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "3", "--population", "20", "--steps",
+         "300"]
+
+
+def _typed(err: str) -> list[str]:
+    """The command a message tells one to type (after "type "), as argv for main."""
+    assert err.startswith("biflag: error: interrupted") and err.count("\n") == 1, err
+    command = shlex.split(err.split(" type ", 1)[1])
+    assert command[0] == "biflag"
+    return command[1:]
+
+
+def test_ctrl_c_says_what_to_type_and_that_command_continues(tmp_path, monkeypatch, capsys):
+    from biflag import training
+
+    def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("biflag.cli._simulate", interrupted)
-    assert main(["simulate"]) == 130
-    assert capsys.readouterr().err.startswith("biflag: error: interrupted; the files written so far are whole")
+    argv = [*TRAIN, "--out", str(tmp_path)]
+    monkeypatch.setattr(training, "train", interrupt)  # before anything is written
+    assert main(argv) == 130
+    assert "nothing was written" in capsys.readouterr().err
+    monkeypatch.undo()
+    monkeypatch.setattr(training, "_write_outputs", interrupt)  # after spec.json and config.ini, before any output
+    assert main(argv) == 130
+    again = _typed(capsys.readouterr().err)
+    assert again == [*argv, "--resume"]
+    monkeypatch.undo()
+    assert main(again) == 0 and (tmp_path / "rb5_S_seed0" / "best_genome.json").exists()
+    monkeypatch.setattr("biflag.cli._simulate", interrupt)
+    assert main(["simulate"]) == 130 and capsys.readouterr().err == "biflag: error: interrupted\n"
+
+
+def test_ctrl_c_in_a_sweep_says_to_type_it_again_without_record(tmp_path, monkeypatch, capsys):
+    from biflag import sweep
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "connect", interrupt)
+    argv = ["sweep", "--rb", "5", "--mode", "S", "--seeds", "1", "--out", str(tmp_path)]
+    for record in (["--record", str(tmp_path / "t.json")], [f"--rec={tmp_path / 't.json'}"], []):
+        assert main([*argv[:3], *record, *argv[3:]]) == 130
+        assert _typed(capsys.readouterr().err) == argv
+
+
+def test_a_resume_of_a_run_that_is_not_there_says_so_and_why(tmp_path, capsys):
+    assert main([*TRAIN, "--kT", "0.003", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert main([*TRAIN, "--kT", "0.01", "--out", str(tmp_path), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "nothing to resume" in err and "holds no run rb5_S_kT0.01_seed0" in err
+    assert "rb5_S_kT0.003_seed0 has kT 0.003 (asked 0.01)" in err and err.count("\n") == 1
+    assert main([*TRAIN, "--rb", "6", "--out", str(tmp_path), "--resume"]) == 2
+    assert "holds no run rb6_S_seed0; leave out --resume" in capsys.readouterr().err  # nothing similar to name
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == ["rb5_S_kT0.003_seed0"]
+
+
+def test_a_non_finite_step_inside_the_kT_bound_is_one_line_naming_the_step(monkeypatch, capsys):
+    """At the largest kT allowed the model integrates; should a number still leave the float range (here a NaN
+    planted in the thermal kicks at step 123), the command ends with one line naming the step."""
+    import numpy as np
+
+    from biflag import model
+    from biflag.params import Params
+
+    top = repr(Params().max_kT)
+    assert main(["simulate", "--kT", top, "--steps", "4000", "--json"]) == 0
+    assert all(np.isfinite(v) for v in json.loads(capsys.readouterr().out).values() if isinstance(v, float))
+    real = model.thermal_kicks
+
+    def planted(entropy, steps):
+        kicks = real(entropy, steps)
+        kicks[123, 2] = np.nan
+        return kicks
+
+    monkeypatch.setattr(model, "thermal_kicks", planted)
+    assert main(["simulate", "--kT", top, "--steps", "4000"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("biflag: error:") and "at step 123" in err and err.count("\n") == 1

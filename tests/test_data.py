@@ -3,12 +3,11 @@ every file is the one its manifest lists."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from biflag import results, rewards
 from biflag.model import population_integrals
+from biflag.storage import read_manifest, sha256
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
 #: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest.
@@ -22,15 +21,21 @@ def test_data_is_plain_json_and_csv_within_budget():
     assert sum(p.stat().st_size for p in files) < 60 * 2**20  # the paper's runs and the studies'
 
 
-def test_every_file_matches_the_manifest_and_loading_is_cheap():
+def test_every_file_matches_the_manifest_and_loading_is_cheap(monkeypatch):
+    """Loading checks the files it reads and no others, and parses the manifest at most once."""
     if not RUNS:
         pytest.skip("no runs shipped yet")
     results.verify()
-    t0 = time.perf_counter()
+    hashed, parsed = [], []
+    monkeypatch.setattr(results, "sha256", lambda path: hashed.append(path) or sha256(path))
+    monkeypatch.setattr(results, "read_manifest", lambda data: parsed.append(data) or read_manifest(data))
     for rb, mode in results.available():
         for run in results.runs(rb, mode):
             run.best_record, run.spec
-    assert time.perf_counter() - t0 < 2.0  # every run's checked files, as a notebook loads them: ~0.3 s here
+    read = {results.DATA / "index.csv"} | {folder / name for folder in RUNS for name in ("spec.json",
+                                                                                          "best_genome.json")}
+    assert set(hashed) == read  # each run's two files and the index: not the whole folder on every call
+    assert len(parsed) <= 1
 
 
 def test_index_lists_every_run():

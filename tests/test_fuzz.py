@@ -1,18 +1,27 @@
-"""Hostile input, generated: JSON run files and genomes of any shape, and numbers of any size on the command line,
-are refused with ValueError (exit 2, one line), never a traceback or a run on nonsense."""
+"""Hostile input, generated: every numeric flag of every command, and JSON run files and genomes of any shape.
+
+Each is refused in one line (exit 2), or it runs and what it prints is physically meaningful: finite numbers,
+whole stroke periods that fit in the steps simulated, a speed no swimmer exceeds. Deterministic (derandomized,
+no example database) and modest in size, so that CI runs the same examples every time in well under a minute.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import tempfile
+from contextlib import nullcontext
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from biflag import results
 from biflag.cli import main
+from biflag.params import TRANSIENT, Params
 from biflag.runfiles import RunSpec
-from biflag.storage import genome_from_dict
+from biflag.storage import genome_from_dict, read_csv
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
@@ -20,10 +29,47 @@ json_values = st.recursive(
     max_leaves=8,
 )
 SPEC = {"rb": 5.0, "mode": "S", "seed": 0, "generations": 3, "population": 20, "steps": 300, "jitter": 0.1,
-        "snapshot_every": 100, "reward": "speed", "reward_args": {}}
-numbers = st.one_of(st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True))
+        "snapshot_every": 100, "reward": "speed", "reward_args": {}, "kT": 0.0}
+
+#: Numbers of every kind: huge, tiny, special, and those at the model's bounds (R_b's 8/3, kT's, the circle's).
+numbers = st.one_of(
+    st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True), st.floats(-20, 20),
+    st.sampled_from([0, 1, -1, 5e-324, 1e-3, 8 / 3, Params().max_kT, 0.7, 1e6, 1e200, 1e308]),
+)
 
 
+def fuzz(examples: int):
+    """Hypothesis settings for a fuzz: deterministic, no deadline (the machine may be loaded), `examples` cases."""
+    return settings(max_examples=examples, derandomize=True, database=None, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def run(argv: list[str], capsys) -> tuple[int, str]:
+    """Exit status and stdout of the command line; a refusal must be one line on stderr."""
+    capsys.readouterr()
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse: a float for an integer flag
+        status = exc.code
+    out, err = capsys.readouterr()
+    assert status in (0, 2), (argv, err)
+    if status == 2:
+        assert err.startswith("biflag: error:") and err.count("\n") == 1, (argv, err)
+    return status, out
+
+
+def assert_meaningful_stroke(m: dict) -> None:
+    """simulate --json: finite, at least two whole periods inside the steps after the transient, d_power - d_recov
+    = v T, and no faster than a lone flagellum bead dragged with f_max (v0), which no swimmer outruns."""
+    assert all(math.isfinite(v) for v in m.values() if isinstance(v, float)), m
+    assert m["periods"] >= 2 and m["period"] > 0, m
+    assert m["periods"] * m["period"] <= (m["steps"] - TRANSIENT) * m["dt"] * (1 + 1e-9), m
+    assert m["frequency"] * m["period"] == pytest.approx(1, rel=1e-12), m
+    assert m["d_power"] - m["d_recov"] == pytest.approx(m["speed"] * m["period"], rel=1e-6, abs=1e-12), m
+    assert abs(m["speed"]) < Params(R_b=m["rb"]).v0, m
+
+
+@fuzz(40)
 @given(st.sampled_from(sorted(SPEC)), json_values)
 def test_a_spec_file_with_any_field_value_is_a_spec_or_a_value_error(key, value):
     try:
@@ -31,8 +77,10 @@ def test_a_spec_file_with_any_field_value_is_a_spec_or_a_value_error(key, value)
     except ValueError:
         return
     assert spec.population >= 20 and spec.steps >= 1 and math.isfinite(spec.rb) and math.isfinite(spec.jitter)
+    assert 0 <= spec.kT <= spec.params.max_kT and spec.rb > 8 / 3
 
 
+@fuzz(30)
 @given(json_values)
 def test_any_json_is_a_spec_or_a_value_error(value):
     try:
@@ -41,6 +89,7 @@ def test_any_json_is_a_spec_or_a_value_error(value):
         pass
 
 
+@fuzz(30)
 @given(st.sampled_from(["key", "nodes", "connections"]), json_values)
 def test_a_genome_record_with_any_field_value_is_a_genome_or_a_value_error(key, value):
     record = {"key": 1, "fitness": 0.1, "nodes": [{"key": 0, "bias": 0.0, "response": 1.0, "activation": "tanh",
@@ -52,45 +101,116 @@ def test_a_genome_record_with_any_field_value_is_a_genome_or_a_value_error(key, 
         pass
 
 
-_FLAGS = {
-    "simulate": ["--rb", "--la", "--lb", "--ca", "--steps", "--jitter", "--seed"],
-    "circular": ["--rb", "--radius", "--period"],
-    "train": ["--rb", "--seed", "--generations", "--population", "--steps", "--jitter", "--dipole-max"],
-}
-_BASE = {
-    "simulate": ["simulate", "--steps", "4000", "--json"],
-    "circular": ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "55", "--json"],
-    "train": ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "1", "--population", "20",
-              "--steps", "300"],
-}
+_SHIPPED = results.DATA / "runs" / "rb5_S_seed0" / "best_genome.json"
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.sampled_from(sorted(_FLAGS)).flatmap(lambda c: st.tuples(st.just(c), st.sampled_from(_FLAGS[c]))),
-       numbers)
-def test_any_number_on_the_command_line_is_run_or_refused_in_one_line(tmp_path, capsys, command_flag, value):
-    command, flag = command_flag
-    if flag == "--steps" and isinstance(value, int) and value > 20_000 and command != "train":
+@pytest.mark.skipif(not _SHIPPED.exists(), reason="data/ holds no trained runs")
+@fuzz(30)
+@given(st.one_of(
+    st.tuples(st.sampled_from(["rb", "mode", "generation", "fitness", "key", "nodes", "connections"]), json_values),
+    st.tuples(st.sampled_from(["node bias", "node response", "connection weight", "connection in"]), numbers),
+))
+def test_a_genome_file_with_any_field_value_is_simulated_meaningfully_or_refused(tmp_path, capsys, field_value):
+    """The genome file simulate reads: any value of a field, top-level or of its first node or connection."""
+    field, value = field_value
+    record = json.loads(_SHIPPED.read_text())
+    if " " in field:
+        part, key = field.split()
+        record[f"{part}s"][0][key] = value
+    else:
+        record[field] = value
+    genome = tmp_path / "genome.json"
+    genome.write_text(json.dumps(record))
+    status, out = run(["simulate", "--policy", "genome", "--genome", str(genome), "--json"], capsys)
+    if status == 0:
+        assert_meaningful_stroke(json.loads(out))
+
+
+_SIMULATE = ["--rb", "--la", "--lb", "--ca", "--steps", "--jitter", "--seed", "--kT"]
+
+
+@fuzz(40)
+@given(st.sampled_from(_SIMULATE), numbers)
+def test_any_number_given_to_simulate_is_simulated_meaningfully_or_refused(capsys, flag, value):
+    if flag == "--steps" and isinstance(value, int) and value > 20_000:
         value = value % 20_000  # long simulations are allowed, and slow: keep the fuzzing fast
-    if command == "train" and flag in ("--generations", "--steps", "--population") and isinstance(value, int) \
-            and value > 50:
-        value = 50 + value % 50  # large sizes are refused by the other tests; keep training fast here
-    argv = [*_BASE[command], f"{flag}={value!r}"]  # --flag=VALUE, as a negative number must be written
-    if command == "train":
-        argv += ["--out", str(tmp_path / "runs"), "--resume"]
-        if flag == "--dipole-max":
-            argv += ["--reward", "speed-dipole"]
-    capsys.readouterr()
-    try:
-        status = main(argv)
-    except SystemExit as exc:  # argparse: a float for an integer flag
-        status = exc.code
-    out, err = capsys.readouterr()
-    assert status in (0, 2), (argv, err)
-    if status == 2:
-        assert err.startswith("biflag: error:") and err.count("\n") == 1, (argv, err)
-    elif "--json" in argv:
-        assert all(math.isfinite(v) for v in json.loads(out).values() if isinstance(v, float)), (argv, out)
+    status, out = run(["simulate", "--steps", "8000", "--json", f"{flag}={value!r}"], capsys)
+    if status == 0:
+        assert_meaningful_stroke(json.loads(out))
+
+
+_CIRCULAR = {"--rb": "5", "--radius": "2.5", "--period": "55"}
+
+
+@fuzz(40)
+@given(st.sampled_from([*_CIRCULAR, "--center x", "--center y"]), numbers)
+def test_any_number_given_to_circular_moves_the_body_meaningfully_or_is_refused(capsys, flag, value):
+    options = {**_CIRCULAR, "--center": ["9", "3.5"]}
+    if flag.startswith("--center"):
+        options["--center"][flag.endswith("y")] = repr(value)
+    else:
+        options[flag] = repr(value)
+    argv = ["circular", "--json", f"--rb={options['--rb']}", f"--radius={options['--radius']}",
+            f"--period={options['--period']}", "--center", *options["--center"]]
+    status, out = run(argv, capsys)
+    if status == 0:
+        c = json.loads(out)
+        assert all(math.isfinite(v) for v in c.values() if isinstance(v, float)), c
+        assert c["d_power"] > 0 and abs(c["speed"]) >= 2.2250738585072014e-308, c
+        assert c["d_power"] - c["d_recov"] == pytest.approx(c["speed"] * c["period"], rel=1e-9), c
+
+
+#: train's numeric options (the reward's parameters through --reward-arg), and the reward each needs.
+_TRAIN = {"--rb": "speed", "--seed": "speed", "--generations": "speed", "--population": "speed", "--steps": "speed",
+          "--jitter": "speed", "--kT": "speed", "--threads": "speed", "--dipole-max": "speed-dipole",
+          "--reward-arg penalty": "efficiency", "--reward-arg min_speed": "stroke-efficiency"}
+_SIZES = {"--generations": (1, 4), "--population": (20, 30), "--steps": (1, 300)}  # in range: (lowest, how many)
+
+
+@fuzz(25)
+@given(st.sampled_from(sorted(_TRAIN)), numbers)
+def test_any_number_given_to_train_trains_meaningfully_or_is_refused(capsys, flag, value):
+    if flag in _SIZES and isinstance(value, int) and value > _SIZES[flag][0] + _SIZES[flag][1]:
+        low, span = _SIZES[flag]
+        value = low + value % span  # large sizes are refused by test_cli; keep training fast here
+    with tempfile.TemporaryDirectory() as out:
+        argv = ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "2", "--population", "20",
+                "--steps", "300", "--out", out, "--reward", _TRAIN[flag]]
+        argv += ["--reward-arg", f"{flag.split()[1]}={value!r}"] if " " in flag else [f"{flag}={value!r}"]
+        if flag != "--dipole-max" and _TRAIN[flag] == "speed-dipole":
+            argv += ["--dipole-max", "1"]
+        status, printed = run(argv, capsys)
+        folders = [p for p in Path(out).iterdir() if not p.name.startswith(".")]
+        if status == 2:
+            assert not folders, (argv, folders)  # nothing left by a refused or failed run
+        else:
+            (folder,) = folders
+            assert printed.strip() == str(folder)
+            history = read_csv(folder / "history.csv")
+            assert history and all(math.isfinite(float(r[k])) for r in history for k in ("best", "mean", "std"))
+
+
+_SWEEP = ["--rb", "--seeds", "--generations", "--population", "--steps", "--jitter", "--kT", "--dipole-max"]
+
+
+@fuzz(25)
+@given(st.sampled_from(_SWEEP), numbers)
+def test_any_number_given_to_sweep_is_a_sweep_of_valid_runs_or_refused(capsys, monkeypatch, tmp_path, flag, value):
+    """Up to the cluster: the specs it would train (the cluster and the runs are test_sweep's)."""
+    from biflag import sweep
+
+    asked = []
+    monkeypatch.setattr(sweep, "connect", lambda scheduler: nullcontext())
+    monkeypatch.setattr(sweep, "run_sweep", lambda specs, out, client: asked.extend(specs) or [])
+    if flag == "--seeds" and isinstance(value, int) and value > 50:
+        value = value % 50  # a large sweep is refused by sweep_specs' bound; keep the list short here
+    argv = ["sweep", "--rb", "5", "--mode", "S", "N", "--seeds", "2", "--out", str(tmp_path), f"{flag}={value!r}"]
+    if flag == "--dipole-max":
+        argv += ["--reward", "speed-dipole"]
+    status, _ = run(argv, capsys)
+    if status == 0:
+        assert asked and len({s.name for s in asked}) == len(asked)
+        assert all(0 <= s.kT <= s.params.max_kT and math.isfinite(s.jitter) for s in asked)
 
 
 @pytest.mark.parametrize("flag", ["--seed", "--steps", "--population"])

@@ -67,7 +67,7 @@ def test_population_call_equals_single_runs_and_is_thread_independent(evolved, r
     assert np.array_equal(one.displacement.view(np.int64), np.array(single).view(np.int64))  # signs of zero too
 
 
-_INTEGRALS = ("displacement", "drift", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement")
+_INTEGRALS = ("displacement", "lateral", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement")
 
 
 def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
@@ -80,7 +80,7 @@ def test_kernel_integrals_equal_those_of_the_recorded_trajectory(evolved, rng):
     for i, policy in enumerate(policies):
         recorded = Integrals.of_trajectory(simulate(policy, p, 1500, pos0=pos0), 1500)
         assert kernel.displacement[i] == recorded.displacement[0]
-        for name in ("drift", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
+        for name in ("lateral", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
             np.testing.assert_allclose(getattr(kernel, name)[i], getattr(recorded, name)[0], rtol=1e-10, atol=1e-12)
     assert kernel.work.min() > 0 and np.abs(kernel.dipole).max() > 1  # really integrated
 

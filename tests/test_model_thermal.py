@@ -151,7 +151,7 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     perm = rng.permutation(len(policies))
     shuffled = population_integrals([policies[i] for i in perm], p, pos0[perm], 400, kicks=kicks,
                                     realization=realization[perm])
-    for name in ("displacement", "drift", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
+    for name in ("displacement", "lateral", "work", "dipole", "tapered_dipole", "tapered_work", "tapered_displacement"):
         assert np.array_equal(getattr(one, name), getattr(two, name))
         assert np.array_equal(getattr(one, name)[perm], getattr(shuffled, name))
     trajectories = [simulate(pol, p, 400, pos0=x, kicks=kicks[r]) for pol, x, r in zip(policies, pos0, realization)]

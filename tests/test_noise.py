@@ -180,3 +180,8 @@ def test_the_running_mean_averages_exactly_its_window():
     x = np.arange(10.0)[:, None]
     assert noise._running_mean(x, 4)[5, 0] == np.mean([3, 4, 5, 6])  # samples i - 2 .. i + 1
     assert noise._running_mean(x, 3)[5, 0] == 5.0 and noise._running_mean(x, 3)[0, 0] == 0.5  # shorter at the ends
+
+
+def test_a_paired_difference_is_decided_at_two_standard_errors():
+    assert [noise.verdict(g, 1.0) for g in (2.01, 1.99, -1.99, -2.01)] == ["faster", "same", "same", "slower"]
+    assert noise.verdict(5.0, float("nan")) == "untested"  # one run: no spread, no decision

@@ -109,10 +109,10 @@ def test_the_analytic_front_continued_down_the_bounds_meets_each_and_reaches_pul
     assert front[-1]["dipole_max"] < 0 and front[-1]["analytic_dipole_mean"] < 0
 
 
-def test_analytic_optima_keep_the_better_start():
+def test_reward_optima_keep_the_better_start():
     """Each R_b after the first also starts from the optimum before it: its optimum is no worse than from its own
     speed optimum or from the optimum before alone."""
-    optima = other_rewards.analytic_optima([7.0, 6.0], EFFICIENCY, evaluations=48)
+    optima = other_rewards.reward_optima([7.0, 6.0], EFFICIENCY, evaluations=48)
     assert [a["rb"] for a in optima] == [6.0, 7.0]
     fast = policy_maps.optimise_analytic(Params(R_b=7.0), evaluations=48)
     starts = [(fast.l_a, fast.l_b, fast.c_a), tuple(optima[0][k] for k in ("l_a", "l_b", "c_a"))]

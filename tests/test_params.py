@@ -1,9 +1,10 @@
 import math
+import re
 
 import numpy as np
 import pytest
 
-from biflag.params import Params, Units
+from biflag.params import MAX_THERMAL_STEP, ROOM_KT, Params, Units
 
 
 def test_derived_lengths_follow_the_paper():
@@ -19,17 +20,54 @@ def test_derived_lengths_follow_the_paper():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"R_b": 1.0}, "must exceed"),
-        ({"R_b": 0.5}, "must exceed"),
-        ({"R_b": float("nan")}, "finite"),
-        ({"k": float("inf")}, "finite"),
-        ({"eta": -1.0}, "positive"),
-        ({"f_max": "10"}, "finite number"),
+        ({"R_b": 1.0}, r"R_b must exceed 2.667 .*got 1.0"),
+        ({"R_b": 2.6}, r"R_b must exceed 2.667 .*got 2.6"),
+        ({"R_b": float("nan")}, "R_b must be a finite number"),
+        ({"k": float("inf")}, "k must be a finite number"),
+        ({"eta": -1.0}, "eta must be positive, got -1.0"),
+        ({"R_f": 0.0}, "R_f must be positive"),
+        ({"R_f": -1.0, "R_b": -5.0}, "R_f must be positive"),  # the culprit, not the R_b its bound depends on
+        ({"f_max": "10"}, "f_max must be a finite number"),
+        ({"kT": -1e-3}, r"kT must be non-negative and at most 0.8653 \(.*R_f.*\), got -0.001"),
+        ({"kT": 1e6}, r"kT must be non-negative and at most 0.8653 .*sqrt\(2 kT mu_f dt\).*got 1000000.0"),
     ],
 )
-def test_bad_parameters_are_rejected_with_their_name(kwargs, message):
+def test_bad_parameters_are_rejected_with_their_name_value_and_range(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Params(**kwargs)
+
+
+def test_the_smallest_body_leaves_the_arms_a_range():
+    """R_b's bound, 8/3 R_f, is where the body-flagellum arm's range [l_min, l_max] closes (at any R_f)."""
+    for R_f in (1.0, 0.5):
+        bound = 8 / 3 * R_f
+        p = Params(R_b=bound * (1 + 1e-9), R_f=R_f)
+        assert 0 < p.l_bf_max - p.l_bf_min < 1e-8 and np.all(p.arm_limits[:, 0] < p.arm_limits[:, 1])
+        with pytest.raises(ValueError, match="R_b must exceed"):
+            Params(R_b=bound * (1 - 1e-9), R_f=R_f)
+
+
+def test_the_kT_bound_is_a_quarter_R_f_thermal_step_above_the_noise_studys_levels():
+    from biflag.analysis.noise import KT_LEVELS
+
+    p = Params()
+    assert Params(kT=p.max_kT).thermal_step == pytest.approx(MAX_THERMAL_STEP * p.R_f, rel=1e-12)
+    assert Params(kT=ROOM_KT).thermal_step == pytest.approx(2 * math.sqrt(ROOM_KT * p.dt_over_tau), rel=1e-12)
+    with pytest.raises(ValueError, match="kT must"):
+        Params(kT=math.nextafter(p.max_kT, math.inf))
+    # the study's top level, at dt, dt/2 and dt/4 (`noise.time_step_check`), is inside; its next quarter decade is not
+    assert max(KT_LEVELS) <= p.max_kT < max(KT_LEVELS) * 10**0.25
+    for n in (1, 2, 4):
+        assert Params(kT=max(KT_LEVELS), dt_over_tau=p.dt_over_tau / n).max_kT == pytest.approx(n * p.max_kT)
+
+
+def test_the_range_in_a_message_is_itself_admitted():
+    """The shown limits are rounded towards the allowed side: typing them back is accepted."""
+    for kwargs, name in (({"kT": 1.0}, "kT"), ({"kT": 5.0, "dt_over_tau": 0.0123}, "kT"), ({"R_b": 1.0}, "R_b")):
+        with pytest.raises(ValueError) as error:
+            Params(**kwargs)
+        limit = float(re.search(r"(?:at most|exceed) ([0-9.e+-]+)", str(error.value)).group(1))
+        Params(**{**kwargs, name: limit})
 
 
 def test_initial_positions_match_the_paper_and_jitter_is_seeded():

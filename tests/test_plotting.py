@@ -1,5 +1,10 @@
-"""Every figure function draws on small inputs, labels its axes and writes PNG and PDF."""
+"""Every figure function draws on small inputs, labels its axes and writes PNG and PDF, the same PNG bytes from
+data that differ in their last bits."""
 
+import dataclasses
+from types import SimpleNamespace
+
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
@@ -12,6 +17,13 @@ from biflag.policies import sign_policy
 @pytest.fixture(scope="module")
 def stroke():
     return simulate(sign_policy(-5.0, 8.0, 1.5), Params(R_b=5.0), 6000)
+
+
+@pytest.fixture(scope="module")
+def comparison(stroke):
+    from biflag.analysis import circular
+
+    return circular.compare(stroke)
 
 
 def _check(fig, tmp_path, name):
@@ -66,11 +78,8 @@ def test_flow_figure(tmp_path, stroke):
     _check(fig, tmp_path, "fig5")
 
 
-def test_circular_figure(tmp_path, stroke):
-    from biflag.analysis import circular
-
-    cmp = circular.compare(stroke)
-    _check(plotting.fig_circular({5.0: cmp, 6.0: cmp}, 5.0), tmp_path, "figcmp")
+def test_circular_figure(tmp_path, comparison):
+    _check(plotting.fig_circular({5.0: comparison, 6.0: comparison}, 5.0), tmp_path, "figcmp")
 
 
 def test_policy_figure(tmp_path, stroke):
@@ -83,3 +92,57 @@ def test_policy_figure(tmp_path, stroke):
     fig = plotting.fig_policy(maps, {(5.0, "N"): orbit}, p.f_max)
     assert len(fig.axes) == 7  # 2 x 3 maps and the colour bar
     _check(fig, tmp_path, "fig_policy")
+
+
+#: Inputs that are parameters (exact everywhere), not computed: another CPU leaves them alone.
+PARAMETERS = {"rb", "mode", "kT", "dipole_max", "realizations", "overlapping", "params"}
+
+
+def perturbed(data):
+    """data with every computed float scaled by 1 +- 1e-12: another CPU's last bits. The sign is the float's last
+    bit, so that equal values stay equal (as the same arithmetic keeps them on any CPU: l12 = l13 of an S stroke)."""
+    if isinstance(data, dict):
+        return {k: v if k in PARAMETERS else perturbed(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return type(data)(perturbed(v) for v in data)
+    if isinstance(data, SimpleNamespace):
+        return SimpleNamespace(**perturbed(vars(data)))
+    if dataclasses.is_dataclass(data):
+        return dataclasses.replace(data, **{f.name: perturbed(getattr(data, f.name))
+                                            for f in dataclasses.fields(data) if f.name not in PARAMETERS})
+    if isinstance(data, float | np.ndarray):
+        last_bit = np.asarray(data, dtype=float).view(np.uint64) & 1
+        return data * (1 + 1e-12 * np.where(last_bit, 1.0, -1.0))
+    return data
+
+
+def same_png(figure, data, parameters, folder) -> bool:
+    """Whether figure(*data, *parameters) and figure(*perturbed(data), *parameters) save to the same PNG bytes."""
+    drawn = []
+    for name, inputs in (("exact", data), ("perturbed", perturbed(data))):
+        fig = figure(*inputs, *parameters)
+        drawn.append(plotting.save(fig, folder, name, formats=("png",))[0].read_bytes())
+        plt.close(fig)
+    return drawn[0] == drawn[1]
+
+
+def _paper_inputs(stroke, comparison):
+    """Per figure checked, its data and its parameters."""
+    from biflag.analysis import gaits, policy_maps
+
+    maps = {(5.0, "S"): policy_maps.policy_map(sign_policy(-5.0, 8.0, 1.5), stroke.params, n=30)}
+    orbits = {(5.0, "S"): gaits.Gait.from_trajectory(stroke).arm_orbit}
+    return {plotting.fig_arm_lengths: (({"S": stroke},), ()),
+            plotting.fig_circular: (({5.0: comparison, 6.0: comparison},), (5.0,)),
+            plotting.fig_policy: ((maps, orbits), (stroke.params.f_max,))}
+
+
+@pytest.mark.parametrize("figure", [plotting.fig_arm_lengths, plotting.fig_circular, plotting.fig_policy],
+                         ids=lambda f: f.__name__)
+def test_figures_are_the_same_bytes_when_the_data_change_in_their_last_bits(figure, stroke, comparison, tmp_path):
+    """Another CPU may compute the data differently in their last bits (numpy and its BLAS pick their kernels by
+    CPU): the PNG must not change (an autoscaled limit moved an axis box's edge by a pixel). The kinds of axes the
+    studies' figures lack: 3D, a constrained layout with a colour bar, a bar chart and an aspect ratio fixed. Not
+    drawn here, to save time: the others, whose kinds of axes are these or the studies' (fig. 5's streamlines are
+    the studies' flow figure's)."""
+    assert same_png(figure, *_paper_inputs(stroke, comparison)[figure], tmp_path)

@@ -5,7 +5,7 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.policies import OUTPUTS, GenomeCompiler, compile_genome, compile_network, forces_at, phenotype, sign_policy
+from biflag.policies import OUTPUTS, GenomeCompiler, check_mode, compile_genome, compile_network, forces_at, phenotype, sign_policy
 from biflag.storage import genome_from_dict, genome_to_dict
 
 F_MAX = 10.0
@@ -114,3 +114,9 @@ def test_genome_compiler_gives_compile_genomes_policies(evolved, mode):
             expected = compile_genome(genome, config, mode)
             assert policy.kind == expected.kind
             assert np.array_equal(policy.ints, expected.ints) and np.array_equal(policy.floats, expected.floats)
+
+
+@pytest.mark.parametrize("mode", ["X", "s", ["S"], None, 1])
+def test_check_mode_names_anything_but_S_or_N(mode):
+    with pytest.raises(ValueError, match="unknown mode"):
+        check_mode(mode)

@@ -8,12 +8,19 @@ import pytest
 from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
-from biflag.analysis.policy_maps import MARGIN, best_thresholds, fit_analytic, optimise_analytic, policy_map
+from biflag.analysis.policy_maps import (
+    MARGIN,
+    AnalyticPolicy,
+    best_thresholds,
+    fit_analytic,
+    optimise_analytic,
+    policy_map,
+)
 from biflag.hydro import check_no_overlap
 from biflag.metrics import fitness, speed
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS, Params
-from biflag.policies import compile_genome, compile_network, sign_policy
+from biflag.policies import compile_genome, compile_network, forces_at, sign_policy
 
 PARAMS = Params(R_b=5)
 SIGN = (-5.0, 8.0, 1.5)
@@ -138,3 +145,12 @@ def test_cma_optimisation_is_reproducible_and_never_worse_than_its_start():
     assert a.fitness == pytest.approx(fitness(simulate(a.policy, PARAMS, 10_000)), rel=1e-12)
     assert a.speed == speed(simulate(a.policy, PARAMS, ANALYSIS_STEPS))
     assert a.start_speed == speed(simulate(sign_policy(*SIGN), PARAMS, ANALYSIS_STEPS))
+
+
+def test_the_f12_boundary_at_l_b_is_that_of_the_policy():
+    """l23_at_l_b is where the policy's f12 flips along l12 = l_b (AnalyticPolicy, shared by the fit and the optimum)."""
+    analytic = AnalyticPolicy(l_a=-4.3, l_b=8.2, c_a=1.3)
+    step = 1e-9
+    below, above = (forces_at(analytic.policy, 1.0, np.array([[8.2, 8.2, analytic.l23_at_l_b + d]]))[0, 0]
+                    for d in (-step, step))
+    assert below == 1.0 and above == -1.0

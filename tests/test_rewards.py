@@ -17,7 +17,7 @@ P = Params(R_b=5.0)
 
 def _integrals(**values):
     """Integrals with these values; a tapered one not given is its plain one (so every field has one shape)."""
-    plain = {**dict(displacement=[1.0], drift=[0.0], work=[1.0], dipole=[0.0]), **values}
+    plain = {**dict(displacement=[1.0], lateral=[0.0], work=[1.0], dipole=[0.0]), **values}
     tapered = {f"tapered_{k}": plain[k] for k in ("displacement", "work", "dipole")}
     return Integrals(P, 1000, **{k: np.asarray(v, dtype=float) for k, v in {**tapered, **plain}.items()})
 
@@ -31,7 +31,7 @@ def test_speed_is_the_papers_fitness_bit_for_bit():
 
 
 def test_efficiency_is_the_lighthill_formula_and_punishes_swimming_backwards():
-    w = _integrals(displacement=[20.0, -20.0], work=[3.0, 3.0], dipole=[0.0, 0.0], drift=[0.0, 0.0])
+    w = _integrals(displacement=[20.0, -20.0], work=[3.0, 3.0], dipole=[0.0, 0.0], lateral=[0.0, 0.0])
     v, power = 20.0 / w.duration, 3.0 / w.duration
     assert v > 0.003  # above the speed floor: the plain formula
     expected = 6 * math.pi * P.eta * v**2 * P.radii.sum() / power
@@ -69,6 +69,18 @@ def test_window_efficiency_of_a_periodic_stroke_is_the_stroke_metric():
     assert tolerance < 0.25  # a test that can still fail
     assert window == pytest.approx(m["efficiency"], rel=tolerance)
     assert metrics.fitness(settled, 30_000, reward="efficiency") != metrics.fitness(settled, 30_000)
+
+
+def test_a_recorded_trajectorys_power_and_dipole_are_the_kernels_step_by_step():
+    """Summed in the kernel's order (one after the other), the recorded steps' power and dipole give its work and
+    dipole integrals bit for bit: one formula for both."""
+    pos0 = P.initial_positions(0.1, np.random.default_rng(2))
+    w = population_integrals([sign_policy(-5.0, 8.0, 1.5)], P, pos0, 3000)
+    traj = simulate(sign_policy(-5.0, 8.0, 1.5), P, 3000, pos0=pos0)
+    F, v, r = (rewards.by_coordinate(a[:3000]) for a in (traj.forces, traj.velocities, traj.positions))
+    assert np.cumsum(rewards.step_power(F, v))[-1] * P.dt == w.work[0]
+    assert np.cumsum(rewards.step_dipole(F, r))[-1] * P.dt == w.dipole[0]
+    assert np.array_equal(rewards.step_dipole(F, r), metrics.force_dipole(traj))
 
 
 def test_stroke_efficiency_over_the_window_is_the_strokes_the_plain_window_is_not():
@@ -113,7 +125,7 @@ def test_below_the_stroke_efficiency_floor_only_speed_counts():
 
 def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():
     T = _integrals().duration
-    w = _integrals(displacement=[T, T, T], dipole=[1.0 * T, 3.0 * T, 5.0 * T], work=[1, 1, 1], drift=[0, 0, 0])
+    w = _integrals(displacement=[T, T, T], dipole=[1.0 * T, 3.0 * T, 5.0 * T], work=[1, 1, 1], lateral=[0, 0, 0])
     f = rewards.fitness("speed-dipole", w, {"dipole_max": 1.0, "penalty": 0.5})
     np.testing.assert_allclose(f, [1.0, 0.0, -1.0])
 
@@ -121,7 +133,7 @@ def test_dipole_penalty_only_above_the_bound_and_linear_in_the_excess():
 def test_stroke_dipole_penalty_reads_the_tapered_dipole():
     T = _integrals().duration
     w = _integrals(displacement=[T, T], dipole=[-5.0 * T, 5.0 * T], tapered_dipole=[3.0 * T, -3.0 * T], work=[1, 1],
-                   drift=[0, 0])
+                   lateral=[0, 0])
     f = rewards.fitness("speed-stroke-dipole", w, {"dipole_max": 1.0, "penalty": 0.5})
     np.testing.assert_allclose(f, [0.0, 1.0])
 

@@ -1,9 +1,11 @@
 """The run spec: validation, names, old spec files; the run summary's reward column."""
 
 import json
+import math
 
 import pytest
 
+from biflag.params import MAX_JITTER
 from biflag.runfiles import RunSpec, run_summary
 from biflag.training import train
 
@@ -12,11 +14,16 @@ from biflag.training import train
     "kwargs, message",
     [({"mode": "X"}, "unknown mode"), ({"population": 0}, "population"), ({"generations": -1}, "generations"),
      ({"rb": 0.5}, "must exceed"), ({"jitter": float("nan")}, "jitter"), ({"reward": "fastest"}, "unknown reward"),
-     ({"reward_args": {"dipole_max": 1.0}}, "takes no parameters")],
+     ({"reward_args": {"dipole_max": 1.0}}, "takes no parameters"),
+     ({"jitter": math.nextafter(MAX_JITTER, 1.0)}, "overlapping beads"), ({"jitter": -0.0 - 1e-300}, "jitter")],
 )
 def test_bad_specs(kwargs, message):
     with pytest.raises(ValueError, match=message):
         RunSpec(**{**dict(rb=5.0, mode="S", seed=0), **kwargs})
+
+
+def test_the_largest_jitter_is_accepted():
+    assert RunSpec(rb=5.0, mode="S", seed=0, jitter=MAX_JITTER).jitter == MAX_JITTER
 
 
 def test_name_shows_the_reward_only_when_it_is_not_the_papers():

@@ -8,8 +8,9 @@ import time
 import pytest
 from dask.distributed import Client, LocalCluster, as_completed
 
+from biflag.analysis.convergence import summary_table
 from biflag.cli import main
-from biflag.runfiles import RunSpec, run_summary, summary_table
+from biflag.runfiles import RunSpec, run_summary
 from biflag.sweep import SweepError, run_sweep, submit, sweep_specs
 from biflag.training import train
 
@@ -41,6 +42,12 @@ def test_sweep_survives_a_killed_worker_and_matches_serial_runs(tmp_path, client
         }
         history = (tmp_path / "serial" / spec.name / "history.csv").read_text()
         assert history == (tmp_path / "dask" / spec.name / "history.csv").read_text()
+
+
+def test_runs_that_would_share_a_folder_are_refused_before_anything_trains():
+    with pytest.raises(ValueError, match=r"--rb 5.0 and 5.0000001 would share the run folder rb5_S_seed0"):
+        sweep_specs([5.0, 5.0000001], ["S", "N"], 2, **RUN)
+    assert len({s.name for s in sweep_specs([5.0, 5.00001], ["S"], 2, **RUN)}) == 4  # 6 digits apart: two folders
 
 
 def test_finished_runs_are_skipped_and_summarised(tmp_path, client):
@@ -110,7 +117,7 @@ def test_a_killed_scheduler_ends_the_sweep_with_one_line(tmp_path):
         while not (tmp_path / "runs" / "rb5_S_seed0" / "spec.json").exists():
             time.sleep(0.1)
         scheduler.kill()
-        err = sweep.communicate(timeout=60)[1]
+        err = sweep.communicate(timeout=600)[1]  # against a hang only: the loss is reported about 10 s later
     finally:
         for proc in (scheduler, worker):
             if proc is not None:

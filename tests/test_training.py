@@ -7,19 +7,18 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 from dataclasses import replace
 from importlib.resources import files
 from pathlib import Path
 
 import neat
-import numpy as np
 import pytest
 
 from biflag import metrics, training
 from biflag.model import population_integrals, simulate
 from biflag.policies import compile_genome
-from biflag.runfiles import RunSpec, generation_kicks, generation_start, load_config
+from biflag.protocol import generation_kicks, generation_start
+from biflag.runfiles import RunSpec, load_config
 from biflag.storage import config_text, load_genome, read_csv
 from biflag.training import RunError, train
 
@@ -90,31 +89,43 @@ def test_noisy_run_shares_one_realization_per_generation_and_reproduces_its_fitn
 
 
 _TRAIN = (
-    "import sys; from pathlib import Path; from biflag.runfiles import RunSpec; from biflag.training import train; "
-    "train(RunSpec(rb=5.0, mode='N', seed=3, generations=60, population=30, steps=4000), "
-    "Path(sys.argv[1]), resume=True, progress=False, checkpoint_every=3)"
+    "import json, sys, time; from pathlib import Path; from biflag import training\n"
+    "from biflag.runfiles import RunSpec\n"
+    "pause, evaluate = int(sys.argv[3]), training.evaluate\n"
+    "def paused(genomes, config, spec, generation, *args):\n"
+    "    if generation == pause:\n"
+    "        print('paused', flush=True)\n"
+    "        time.sleep(600)\n"
+    "    return evaluate(genomes, config, spec, generation, *args)\n"
+    "training.evaluate = paused\n"
+    "training.train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, progress=False, "
+    "checkpoint_every=3)"
 )
 
 
-def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path):
-    spec = RunSpec(rb=5.0, mode="N", seed=3, generations=60, population=30, steps=4000)
+@pytest.mark.parametrize("spec", [
+    RunSpec(rb=5.0, mode="N", seed=3, generations=60, population=30, steps=4000),
+    RunSpec(rb=5.0, mode="S", seed=3, generations=40, population=30, steps=2000, kT=0.003,
+            reward="speed-stroke-dipole", reward_args={"dipole_max": 1.0}),
+], ids=["paper", "noise-and-reward"])
+def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path, spec):
+    """Killed twice, at points chosen without a clock, in a generation's evaluation (paused there): generation 9,
+    right after a checkpoint, and generation 31, one generation past the last one (lost, and trained again)."""
     reference = train(spec, tmp_path / "ref", progress=False, checkpoint_every=3)
     out = tmp_path / "killed"
-    checkpoint = out / spec.name / "checkpoint.pkl"
-    rng = np.random.default_rng(0)
-    for _ in range(2):
-        before = checkpoint.stat().st_mtime_ns if checkpoint.exists() else 0
-        proc = subprocess.Popen([sys.executable, "-c", _TRAIN, str(out)])
-        deadline = time.time() + 60
-        while (not checkpoint.exists() or checkpoint.stat().st_mtime_ns == before) and time.time() < deadline:
-            time.sleep(0.02)  # wait until this process itself is mid-run and checkpointing
-        time.sleep(rng.uniform(0.0, 0.3))
+    child = [sys.executable, "-c", _TRAIN, json.dumps(spec.to_dict()), str(out)]
+    for pause in (9, 31):
+        proc = subprocess.Popen([*child, str(pause)], stdout=subprocess.PIPE)
+        assert proc.stdout.readline() == b"paused\n"  # mid-run: the run's files are those of an earlier checkpoint
         os.kill(proc.pid, signal.SIGKILL)
-        assert proc.wait() == -signal.SIGKILL  # killed mid-run, not after finishing
-    subprocess.run([sys.executable, "-c", _TRAIN, str(out)], check=True)
+        assert proc.wait() == -signal.SIGKILL
+        proc.stdout.close()
+        history = read_csv(out / spec.name / "history.csv")
+        assert int(history[-1]["generation"]) == pause - pause % 3 - 1  # the last checkpoint's generation
+    subprocess.run([*child, "-1"], check=True)
     assert _files(out / spec.name) == _files(reference)
     meta = json.loads((out / spec.name / "metadata.json").read_text())
-    assert meta["finished"] and meta["generations_done"] == 60
+    assert meta["finished"] and meta["generations_done"] == spec.generations
 
 
 def test_refuses_a_folder_with_different_parameters(tmp_path):
@@ -260,7 +271,7 @@ def test_a_second_trainer_says_whom_it_waits_for(tmp_path):
     waiter = subprocess.Popen([sys.executable, "-m", "biflag.cli", "train", "--rb", "5", "--mode", "S", "--seed", "0",
                                "--generations", "2", "--population", "20", "--steps", "300", "--out", str(tmp_path)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    watchdog = threading.Timer(60, holder.kill)  # a silent waiter fails the test instead of hanging it
+    watchdog = threading.Timer(600, holder.kill)  # a silent waiter fails the test instead of hanging it
     watchdog.start()
     said = ""
     while "waiting" not in said and waiter.poll() is None:  # it cannot take the lock before we release it
@@ -283,6 +294,40 @@ def test_malformed_spec_or_metadata_is_a_run_error_naming_the_file(tmp_path):
     (folder / "spec.json").write_text('{"rb": "five", "mode": "S", "seed": 0}')
     with pytest.raises(RunError, match="spec.json: rb must be a number"):
         train(spec, tmp_path, resume=True, progress=False)
+
+
+def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, monkeypatch):
+    """Failed at generation 7 (a non-finite number, here planted): the error names the generation and the run
+    folder is gone, so the same command starts afresh; failed after a checkpoint, the run is kept to resume."""
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    real = training.evaluate
+
+    def failing(genomes, config, spec, generation, *args):
+        if generation == 7:
+            raise FloatingPointError("swimmer 3: bead velocities became NaN or infinite at step 42")
+        return real(genomes, config, spec, generation, *args)
+
+    monkeypatch.setattr(training, "evaluate", failing)
+    with pytest.raises(RunError, match=f"{spec.name}, generation 7: swimmer 3: .* at step 42"):
+        train(spec, tmp_path, progress=False)
+    assert not (tmp_path / spec.name).exists()
+    with pytest.raises(RunError, match="generation 7"):
+        train(spec, tmp_path, progress=False, checkpoint_every=5)
+    assert (tmp_path / spec.name / "checkpoint.pkl").exists()  # generation 5's: resumable once the cause is gone
+    monkeypatch.undo()
+    reference = _files(train(spec, tmp_path / "ref", progress=False))
+    assert _files(train(spec, tmp_path, resume=True, progress=False)) == reference
+
+
+def test_check_resumable_names_the_run_of_the_same_rb_mode_and_seed(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    train(replace(spec, kT=0.003), tmp_path, progress=False)
+    (tmp_path / "rb5_S_seed9").mkdir()
+    (tmp_path / "rb5_S_seed9" / "spec.json").write_text("[not a spec]")  # unreadable: passed over
+    with pytest.raises(RunError, match=r"nothing to resume: .* holds no run rb5_S_seed0; of the same R_b, mode and "
+                                       r"seed, rb5_S_kT0.003_seed0 has kT 0.003 \(asked 0.0\): give its options"):
+        training.check_resumable(spec, tmp_path)
+    training.check_resumable(replace(spec, kT=0.003), tmp_path)  # there: train checks its spec
 
 
 def test_a_species_size_conflict_is_one_run_error(tmp_path, monkeypatch):

@@ -34,6 +34,7 @@ axis along x, which holds for mirror-symmetric strokes (mode S, the sign policy)
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -41,6 +42,11 @@ from biflag.metrics import forward_backward, speed, stroke_crossings, stroke_dis
 from biflag.params import TRANSIENT, Params
 from biflag.prescribed import DEFAULT_SAMPLES, PrescribedStroke
 from biflag.trajectory import Trajectory
+
+#: The smallest circle radius, in units of R_f. The body's displacement per period, of order R_c^2, is what is
+#: left of the beads' motions of order R_c, so its rounding error grows as R_c shrinks: at 1e-3 R_f the speed
+#: is exact to a few 1e-12 (relative), at 1e-10 R_f it is off by 3e-5, and at 5e-324 R_f the body does not move.
+MIN_RADIUS = 1e-3
 
 
 def enclosed_area(path: np.ndarray) -> float:
@@ -59,8 +65,9 @@ def mirrored(rel: np.ndarray) -> np.ndarray:
 
 def _check_circle(params: Params, radius: float, center: tuple[float, float], period: float) -> None:
     """Raise ValueError naming the problem unless the circular stroke is well defined and no beads overlap."""
-    if not (math.isfinite(radius) and radius >= 0):
-        raise ValueError(f"circle radius must be a finite number >= 0, got {radius}")
+    if not (math.isfinite(radius) and radius >= MIN_RADIUS * params.R_f):
+        raise ValueError(f"circle radius must be a finite number of at least {MIN_RADIUS:g} R_f (a smaller circle's "
+                         f"speed, of order R_c^2, is lost to rounding), got {radius}")
     if not (math.isfinite(period) and period > 0):
         raise ValueError(f"stroke period must be a finite positive number, got {period}")
     if len(center) != 2 or not all(math.isfinite(c) for c in center):
@@ -128,6 +135,10 @@ def _circular(
         if x1[-1, 0] >= 0:
             break
     d_power, d_recov = forward_backward(x1[:, 0])
+    speed = float(x1[-1, 0]) / period
+    if not abs(speed) >= sys.float_info.min:
+        raise ValueError(f"this stroke does not move the body at a speed a float can hold (speed {speed!r}): "
+                         "give a shorter period")
     return {
         "rb": float(params.R_b),
         "radius": float(radius),
@@ -138,7 +149,7 @@ def _circular(
         "area": sense * math.pi * radius**2,
         "mean_l23": 2 * abs(float(center[1])),
         "min_l12": abs(math.hypot(*center) - radius),
-        "speed": float(x1[-1, 0]) / period,
+        "speed": speed,
         "d_power": d_power,
         "d_recov": d_recov,
     }, stroke
@@ -159,7 +170,8 @@ def circular_stroke(
     Returns plain floats in simulation units: speed (v_c = <v_1x>), d_power, d_recov,
     and the stroke's radius, center, period, frequency, sense (+1: bead 2 counter-clockwise),
     signed area of bead 2's circle, mean_l23 and min_l12. Raises ValueError naming the
-    problem for a negative radius, a non-positive period or overlapping beads.
+    problem for a radius below MIN_RADIUS R_f, a non-positive period, overlapping beads or
+    a stroke too slow for a float.
     """
     return _circular(Params(R_b=rb), float(radius), tuple(float(c) for c in center), float(period), samples)[0]
 
@@ -185,10 +197,14 @@ def compare(traj: Trajectory, transient: int = TRANSIENT, samples: int = DEFAULT
     and d_recov (`biflag.metrics`, over all whole periods after the transient);
     'circular': `circular_stroke` of R_c, that centre and period; and the closed paths
     'rl_path' (n, 2, 2) and 'circle_path' (samples + 1, 2, 2) of beads 2, 3 relative to the body.
+    ValueError for a stroke whose R_c is below MIN_RADIUS R_f (a stroke that encloses no area).
     """
     times, rel = stroke_path(traj, transient)
     area = enclosed_area(rel[:, 0])
     radius = math.sqrt(abs(area) / math.pi)
+    if radius < MIN_RADIUS * traj.params.R_f:
+        raise ValueError(f"the stroke encloses (almost) no area ({area:.3g}; a circle of radius {radius:.3g}): "
+                         f"it has no equivalent circular stroke (R_c >= {MIN_RADIUS:g} R_f)")
     l23 = np.linalg.norm(rel[:, 0] - rel[:, 1], axis=-1)
     mean_l23 = float(np.sum((l23[1:] + l23[:-1]) * np.diff(times)) / 2 / (times[-1] - times[0]))
     min_l12 = float(np.linalg.norm(rel[:, 0], axis=-1).min())

@@ -3,8 +3,9 @@
 The flow of bead i at r, with s = r - r_i, is the Stokeslet plus the source dipole
 of a translating sphere,
 
-    v_f^i(r) = 1/(8 pi eta |s|) [1 + s s/|s|^2 + (R_i^2/|s|^2) (1/3 - s s/|s|^2)] . F_i .
+    v_f^i(r) = 1/(8 pi eta |s|) [1 + s s/|s|^2 + (R_i^2/|s|^2) (1/3 - s s/|s|^2)] . F_i ,
 
+the Rotne-Prager block of bead i and a point of radius 0 (`hydro.rpy_coefficients`).
 The paper prints the prefactor 1/(6 pi); 1/(8 pi eta) is the right one, for two reasons:
 (a) on the bead's own surface, |s| = R_i, the bracket is (4/3) 1 for every direction, so
 the fluid moves rigidly with the bead at F_i/(6 pi eta R_i), its Stokes velocity (no slip);
@@ -21,14 +22,17 @@ rotated: the paper's strokes are mirror-symmetric about the x axis and swim alon
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from biflag.hydro import rpy_coefficients
 from biflag.metrics import force_dipole, stroke_crossings, window_weights
 from biflag.params import TRANSIENT
 from biflag.trajectory import Trajectory
+
+#: `hydro.rpy_coefficients` as plain Python, evaluated on numpy arrays (under NUMBA_DISABLE_JIT it is plain already).
+_rpy_coefficients = getattr(rpy_coefficients, "py_func", rpy_coefficients)
 
 #: Snapshots per stroke period: t_i = t0 + i T/6, i = 1..6 (fig. 5a).
 SNAPSHOTS = 6
@@ -39,17 +43,14 @@ def flow_field(
 ) -> np.ndarray:
     """Fluid velocity (..., d) at points (..., d) from N beads at bead_positions (N, d) with forces (N, d).
 
-    d = 2 means the plane z = 0 (the in-plane flow of in-plane forces has no z
-    component there); d = 3 gives the full 3D field. The value diverges at a bead
-    centre and is no fluid velocity inside a bead.
+    d = 2 means the plane z = 0 (the in-plane flow of in-plane forces has no z component there); d = 3
+    gives the full 3D field. The value diverges at a bead centre and is no fluid velocity inside a bead.
     """
     s = np.asarray(points, dtype=float)[..., None, :] - bead_positions  # (..., N, d)
-    d2 = np.einsum("...nd,...nd->...n", s, s)
-    inv_d = 1 / np.sqrt(d2)
-    a2 = np.asarray(radii, dtype=float) ** 2 / d2
-    iso = (1 + a2 / 3) * inv_d  # coefficient of F_i
-    dyad = (1 - a2) * inv_d * np.einsum("...nd,nd->...n", s, forces) / d2  # coefficient of s
-    return (np.einsum("...n,nd->...d", iso, forces) + np.einsum("...n,...nd->...d", dyad, s)) / (8 * math.pi * eta)
+    inv_d = 1 / np.sqrt(np.einsum("...nd,...nd->...n", s, s))
+    iso, dyad = _rpy_coefficients(inv_d, np.asarray(radii, dtype=float) ** 2, eta)  # coefficients of F_i and of s
+    along = dyad * np.einsum("...nd,nd->...n", s, forces)
+    return np.einsum("...n,nd->...d", iso, forces) + np.einsum("...n,...nd->...d", along, s)
 
 
 def body_grid(half_width: float, n: int = 200) -> np.ndarray:
@@ -149,7 +150,7 @@ class DipoleCycle:
 
 
 def dipole_cycle(traj: Trajectory, transient: int = TRANSIENT) -> DipoleCycle:
-    """p(t) = F_1 . (r_1 - (r_2 + r_3)/2) over the first period after the transient, and its mean."""
+    """p(t) (`metrics.force_dipole`) over the first period after the transient, and its mean."""
     t0, _ = _cycle(traj, transient)
     steps, weights = _cycle_weights(traj, transient)
     marks = snapshot_steps(traj, transient)

@@ -45,9 +45,10 @@ from biflag.trajectory import Trajectory
 EVALUATION = 0xE7A1
 
 #: Noise levels kT / (f_max R_f) of the robustness study: room temperature, then log-spaced by
-#: quarter decades up to 0.41 (1000 times room temperature), past where every learned stroke is gone
-#: (`stroke_gone`). Whether the answers at a level depend on the time step: `time_step_check`.
-KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in range(13))
+#: quarter decades up to 0.737 (1800 times room temperature), where every learned stroke is gone
+#: (`stroke_gone`; at 0.414 five of the twelve were not). Whether the answers at a level depend on
+#: the time step: `time_step_check`.
+KT_LEVELS = tuple(float(f"{ROOM_KT * 10 ** (k / 4):.3g}") for k in range(14))
 
 #: A stroke is gone where its mean fitness falls below this fraction of the noise-free one.
 GONE = 0.25
@@ -313,7 +314,10 @@ def head_to_head(
 
 
 def verdict(gain: float, se: float) -> str:
-    """A paired difference in one word: faster, slower, same (within 2 s.e.), or untested (no standard error)."""
+    """A paired difference in one word: faster, slower, same (within 2 s.e.), or untested (no standard error).
+
+    The one decision rule for paired gains: `noise_training` counts seeds with it, `analysis.answers` words with it.
+    """
     return "untested" if np.isnan(se) else "faster" if gain > 2 * se else "slower" if gain < -2 * se else "same"
 
 
@@ -323,8 +327,8 @@ def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
-    """The kT > 0 that speed-trained runs of (R_b, mode) in data/ were trained at (none if data holds no index)."""
-    rows = results.index(data) if (Path(data) / "index.csv").exists() else []
+    """The kT > 0 that speed-trained runs of (R_b, mode) in data/ were trained at (none if nothing is shipped there yet)."""
+    rows = results.study_index(data)
     return sorted({float(r["kT"]) for r in rows if float(r["rb"]) == rb and r["mode"] == mode
                    and r.get("reward", "speed") == "speed" and float(r["kT"]) > 0})
 

@@ -4,7 +4,7 @@
   paper's speed-trained runs beside the others.
 * `analytic_optimum`: the paper's analytic (sign) policy optimised with CMA-ES for a
   reward, as a check of NEAT: a network, which can use forces below f_max, should do
-  at least as well; `analytic_optima`: at several R_b, each from the better of two starts.
+  at least as well; `reward_optima`: at several R_b, each from the better of two starts.
 * `dipole_front`: for each bound X on the strokes' mean force dipole (speed-stroke-dipole),
   the fastest stroke that keeps p_bar <= X, from the trained runs and from the analytic family
   (its optimum continued from bound to bound).
@@ -26,7 +26,6 @@ from biflag.metrics import force_dipole, stroke_metrics
 from biflag.model import simulate
 from biflag.params import ANALYSIS_STEPS, Params
 from biflag.rewards import Integrals, taper
-from biflag.storage import read_csv
 from biflag.trajectory import Trajectory
 
 #: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
@@ -36,8 +35,7 @@ DIPOLE_REWARD = "speed-stroke-dipole"
 
 def trained(data: Path, reward: str) -> list[tuple[float, str, dict[str, float]]]:
     """(R_b, mode, reward_args) of every group of runs of `reward` in data/ (from its index and run specs)."""
-    index = Path(data) / "index.csv"
-    keys = {(float(r["rb"]), r["mode"]) for r in (read_csv(index) if index.exists() else []) if r["reward"] == reward}
+    keys = {(float(r["rb"]), r["mode"]) for r in results.study_index(data) if r["reward"] == reward}
     groups = {}
     for rb, mode in sorted(keys):
         for run in results.runs(rb, mode, data, reward=reward):
@@ -100,7 +98,7 @@ def _parameters(optimum: dict) -> tuple[float, float, float]:
     return optimum["l_a"], optimum["l_b"], optimum["c_a"]
 
 
-def analytic_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> list[dict]:
+def reward_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> list[dict]:
     """`analytic_optimum` for `reward` at each R_b (ascending), the better of two starts: the family's speed optimum
     at that R_b, and the optimum found at the R_b before. From the speed optimum alone CMA-ES ended without a
     periodic stroke at R_b = 7 for stroke-efficiency; the better start is the one whose optimum has a stroke and

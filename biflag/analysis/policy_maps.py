@@ -84,17 +84,12 @@ def _stroke_speed(policy: Policy, params: Params, steps: int, pos0: np.ndarray, 
 
 
 @dataclass(frozen=True)
-class AnalyticFit:
-    """The analytic policy fitted to a policy's force signs along that policy's own stroke."""
+class AnalyticPolicy:
+    """The analytic policy's parameters: f12 = f13 = -f_max sign(l23 - c_a l12 - l_a), f23 = +f_max sign(l12 - l_b)."""
 
     l_a: float
     l_b: float
     c_a: float
-    agreement_f12: float  # fraction of the stroke's time steps where sign(f12) agrees
-    agreement_f13: float  # the fit's f13 (its f12: the paper's policy is symmetric) against the policy's own f13
-    agreement_f23: float
-    speed: float  # stroke-averaged speed of the policy that was fitted
-    fitted_speed: float  # of the fitted analytic policy, same initial conditions (NaN if it does not stroke)
 
     @property
     def policy(self) -> Policy:
@@ -104,6 +99,17 @@ class AnalyticFit:
     def l23_at_l_b(self) -> float:
         """The f12 boundary's l23 at l12 = l_b, where the stroke meets it (l_a is its intercept at l12 = 0)."""
         return self.l_a + self.c_a * self.l_b
+
+
+@dataclass(frozen=True)
+class AnalyticFit(AnalyticPolicy):
+    """The analytic policy fitted to a policy's force signs along that policy's own stroke."""
+
+    agreement_f12: float  # fraction of the stroke's time steps where sign(f12) agrees
+    agreement_f13: float  # the fit's f13 (its f12: the paper's policy is symmetric) against the policy's own f13
+    agreement_f23: float
+    speed: float  # stroke-averaged speed of the policy that was fitted
+    fitted_speed: float  # of the fitted analytic policy, same initial conditions (NaN if it does not stroke)
 
 
 #: Slopes c_a tried by `fit_analytic` (steps of 0.01, finer than a stroke pins the slope).
@@ -147,26 +153,14 @@ def fit_analytic(
 
 
 @dataclass(frozen=True)
-class OptimisedAnalytic:
+class OptimisedAnalytic(AnalyticPolicy):
     """The analytic policy with parameters optimised for a training fitness (default the paper's speed)."""
 
-    l_a: float
-    l_b: float
-    c_a: float
     fitness: float
     start_fitness: float
     speed: float  # stroke-averaged speed of the optimum (ANALYSIS_STEPS from the same initial shape)
     start_speed: float
     evaluations: int
-
-    @property
-    def policy(self) -> Policy:
-        return sign_policy(self.l_a, self.l_b, self.c_a)
-
-    @property
-    def l23_at_l_b(self) -> float:
-        """The f12 boundary's l23 at l12 = l_b, where the stroke meets it (l_a is its intercept at l12 = 0)."""
-        return self.l_a + self.c_a * self.l_b
 
 
 def optimise_analytic(

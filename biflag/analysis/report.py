@@ -28,7 +28,7 @@ def paper_comparison(
 
     rows: dicts with rb, mode and the keys of metrics.stroke_metrics (and, for the
     symmetry claim, asymmetry: the largest of `gaits.Gait.symmetry`); circular:
-    R_b -> speed of the equivalent circular stroke; convergence: `sweep.convergence`
+    R_b -> speed of the equivalent circular stroke; convergence: `analysis.convergence.convergence`
     of all runs. Claims whose data is absent are reported as such rather than dropped.
     """
     u = Units()

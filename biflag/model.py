@@ -33,7 +33,7 @@ from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
 from biflag.hydro import check_distinct, check_no_overlap, grpy_coefficients, pair_block, rpy_coefficients
 from biflag.params import Params, thermal_kicks
 from biflag.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
-from biflag.rewards import Integrals, taper
+from biflag.rewards import Integrals, step_dipole, step_power, taper
 from biflag.trajectory import Trajectory
 
 
@@ -265,6 +265,10 @@ def _tapered_shift(S: np.ndarray, weight: float) -> None:
         S[lanes.X1_BEFORE, l] = S[lanes.X1, l]
 
 
+#: The power and the force dipole (`rewards`: one formula each), compiled for the lane loop.
+_step_power, _step_dipole = jit_inline(step_power), jit_inline(step_dipole)
+
+
 @jit_inline
 def _euler_lane(
     S: np.ndarray, l: int, v: tuple[float, float, float, float, float, float],
@@ -276,15 +280,14 @@ def _euler_lane(
     are not finite records failed_now in row FAILED and stops: it adds nothing more.
     """
     v1x, v1y, v2x, v2y, v3x, v3y = v
-    F1x, F1y, F2x, F2y, F3x, F3y = F
     failed = S[lanes.FAILED, l]
     running = failed < 0.0
-    power = F1x * v1x + F1y * v1y + F2x * v2x + F2y * v2y + F3x * v3x + F3y * v3y
+    power = _step_power(F, v)
     power = power if running else 0.0
     S[lanes.POWER, l] += power
     S[lanes.TAPERED_POWER, l] += weight * power
-    p = (F1x * (S[lanes.X1, l] - (S[lanes.X2, l] + S[lanes.X3, l]) / 2)
-         + F1y * (S[lanes.Y1, l] - (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2))
+    p = _step_dipole(F, (S[lanes.X1, l], S[lanes.Y1, l], S[lanes.X2, l], S[lanes.Y2, l], S[lanes.X3, l],
+                         S[lanes.Y3, l]))
     p = p if running else 0.0
     S[lanes.DIPOLE, l] += p
     S[lanes.TAPERED_DIPOLE, l] += weight * p

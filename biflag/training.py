@@ -259,9 +259,13 @@ def _run_lock(folder: Path) -> Iterator[None]:
     """Hold an exclusive lock on the run (waiting, and saying for whom, while another process trains it).
 
     The lock file sits beside the run folder and names its holder (pid and host); the OS
-    drops the lock when its holder dies, even by kill -9.
+    drops the lock when its holder dies, even by kill -9. A holder that leaves no run folder
+    (a refused or failed start) removes the lock file too; a waiter that then wakes on the
+    removed file takes the lock afresh, so two processes never hold the run at once.
     """
-    with open(folder.parent / f".{folder.name}.lock", "a+") as f:
+    path = folder.parent / f".{folder.name}.lock"
+    while True:
+        f = open(path, "a+")
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -270,12 +274,19 @@ def _run_lock(folder: Path) -> Iterator[None]:
             print(f"biflag: {folder} is being trained by process {holder}; waiting for it to finish",
                   file=sys.stderr, flush=True)
             fcntl.flock(f, fcntl.LOCK_EX)
+        with contextlib.suppress(FileNotFoundError):
+            if os.path.samestat(os.fstat(f.fileno()), path.stat()):
+                break
+        f.close()  # the holder we waited for removed this file: lock the one now at the path
+    with f:
         f.truncate(0)
         f.write(f"{os.getpid()} on {socket.gethostname()}\n")
         f.flush()
         try:
             yield
         finally:
+            if not folder.exists():
+                path.unlink()
             fcntl.flock(f, fcntl.LOCK_UN)
 
 

@@ -270,7 +270,7 @@ def test_a_resume_of_a_run_that_is_not_there_says_so_and_why(tmp_path, capsys):
     assert "rb5_S_kT0.003_seed0 has kT 0.003 (asked 0.01)" in err and err.count("\n") == 1
     assert main([*TRAIN, "--rb", "6", "--out", str(tmp_path), "--resume"]) == 2
     assert "holds no run rb6_S_seed0; leave out --resume" in capsys.readouterr().err  # nothing similar to name
-    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == ["rb5_S_kT0.003_seed0"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".rb5_S_kT0.003_seed0.lock", "rb5_S_kT0.003_seed0"]
 
 
 def test_a_non_finite_step_inside_the_kT_bound_is_one_line_naming_the_step(monkeypatch, capsys):

@@ -1,3 +1,4 @@
+import fcntl
 import json
 import os
 import pickle
@@ -285,6 +286,34 @@ def test_a_second_trainer_says_whom_it_waits_for(tmp_path):
     assert int(pid) != holder.pid and host == socket.gethostname()  # the lock names its last holder
 
 
+def test_a_waiter_woken_on_a_removed_lock_file_locks_the_one_at_the_path(tmp_path, monkeypatch):
+    """A holder that leaves no run folder removes its lock file; whoever waited on it must then lock the file
+    now at the path, or a third trainer could lock that one beside it."""
+    lock = tmp_path / ".rb5_S_seed0.lock"
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('locked', flush=True); sys.stdin.readline(); "
+                               "os.unlink(sys.argv[1])", str(lock)], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert holder.stdout.readline() == b"locked\n"
+    waiting, inside, leave = threading.Event(), threading.Event(), threading.Event()
+    monkeypatch.setattr(sys, "stderr", type("Said", (), {"write": lambda self, s: waiting.set(), "flush": lambda self: None})())
+
+    def trainer():
+        with training._run_lock(tmp_path / "rb5_S_seed0"):
+            inside.set()
+            leave.wait(60)
+
+    thread = threading.Thread(target=trainer)
+    thread.start()
+    assert waiting.wait(60)
+    holder.communicate(b"release\n")
+    assert inside.wait(60)
+    with open(lock, "a") as third, pytest.raises(BlockingIOError):
+        fcntl.flock(third, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    leave.set()
+    thread.join()
+    assert not lock.exists()  # no run folder was made: nothing is left
+
+
 def test_malformed_spec_or_metadata_is_a_run_error_naming_the_file(tmp_path):
     spec = RunSpec(mode="S", seed=0, **SMALL)
     folder = train(spec, tmp_path, progress=False)
@@ -310,7 +339,7 @@ def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, m
     monkeypatch.setattr(training, "evaluate", failing)
     with pytest.raises(RunError, match=f"{spec.name}, generation 7: swimmer 3: .* at step 42"):
         train(spec, tmp_path, progress=False)
-    assert not (tmp_path / spec.name).exists()
+    assert not list(tmp_path.iterdir())  # neither the run folder nor its lock file
     with pytest.raises(RunError, match="generation 7"):
         train(spec, tmp_path, progress=False, checkpoint_every=5)
     assert (tmp_path / spec.name / "checkpoint.pkl").exists()  # generation 5's: resumable once the cause is gone

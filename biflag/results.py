@@ -185,11 +185,12 @@ def _finished(runs: Path) -> list[Path]:
 
 def _shipment(folder: Path) -> dict[str, bytes]:
     """What shipping the finished run `folder` writes into its data/runs/ folder, {file name: content};
-    ValueError naming a missing or malformed file."""
+    ValueError naming a missing or malformed file. A run shipped before (its final_genome.json in place of
+    the genome snapshots: a data folder's run copied back to resume a sweep) ships as it is."""
     run_summary(folder)  # its spec, metadata and history make an index row
     missing = [folder / name for name in _COPIED if not (folder / name).is_file()]
-    genomes = sorted((folder / "genomes").glob("gen_*.json"))
-    if missing or not genomes:
+    genomes = sorted((folder / "genomes").glob("gen_*.json")) or [folder / "final_genome.json"]
+    if missing or not genomes[-1].is_file():
         raise ValueError(f"{missing[0] if missing else folder / 'genomes'}: missing, so the run cannot be shipped")
     rows = read_csv(folder / "history.csv")
     try:

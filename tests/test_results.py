@@ -21,6 +21,22 @@ def test_ship_copies_finished_runs_without_checkpoints(shipped):
     assert results.available(shipped) == [(5.0, "S")]
 
 
+def test_a_shipped_run_copied_back_ships_as_it_is(shipped, tmp_path):
+    """How a sweep resumes across machines: the data folder's runs copied back into its run folder are finished
+    (training leaves them alone) and ship again to the same bytes, beside the newly finished runs."""
+    runs = shutil.copytree(shipped / "runs", tmp_path / "runs")
+    shutil.rmtree(runs / "rb5_S_seed1")
+    (runs / "rb5_S_seed0" / "final_genome.json").unlink()
+    with pytest.raises(ValueError, match="rb5_S_seed0/genomes: missing, so the run cannot be shipped"):
+        results.ship(runs, tmp_path / "refused")
+    assert not (tmp_path / "refused").exists()
+    shutil.copy(shipped / "runs" / "rb5_S_seed0" / "final_genome.json", runs / "rb5_S_seed0")
+    results.ship(runs, tmp_path / "again")
+    again = tmp_path / "again" / "runs" / "rb5_S_seed0"
+    assert {p.name: p.read_bytes() for p in again.iterdir()} == {
+        p.name: p.read_bytes() for p in (shipped / "runs" / "rb5_S_seed0").iterdir()}
+
+
 def test_best_run_is_the_one_whose_analysed_genome_scored_highest(shipped):
     best = results.best_run(5.0, "S", shipped)
     assert best.best_record["fitness"] == max(r.best_record["fitness"] for r in results.runs(5.0, "S", shipped))

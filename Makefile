@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise pending-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -101,11 +101,18 @@ NOISE_LEVELS_5 := 0.01 0.003 0.000414
 NOISE_LEVELS_8 := 0.01 0.002 0.000414
 NOISE_SWEEP = $(BIN)/biflag sweep --seeds 10 --out runs/noise $(SWEEP_ARGS)
 sweep-noise: $(STAMP)
+	if [ -d pending/noise/runs ]; then mkdir -p runs/noise && cp -Rn pending/noise/runs/. runs/noise/; fi
 	for mode in S N; do \
 	  for kT in $(NOISE_LEVELS_5); do $(NOISE_SWEEP) --rb 5 --mode $$mode --kT $$kT || exit 1; done; \
 	  for kT in $(NOISE_LEVELS_8); do $(NOISE_SWEEP) --rb 8 --mode $$mode --kT $$kT || exit 1; done; \
 	done
 	$(NOISE_SWEEP) --rb 8 --mode S --kT 0.003
+
+## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),
+## so that a new machine resumes it: make sweep-noise copies them back into runs/noise first, and training leaves
+## a finished run alone. Nothing reads pending/; when the sweep is done its runs are shipped into data/noise.
+pending-noise: $(STAMP)
+	$(BIN)/python -m biflag.results runs/noise pending/noise
 
 clean:
 	rm -rf $(VENV) build

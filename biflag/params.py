@@ -46,7 +46,10 @@ class Bound:
 
 
 def _shown(x: float, up: bool) -> str:
-    """x to 4 significant digits, rounded towards the allowed side (up for a lower limit), so that it is allowed."""
+    """x to 4 significant digits, rounded towards the allowed side (up for a lower limit), so that it is allowed;
+    as it is where rounding would leave the float range (0, inf, nan, subnormal)."""
+    if not math.isfinite(x) or abs(x) < 1e-300:
+        return f"{x:.4g}"
     scale = 10.0 ** (math.floor(math.log10(abs(x))) - 3)
     return f"{(math.ceil if up else math.floor)(x / scale) * scale:.4g}"
 
@@ -124,9 +127,9 @@ class Params:
         """The largest kT allowed: the one whose `thermal_step` is MAX_THERMAL_STEP R_f at this dt.
 
         With tau = 12 pi eta R_f^2 / f_max, sqrt(2 kT f_max R_f mu_f dt) = 2 R_f sqrt(kT dt_over_tau),
-        so the bound is MAX_THERMAL_STEP^2 / (4 dt_over_tau) (no product that could leave the float range).
+        so the bound is MAX_THERMAL_STEP^2 / 4 / dt_over_tau (no product that could leave the float range).
         """
-        return MAX_THERMAL_STEP**2 / (4 * self.dt_over_tau)
+        return MAX_THERMAL_STEP**2 / 4 / self.dt_over_tau
 
     @property
     def v0(self) -> float:

@@ -104,7 +104,7 @@ def _name(path: Path, data: Path) -> str:
     except ValueError:
         raise TamperedData(f"{path}: not under {data}, so not shipped in it; {_REPAIR}") from None
     try:
-        for n in range(1, len(parts) + 1):
+        for n in range(len(parts) + 1):  # the data folder itself included
             refuse_link(data.joinpath(*parts[:n]))
     except ValueError as exc:
         raise _tampered(exc) from None
@@ -147,9 +147,13 @@ def _shipped(data: Path) -> list[str]:
 
 
 def verify(data: Path = DATA) -> None:
-    """Check every file of data against its manifest, and the manifest against the files (TamperedData)."""
+    """Check every file of data against its manifest, and the manifest against the files (TamperedData); then,
+    the same way, each sub-folder shipped on its own (data/noise/, data/rewards/: a folder with a manifest)."""
+    data = Path(data)
     for name in _shipped(data):
-        checked(Path(data) / name, data)
+        checked(data / name, data)
+    for study in sorted(p for p in data.iterdir() if p.is_dir() and os.path.lexists(p / MANIFEST)):
+        verify(study)
 
 
 def index(data: Path = DATA) -> list[dict[str, str]]:
@@ -321,9 +325,16 @@ class Run:
 
 
 def study_index(data: Path) -> list[dict[str, str]]:
-    """`index` of a study's folder, or no rows if it holds neither index nor manifest (nothing shipped yet)."""
-    if not (os.path.lexists(Path(data) / "index.csv") or os.path.lexists(Path(data) / MANIFEST)):
+    """`index` of a study's folder, or no rows if the folder is missing or empty (nothing shipped yet); a folder
+    with files but no index or manifest (a first shipping cut short, say) is TamperedData, not "nothing"."""
+    data = Path(data)
+    if not os.path.lexists(data):
         return []
+    try:
+        if not os.path.lexists(data / MANIFEST) and not manifest_files(data):
+            return []
+    except ValueError as exc:  # a link on the way
+        raise _tampered(exc) from None
     return index(data)
 
 

@@ -286,7 +286,7 @@ def _run_lock(folder: Path) -> Iterator[None]:
             yield
         finally:
             if not folder.exists():
-                path.unlink()
+                path.unlink(missing_ok=True)
             fcntl.flock(f, fcntl.LOCK_UN)
 
 

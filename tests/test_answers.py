@@ -81,6 +81,17 @@ def test_robustness_rows_read_the_levels_and_whether_synchrony_goes_first():
     assert (n.sync_lost, n.speed_halved) == (0.00737, None) and n.verdict == "before"
 
 
+def test_synchrony_kept_while_the_speed_halves_is_said_so():
+    """No loss of synchrony in the range, the speed halving: "not lost", and no "before" clause to contradict it."""
+    rows = [_robust_row(0.0, 0.013), _robust_row(ROOM_KT, 0.0128), _robust_row(0.00737, 0.006)]
+    study = answers.NoiseStudy.of({(5.0, "S"): rows}, [], [], [])
+    (r,) = study.robustness
+    assert (r.sync_lost, r.speed_halved, r.verdict) == (None, 0.00737, "not lost")
+    third = answers.robustness_answer(study)[-1]
+    assert third.startswith("Synchrony holds in the range studied, while the speed halves at 5,300 K")
+    assert "before" not in third
+
+
 def test_time_step_and_diffusion_verdicts():
     study = sample_noise()
     assert [t.verdict for t in study.time_steps] == ["agrees"]
@@ -98,6 +109,9 @@ def test_noise_training_verdicts_use_the_paired_rule():
     answer = answers.training_answer(sample_noise())
     assert answer.startswith("Yes at 2 of 3 (R_b, mode, kT), from 2,200 K")  # 0.003: 2173 K
     assert "by 6.3 s.e. or more" in answer and "1.31 to 3.28 times" in answer  # 0.0019 / 3e-4; 0.0095 / 0.0029
+    exact = answers.NoiseStudy.of({}, [], [], [_trained_row(seeds_gain_se=0.0)]).training
+    assert exact[0].verdict == "faster"  # a gain without spread: stated without a count of s.e.
+    assert "beats its twin. There" in answers.training_answer(answers.NoiseStudy((), (), (), exact))
 
 
 def test_noise_training_not_yet_trained_says_so():

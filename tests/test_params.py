@@ -47,7 +47,7 @@ def test_the_smallest_body_leaves_the_arms_a_range():
             Params(R_b=bound * (1 - 1e-9), R_f=R_f)
 
 
-def test_the_kT_bound_is_a_quarter_R_f_thermal_step_above_the_noise_studys_levels():
+def test_the_kT_bound_is_a_thermal_step_of_0_3_R_f_above_the_noise_studys_levels():
     from biflag.analysis.noise import KT_LEVELS
 
     p = Params()
@@ -89,3 +89,12 @@ def test_paper_unit_mapping():
     assert u.seconds(p.tau) == pytest.approx(0.0037, rel=0.02)
     assert u.um_per_s(p.v0) == pytest.approx(530, rel=0.01)
     assert u.hertz(1 / p.tau) == pytest.approx(1 / 0.00377, rel=0.01)
+
+
+@pytest.mark.parametrize("fields, named", [(dict(R_f=5e-324, R_b=5e-324), "R_b must exceed"),
+                                           (dict(R_f=1e308, R_b=1e308), "R_b must exceed"),
+                                           (dict(dt_over_tau=1e308, kT=1e-300), "kT must be non-negative and at most")])
+def test_a_bound_at_the_ends_of_the_float_range_is_still_named(fields, named):
+    """Where rounding the limit for its message would divide by zero or overflow, the limit is shown as it is."""
+    with pytest.raises(ValueError, match=named):
+        Params(**fields)

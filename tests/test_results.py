@@ -141,3 +141,36 @@ def test_a_study_without_shipped_runs_has_no_rows_and_an_emptied_index_is_tamper
     (copy / "index.csv").write_text("")
     with pytest.raises(results.TamperedData):
         results.study_index(copy)
+
+
+def test_a_study_folder_with_files_but_no_manifest_is_tampered_not_empty(shipped, tmp_path):
+    """What a first shipping cut short leaves (run folders, no index, no manifest) is not "nothing shipped"."""
+    assert results.study_index(tmp_path) == []  # an empty folder: nothing shipped yet
+    cut = shutil.copytree(shipped, tmp_path / "cut")
+    (cut / "index.csv").unlink()
+    (cut / MANIFEST).unlink()
+    with pytest.raises(results.TamperedData, match="MANIFEST.sha256: missing"):
+        results.study_index(cut)
+
+
+def test_a_study_folder_that_is_itself_a_link_is_tampered(shipped, tmp_path):
+    """A consistent folder linked in place of a study's: refused, like a link anywhere inside one."""
+    study = tmp_path / "rewards"
+    study.symlink_to(shipped, target_is_directory=True)
+    with pytest.raises(results.TamperedData, match="a symbolic link"):
+        results.runs(5.0, "S", study)
+
+
+def test_verify_checks_the_folders_shipped_on_their_own_too(shipped, tmp_path):
+    """A sub-folder with a manifest of its own is left out of its parent's manifest, not out of `verify`."""
+    data = shutil.copytree(shipped, tmp_path / "data")
+    study = shutil.copytree(shipped, data / "study")
+    results.verify(data)
+    (study / "runs" / "rb5_S_seed0" / "spec.json").write_text("{}")
+    with pytest.raises(results.TamperedData, match="study/runs/rb5_S_seed0/spec.json: changed"):
+        results.verify(data)
+    shutil.rmtree(study)
+    (data / "forged").mkdir()
+    (data / "forged" / MANIFEST).write_text("not a checksum line\n")
+    with pytest.raises(results.TamperedData, match="forged/MANIFEST.sha256, line 1"):
+        results.verify(data)

@@ -23,11 +23,9 @@ import numpy as np
 
 import biflag
 from biflag.analysis import noise
+from biflag.analysis.noise import FIT_KEYS
 from biflag.params import ROOM_KT, Units
 from biflag.storage import read_json, write_json
-
-#: The keys of the fitted analytic policy in a `noise.noise_training` row (after its prefix fit_ / quiet_fit_).
-FIT_KEYS = ("l_a", "l_b", "c_a", "l23_at_l_b", "agreement_f12", "agreement_f13", "agreement_f23")
 
 #: A plain window mean that exceeds the strokes' by more than this (relative) was won by the start's transient.
 GAMED = 0.05
@@ -86,16 +84,18 @@ def _nan(x: float | None) -> float:
 
 @dataclass(frozen=True)
 class Claims:
-    """The paper's statements checked against ours (`report.paper_comparison`): how many agree."""
+    """The paper's statements checked against ours (`report.paper_comparison`): how many agree, of those with
+    data."""
 
     agree: int
-    total: int
+    total: int  # the claims checked (a claim without data is not counted)
     differ: tuple[str, ...]  # the claims that do not agree
 
     @classmethod
     def of(cls, comparison: Sequence[Mapping]) -> Claims:
-        return cls(sum(bool(c["agrees"]) for c in comparison), len(comparison),
-                   tuple(c["claim"] for c in comparison if not c["agrees"]))
+        checked = [c for c in comparison if c["agrees"] is not None]
+        return cls(sum(bool(c["agrees"]) for c in checked), len(checked),
+                   tuple(c["claim"] for c in checked if not c["agrees"]))
 
     @property
     def verdict(self) -> str:
@@ -143,13 +143,14 @@ class Robustness:
 
     @property
     def verdict(self) -> str:
-        """Is synchrony lost before the speed halves? before, after, together or neither (in the range studied)."""
+        """Is synchrony lost before the speed halves? before, after, together; "not lost" while the speed
+        halves, "neither" if neither happens (in the range studied)."""
         lost, half = self.sync_lost, self.speed_halved
-        if lost is None and half is None:
-            return "neither"
-        if half is None or (lost is not None and lost < half):
+        if lost is None:
+            return "neither" if half is None else "not lost"
+        if half is None or lost < half:
             return "before"
-        return "after" if lost is None or lost > half else "together"
+        return "after" if lost > half else "together"
 
 
 @dataclass(frozen=True)
@@ -534,10 +535,14 @@ def robustness_answer(study: NoiseStudy | None) -> list[str]:
     halves = [r.speed_halved for r in rows if r.speed_halved is not None]
     lost = [r.sync_lost for r in rows if r.sync_lost is not None]
     before = sum(r.verdict == "before" for r in rows)
-    third = (f"Synchrony is lost at {temperatures(min(lost), max(lost))}" if lost else
-             "Synchrony holds in the range studied") + (
-        f", before the speed halves at {temperatures(min(halves), max(halves))}, in {before} of {len(rows)}"
-        " (R_b, mode)." if halves else ", and the speed never halves there.")
+    halving = f"the speed halves at {temperatures(min(halves), max(halves))}" if halves else ""
+    if not lost:
+        third = "Synchrony holds in the range studied" + (f", while {halving}." if halves else
+                                                         ", and the speed never halves there.")
+    else:
+        third = f"Synchrony is lost at {temperatures(min(lost), max(lost))}" + (
+            f", before {halving}, in {before} of {len(rows)} (R_b, mode)." if halves else
+            ", and the speed never halves there.")
     return [s for s in (first, second, third) if s]
 
 
@@ -552,9 +557,10 @@ def training_answer(study: NoiseStudy | None) -> str:
     if not faster:
         return f"No: at none of {len(rows)} (R_b, mode, kT) is a typical noise-trained run faster than its twin."
     ratios = [r.ratio for r in faster if not math.isnan(r.ratio)]
-    sigmas = min(r.seeds_gain / r.seeds_gain_se for r in faster)
+    sigmas = [r.seeds_gain / r.seeds_gain_se for r in faster if r.seeds_gain_se > 0]  # s.e. 0: no spread to count
+    by = f", by {min(sigmas):.1f} s.e. or more" if sigmas else ""
     return (f"Yes at {len(faster)} of {len(rows)} (R_b, mode, kT), from {temperature(min(r.kT for r in faster))}:"
-            f" a typical noise-trained run beats its twin, by {sigmas:.1f} s.e. or more."
+            f" a typical noise-trained run beats its twin{by}."
             + (f" There the best is {_span(ratios, '.2f')} times the best twin's." if ratios else ""))
 
 

@@ -333,6 +333,10 @@ def trained_levels(data: Path, rb: float, mode: str) -> list[float]:
                    and r.get("reward", "speed") == "speed" and float(r["kT"]) > 0})
 
 
+#: The keys of the fitted analytic policy in a `noise_training` row (after its prefix fit_ / quiet_fit_).
+FIT_KEYS = ("l_a", "l_b", "c_a", "l23_at_l_b", "agreement_f12", "agreement_f13", "agreement_f23")
+
+
 def noise_training(
     noise_data: Path, rbs: Sequence[float], modes: Sequence[str], realizations: int = 32, quiet_data: Path = DATA,
 ) -> list[dict]:
@@ -390,7 +394,6 @@ def noise_training(
                     row[f"{side}_overlapped"] = int(contests[best[side]].overlapped.sum())
                 for prefix, side in (("fit", "trained"), ("quiet_fit", "quiet")):
                     fit = fit_analytic(contenders[best[side]], Params(R_b=rb))
-                    row |= {f"{prefix}_{key}": getattr(fit, key) for key in (
-                        "l_a", "l_b", "c_a", "l23_at_l_b", "agreement_f12", "agreement_f13", "agreement_f23")}
+                    row |= {f"{prefix}_{key}": getattr(fit, key) for key in FIT_KEYS}
                 out.append(row)
     return out

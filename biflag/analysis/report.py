@@ -29,7 +29,7 @@ def paper_comparison(
     rows: dicts with rb, mode and the keys of metrics.stroke_metrics (and, for the
     symmetry claim, asymmetry: the largest of `gaits.Gait.symmetry`); circular:
     R_b -> speed of the equivalent circular stroke; convergence: `analysis.convergence.convergence`
-    of all runs. Claims whose data is absent are reported as such rather than dropped.
+    of all runs. Claims whose data is absent are reported as such rather than dropped: "agrees" None.
     """
     u = Units()
     table = []
@@ -38,9 +38,9 @@ def paper_comparison(
         f = u.hertz(r["frequency"]) if r else None
         v = u.um_per_s(r["speed"]) if r else None
         table.append({"claim": f"stroke frequency at R_b = 5 ({mode})", "paper": "~21 1/s",
-                      "ours": f"{f:.1f} 1/s" if r else "no data", "agrees": r is not None and 15 <= f <= 27})
+                      "ours": f"{f:.1f} 1/s" if r else "no data", "agrees": 15 <= f <= 27 if r else None})
         table.append({"claim": f"swimming speed at R_b = 5 ({mode})", "paper": "~11 um/s",
-                      "ours": f"{v:.1f} um/s" if r else "no data", "agrees": r is not None and 8 <= v <= 14})
+                      "ours": f"{v:.1f} um/s" if r else "no data", "agrees": 8 <= v <= 14 if r else None})
     if rows:
         eff = max(r["efficiency"] for r in rows)
         table.append({"claim": "efficiency, largest over R_b and modes", "paper": "up to ~0.3 %",
@@ -81,9 +81,13 @@ def paper_comparison(
     return table
 
 
+def _agrees(agrees: bool | None) -> str:
+    return "no data" if agrees is None else "yes" if agrees else "no"
+
+
 def markdown(table: Sequence[Mapping]) -> str:
     lines = ["| claim | paper | ours | agrees |", "|---|---|---|---|"]
-    lines += [f"| {r['claim']} | {r['paper']} | {r['ours']} | {'yes' if r['agrees'] else 'no'} |" for r in table]
+    lines += [f"| {r['claim']} | {r['paper']} | {r['ours']} | {_agrees(r['agrees'])} |" for r in table]
     return "\n".join(lines) + "\n"
 
 
@@ -94,9 +98,10 @@ def write_table(table: Sequence[Mapping], folder: Path, name: str) -> None:
     write_atomic(folder / f"{name}.md", markdown(table))
 
 
-def finding(claim: str, paper: str, ours: str, agrees: bool, why: str = "") -> dict:
+def finding(claim: str, paper: str, ours: str, agrees: bool | None, why: str = "") -> dict:
     """One statement of the paper checked against ours, printed as a notebook's conclusion; `why` if it differs."""
-    print(f"{claim}: paper {paper}; ours {ours}: " + ("agrees." if agrees else f"differs. {why}".strip()))
+    verdict = "no data." if agrees is None else "agrees." if agrees else f"differs. {why}".strip()
+    print(f"{claim}: paper {paper}; ours {ours}: {verdict}")
     return {"claim": claim, "paper": paper, "ours": ours, "agrees": agrees}
 
 

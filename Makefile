@@ -57,7 +57,7 @@ bench: $(STAMP)
 	$(BIN)/python -m biflag.bench
 
 ## make bench-training: whole training runs (fast, neat-python's own code, under noise), split per generation into
-## the evaluation and the rest (about 15 minutes)
+## the evaluation and the rest (about 15-20 minutes)
 bench-training: $(STAMP)
 	$(BIN)/python -m biflag.bench --training
 

@@ -238,7 +238,7 @@ class Units:
     """The paper's mapping of simulation units to SI (Sec. 4.1).
 
     R_b = 5 R_f is mapped to a 5 um Chlamydomonas body (so R_f = 1 um), f_max to
-    10 pN and eta to 1e-3 Pa s; this gives tau = 0.0037 s and v0 = 530 um/s.
+    10 pN and eta to 1e-3 Pa s; this gives tau = 0.00377 s and v0 = 530 um/s.
     """
 
     length_m: float = 1e-6  # one R_f

@@ -130,7 +130,7 @@ def taper(steps: int) -> np.ndarray:
     the cut moves its mean by about +-3, so the speed-dipole runs met their bound with
     strokes whose own p_bar stayed positive; and the transient moves the body at little
     cost, so the efficiency runs' window efficiency (0.31 % at R_b = 4) was half again
-    their strokes' (0.19 %). The Hann taper vanishes at both ends, so the transient and
+    their strokes' (0.20 %). The Hann taper vanishes at both ends, so the transient and
     the cut stroke weigh next to nothing, and the leakage of a periodic signal into the
     mean falls off as the cube of the number of strokes in the window (about 1e-3 of
     its swing for 7).

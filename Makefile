@@ -110,7 +110,8 @@ sweep-noise: $(STAMP)
 
 ## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),
 ## so that a new machine resumes it: make sweep-noise copies them back into runs/noise first, and training leaves
-## a finished run alone. Nothing reads pending/; when the sweep is done its runs are shipped into data/noise.
+## a finished run alone. No analysis reads pending/ (tests/test_data.py checks it); when the sweep is done its runs
+## are shipped into data/noise.
 pending-noise: $(STAMP)
 	$(BIN)/python -m biflag.results runs/noise pending/noise
 

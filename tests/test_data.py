@@ -10,8 +10,10 @@ from biflag.model import population_integrals
 from biflag.storage import read_manifest, sha256
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
-#: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest.
-STUDIES = [d for d in (results.DATA / "noise", results.DATA / "rewards") if (d / "index.csv").exists()]
+#: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest;
+#: and the finished runs of a sweep still in progress (pending/, `make pending-noise`), checked the same way.
+STUDIES = [d for d in (results.DATA / "noise", results.DATA / "rewards", results.DATA.parent / "pending" / "noise")
+           if (d / "index.csv").exists()]
 STUDY_RUNS = sorted(f for d in STUDIES for f in (d / "runs").glob("rb*_seed*"))
 
 
@@ -51,7 +53,7 @@ def test_study_folders_match_their_manifests_and_indexes(study):
     assert len(results.index(study)) == len(list((study / "runs").glob("rb*_seed*")))
 
 
-@pytest.mark.parametrize("folder", RUNS + STUDY_RUNS, ids=lambda p: f"{p.parent.parent.name}/{p.name}")
+@pytest.mark.parametrize("folder", RUNS + STUDY_RUNS, ids=lambda p: str(p.relative_to(results.DATA.parent)))
 def test_best_genome_reproduces_its_recorded_fitness(folder):
     """Bit for bit, under its reward and, for runs trained under noise, in its generation's realization."""
     run = results.Run(folder)

@@ -182,7 +182,7 @@ def deviations(rows: list[dict], claims: list[dict]) -> str:
     e = 100 * max(r["efficiency"] for r in rows) / PAPER_VALUES["efficiency_max_percent"] - 1
     slower = [100 * (1 - r["speed"] / r["fitness"]) for r in rows]
     lines.append(f"- largest efficiency {100 * e:+.0f} % against the paper's 'up to ~0.3 %'.")
-    differ = [c["claim"] for c in claims if c["agrees"] is not None and not c["agrees"]]
+    differ = answers.Claims.of(claims).differ
     lines += [
         "",
         "Our reading:",

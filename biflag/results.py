@@ -45,6 +45,7 @@ from biflag.storage import (
     describe_os_error,
     genome_from_dict,
     manifest_files,
+    own_manifest_folders,
     read_csv,
     read_csv_columns,
     read_json,
@@ -152,7 +153,7 @@ def verify(data: Path = DATA) -> None:
     data = Path(data)
     for name in _shipped(data):
         checked(data / name, data)
-    for study in sorted(p for p in data.iterdir() if p.is_dir() and os.path.lexists(p / MANIFEST)):
+    for study in own_manifest_folders(data):
         verify(study)
 
 

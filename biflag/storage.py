@@ -91,6 +91,13 @@ def refuse_link(path: Path) -> None:
         raise ValueError(f"{path}: a symbolic link, not a shipped file or folder")
 
 
+def own_manifest_folders(root: Path) -> list[Path]:
+    """root's sub-folders shipped on their own (data/noise/, data/rewards/): those with a manifest of their own,
+    which root's manifest leaves out."""
+    return sorted(d for d in Path(root).iterdir() if d.is_dir() and not d.name.startswith(".")
+                  and (d / MANIFEST).exists())
+
+
 def manifest_files(root: Path) -> list[Path]:
     """The files a manifest of root covers: all under root but its manifest, hidden (temporary) files and the
     sub-folders that have a manifest of their own (data/noise/, data/rewards/: shipped on their own).
@@ -103,7 +110,7 @@ def manifest_files(root: Path) -> list[Path]:
         here = Path(folder)
         for name in sorted(dirs + names):
             refuse_link(here / name)
-        own = {d for d in dirs if here == root and (here / d / MANIFEST).exists()}
+        own = {d.name for d in own_manifest_folders(root)} if here == root else set()
         dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in own)
         found += [here / n for n in names if not n.startswith(".") and here / n != root / MANIFEST]
     return sorted(found)

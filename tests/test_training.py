@@ -295,7 +295,8 @@ def test_a_waiter_woken_on_a_removed_lock_file_locks_the_one_at_the_path(tmp_pat
                                "os.unlink(sys.argv[1])", str(lock)], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     assert holder.stdout.readline() == b"locked\n"
     waiting, inside, leave = threading.Event(), threading.Event(), threading.Event()
-    monkeypatch.setattr(sys, "stderr", type("Said", (), {"write": lambda self, s: waiting.set(), "flush": lambda self: None})())
+    said = type("Said", (), {"write": lambda self, s: waiting.set(), "flush": lambda self: None})
+    monkeypatch.setattr(sys, "stderr", said())
 
     def trainer():
         with training._run_lock(tmp_path / "rb5_S_seed0"):

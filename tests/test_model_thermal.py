@@ -1,4 +1,5 @@
-"""Thermal noise in the time loop: statistical tests (seeded, tolerances from the sampling error, stated).
+"""Thermal noise in the time loop: step by step against the obvious Euler-Maruyama loop on pygrpy's mobility (a test
+dependency only), and statistical tests (seeded, tolerances from the sampling error, stated).
 
 kT = 0 is the paper's model and keeps its bits (tests/test_data.py re-simulates every
 shipped run exactly); here kT > 0.
@@ -9,12 +10,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from pygrpy.grpy_tensors import muTT
 
 from biflag.hydro import in_plane_divergence, mobility_matrix, overlap_depth
 from biflag.model import population_integrals, simulate, thermal_displacements
 from biflag.params import ROOM_KT, Params, Units, thermal_kicks
 from biflag.policies import compile_genome, passive, sign_policy
+from biflag.reference import reference_forces, sign_forces
 from biflag.rewards import Integrals, taper
+from biflag.trajectory import ARMS
 
 HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
 HELD_CLOSED = sign_policy(l_a=-1e9, l_b=1e9, c_a=0.0)  # every arm pushed closed with -f_max against its spring
@@ -163,6 +167,48 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
                                atol=1e-13 * max(scale))
     quiet = population_integrals(policies, replace(p, kT=0.0), pos0, 400)
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
+
+
+def _pygrpy_in_plane(pos: np.ndarray, radii: np.ndarray, eta: float) -> np.ndarray:
+    """pygrpy's translational mobility (eta = 1 there) of beads in the plane z = 0: its in-plane 6 x 6 block."""
+    M = muTT(np.column_stack([pos, np.zeros(3)]), radii).transpose(0, 2, 1, 3).reshape(9, 9) / eta
+    return _in_plane(M)
+
+
+def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np.ndarray, h: float = 1e-6):
+    """The noisy time loop written the obvious way, sharing no hydrodynamics with biflag: positions (steps + 1, 3, 2).
+
+    dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M pygrpy's generalized mobility,
+    div M_a = sum_b dM_ab/dr_b by central differences (step h) and L numpy's Cholesky factor.
+    """
+    kT, dt, radii = params.thermal_energy, params.dt, params.radii
+    pos, out = np.array(pos0, dtype=float), []
+    out.append(pos.copy())
+    for x in xi:
+        arms = np.linalg.norm(pos[ARMS[:, 0]] - pos[ARMS[:, 1]], axis=1)
+        M = _pygrpy_in_plane(pos, radii, params.eta)
+        div = np.zeros(6)
+        for b in range(6):
+            up, down = pos.copy(), pos.copy()
+            up.flat[b] += h
+            down.flat[b] -= h
+            div += (_pygrpy_in_plane(up, radii, params.eta) - _pygrpy_in_plane(down, radii, params.eta))[:, b] / (2 * h)
+        step = (dt * M @ reference_forces(pos, forces(arms), params).ravel() + kT * dt * div
+                + math.sqrt(2 * kT * dt) * np.linalg.cholesky(M) @ x)
+        pos = pos + step.reshape(3, 2)
+        out.append(pos.copy())
+    return np.array(out)
+
+
+def test_the_noisy_kernel_steps_as_the_obvious_euler_maruyama_with_pygrpys_mobility():
+    """Strong noise (kT = 0.05, beads overlapping in many steps): the kernel's trajectory is the reference's, given the
+    same kicks, to 1e-9 R_f after 1500 steps; central differences (h = 1e-6) bring O(h^2) errors, far below it."""
+    p, steps = Params(R_b=5.0, kT=0.05), 1500
+    xi = thermal_kicks([4], steps)
+    kernel = simulate(sign_policy(-5.0, 8.0, 1.5), p, steps, kicks=xi).positions
+    ref = _euler_maruyama_with_pygrpy(sign_forces(-5.0, 8.0, 1.5, p.f_max), p, p.initial_positions(), xi)
+    assert (overlap_depth(ref, p.radii) > 0).sum() >= 10  # the overlapping regime is really crossed (20 steps)
+    np.testing.assert_allclose(kernel, ref, rtol=0, atol=1e-9)
 
 
 def test_beads_that_overlap_keep_swimming_and_the_overlaps_are_counted():

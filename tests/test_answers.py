@@ -114,6 +114,14 @@ def test_noise_training_verdicts_use_the_paired_rule():
     assert "beats its twin. There" in answers.training_answer(answers.NoiseStudy((), (), (), exact))
 
 
+def test_noise_training_that_never_pays_counts_where_it_costs():
+    rows = [_trained_row(seeds_gain=-0.0009), _trained_row(kT=0.01, seeds_gain=-0.0001), _trained_row(kT=ROOM_KT,
+                                                                                                  seeds_gain=-0.002)]
+    answer = answers.training_answer(answers.NoiseStudy.of({}, [], [], rows))  # s.e. 3e-4: slower, same, slower
+    assert answer.startswith("No: at none of 3 (R_b, mode, kT)") and answer.endswith("; at 2 it is slower.")
+    assert "slower" not in answers.training_answer(answers.NoiseStudy.of({}, [], [], rows[1:2]))
+
+
 def test_noise_training_not_yet_trained_says_so():
     study = sample_noise(trained=False)
     assert "Not yet trained" in answers.training_answer(study)

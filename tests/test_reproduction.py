@@ -100,6 +100,10 @@ def test_the_noise_training_renders_when_trained(tables, tmp_path):
     assert ("| 8 | N | 2,200 K (kT = 3.0×10⁻³) | 10 | 0.01090 ± 0.00012 (4) | 0.00830 ± 0.00054 (7) | 1.31 |"
             " +0.00260 ± 0.00056 | +0.00190 ± 0.00030 | 7 / 1 | 1 / 20 of 32 | faster |") in text
     assert "### Thermal noise: trained under noise" in text
+    # then and now (data/noise_stop_rule beside the sample): where the sample trained (8 N at 0.01: 0.0095 / 0.0029)
+    # and where it did not (5 S at 0.01)
+    assert "| 8 | N | 7,200 K (kT = 1.0×10⁻²) | 3.69 | faster | 3.28 | faster |" in text
+    assert "| 5 | S | 7,200 K (kT = 1.0×10⁻²) | 2.12 | faster | - | - |" in text
 
 
 def test_a_stale_cache_is_named_in_its_section(tables):

@@ -555,7 +555,9 @@ def training_answer(study: NoiseStudy | None) -> str:
         return NOT_TRAINED
     faster = [r for r in rows if r.verdict == "faster"]
     if not faster:
-        return f"No: at none of {len(rows)} (R_b, mode, kT) is a typical noise-trained run faster than its twin."
+        slower = sum(r.verdict == "slower" for r in rows)
+        return (f"No: at none of {len(rows)} (R_b, mode, kT) is a typical noise-trained run faster than its twin"
+                + (f"; at {slower} it is slower." if slower else "."))
     ratios = [r.ratio for r in faster if not math.isnan(r.ratio)]
     sigmas = [r.seeds_gain / r.seeds_gain_se for r in faster if r.seeds_gain_se > 0]  # s.e. 0: no spread to count
     by = f", by {min(sigmas):.1f} s.e. or more" if sigmas else ""
@@ -651,7 +653,7 @@ def noise_markdown(study: NoiseStudy | None, stop_rule: tuple[list[dict], list[d
                       + f" / {r.deepest_overlap[-1]:.2f}"] for r in rows]), ""]
     lines += _phase_lines(study)
     if stop_rule is not None:
-        lines += _contact_model(rows, *stop_rule)
+        lines += _contact_model(rows, *stop_rule, study.training)
     if study.time_steps:
         lines += ["The time step: the mean fitness with dt, dt/2 and dt/4 over the same window (independent"
                   " realizations):", "",
@@ -663,8 +665,10 @@ def noise_markdown(study: NoiseStudy | None, stop_rule: tuple[list[dict], list[d
     return "\n".join(lines)
 
 
-def _contact_model(rows: Sequence[Robustness], old_robust: list[dict], old_trained: list[dict]) -> list[str]:
-    """The stop rule (biflag 0.5: a swimmer stopped where its beads touched) beside the generalized mobility."""
+def _contact_model(rows: Sequence[Robustness], old_robust: list[dict], old_trained: list[dict],
+                   trained: Sequence[NoiseTraining] = ()) -> list[str]:
+    """The stop rule (biflag 0.5: a swimmer stopped where its beads touched) beside the generalized mobility:
+    robustness per (R_b, mode), and training under noise per (R_b, mode, kT) with its `trained` rows now."""
     out = []
     for r in rows:
         old = sorted((o for o in old_robust if (float(o["rb"]), o["mode"]) == (r.rb, r.mode)),
@@ -676,16 +680,26 @@ def _contact_model(rows: Sequence[Robustness], old_robust: list[dict], old_train
         i = r.at(stop) if stop is not None else None
         out.append([f"{r.rb:g}", r.mode, _level(touch), _level(stop), f"{r.fitness[i]:.2f}" if i is not None else "-",
                     _level(r.stroke_gone)])
-    gains = [[f"{float(o['rb']):g}", o["mode"], temperature(float(o["kT"])),
-              f"{float(o['trained']) / float(o['quiet']):.2f}"]
-             for o in old_trained if float(o["quiet"]) > 0
-             and noise.verdict(float(o["seeds_gain"]), float(o["seeds_gain_se"])) == "faster"]
+    now = {(t.rb, t.mode, t.kT): t for t in trained}
+    gains = []
+    for o in old_trained:
+        rb, kT, best, twin = (float(o[k]) for k in ("rb", "kT", "trained", "quiet"))
+        t = now.get((rb, o["mode"], kT))
+        gains.append([f"{rb:g}", o["mode"], temperature(kT), _ratio(best / twin if twin > 0 else math.nan),
+                      noise.verdict(float(o["seeds_gain"]), float(o["seeds_gain_se"])),
+                      "-" if t is None else _ratio(t.ratio), "-" if t is None else t.verdict])
     return ["What the contact model changes. Under the stop rule (biflag 0.5) a swimmer stopped where two beads"
             " touched; now they overlap and are pushed apart:", "",
             table(["R_b", "mode", "stop rule: beads first touch", "stop rule: every realization stops",
                    "now: fitness / noise-free there", "now: stroke gone"], out), "",
-            "Under the stop rule, where a typical noise-trained run was faster than its twin:", "",
-            table(["R_b", "mode", "level", "best noise-trained / best twin"], gains), ""]
+            "Training under noise then and now: the best noise-trained run over the best twin, and the typical"
+            " run's verdict (`noise.verdict` of its seed-paired gain):", "",
+            table(["R_b", "mode", "level", "stop rule: best / twin", "stop rule: typical", "now: best / twin",
+                   "now: typical"], gains), ""]
+
+
+def _ratio(x: float) -> str:
+    return "-" if math.isnan(x) else f"{x:.2f}"
 
 
 def training_markdown(rows: Sequence[NoiseTraining]) -> str:
@@ -702,7 +716,7 @@ def training_markdown(rows: Sequence[NoiseTraining]) -> str:
                      "its gain", "typical gain", "seeds faster / slower", "beads overlapped", "verdict"],
                     [[f"{r.rb:g}", r.mode, temperature(r.kT), str(r.runs),
                       f"{_pm(r.trained, r.trained_se)} ({r.seed})", f"{_pm(r.quiet, r.quiet_se)} ({r.quiet_seed})",
-                      "-" if math.isnan(r.ratio) else f"{r.ratio:.2f}", _pm(r.gain, r.gain_se, "+.5f"),
+                      _ratio(r.ratio), _pm(r.gain, r.gain_se, "+.5f"),
                       "-" if math.isnan(r.seeds_gain_se) else _pm(r.seeds_gain, r.seeds_gain_se, "+.5f"),
                       f"{r.seeds_faster} / {r.seeds_slower}",
                       f"{r.trained_overlapped} / {r.quiet_overlapped} of {r.realizations}", r.verdict]

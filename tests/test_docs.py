@@ -52,3 +52,10 @@ def test_readme_is_a_landing_page_that_links_every_docs_page():
     linked = {(ROOT / t.partition("#")[0]).resolve() for t in relative_links(readme)}
     unlinked = [p.name for p in PAGES if p.parent.name == "docs" and p.resolve() not in linked]
     assert not unlinked, f"docs pages the README does not link: {unlinked}"
+
+
+def test_every_committed_figure_is_shown_by_a_page():
+    """A PNG in docs/figures that no page shows is a leftover (drawn from data no longer shipped): none may stay."""
+    shown = {(page.parent / t.partition("#")[0]).resolve() for page in PAGES for t in relative_links(page)}
+    figures = sorted((ROOT / "docs" / "figures").glob("*"))
+    assert figures and not [p.name for p in figures if p.resolve() not in shown]

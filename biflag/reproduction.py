@@ -253,11 +253,12 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
     return "\n".join(lines) + "\n"
 
 
-def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
-    """Copy each figure's PNG (the paper's and the studies') from `make paper`'s output into the committed folder;
-    the names copied. Nothing is removed: without `make paper`, `source` is empty."""
+def publish(source: Path = FIGURES, target: Path = PUBLISHED, names: Sequence[str] | None = None) -> list[str]:
+    """Copy each figure's PNG that the report shows (`names`, default `shown_figures(source)`) from `make paper`'s
+    output into the committed folder; the names copied. A leftover in `source` that the report does not show (drawn
+    from runs no longer shipped) is not copied. Nothing is removed: without `make paper`, `source` is empty."""
     copied = []
-    for name, *_ in CAPTIONS + STUDY_FIGURES:
+    for name in shown_figures(source) if names is None else names:
         if (source / f"{name}.png").exists():
             write_atomic(target / f"{name}.png", (source / f"{name}.png").read_bytes())
             copied.append(name)
@@ -303,15 +304,28 @@ def _study_figures(prefix: str, shown: Sequence[str] = ()) -> list[str]:
     return lines
 
 
+def _noise_figures(study: answers.NoiseStudy | None) -> list[str]:
+    """The noise study's figures the report shows: the noise-training one only once noise-trained runs are in it."""
+    return [name for name, *_ in STUDY_FIGURES if name.startswith("fig_noise")
+            and (name != "fig_noise_training" or (study is not None and bool(study.training)))]
+
+
+def shown_figures(tables: Path = FIGURES) -> list[str]:
+    """Every figure the report shows: the paper's, and each study's but those of a study whose cached answers are
+    stale (its section names the staleness instead)."""
+    noise_answers, noise_stale = _study(tables, "noise")
+    _, rewards_stale = _study(tables, "rewards")
+    return ([name for name, *_ in CAPTIONS] + ([] if noise_stale else _noise_figures(noise_answers))
+            + ([] if rewards_stale else [name for name, *_ in STUDY_FIGURES if name.startswith("fig_rewards")]))
+
+
 def noise_study(tables: Path = FIGURES) -> str:
     """The section on thermal noise, from the answers notebook 08 caches in `tables` (`make paper`)."""
     study, stale = _study(tables, "noise")
     if stale:
         return stale
     text = answers.noise_markdown(study, noise.stop_rule_tables() if study else None)
-    shown = [name for name, *_ in STUDY_FIGURES if name.startswith("fig_noise")
-             and (name != "fig_noise_training" or (study and study.training))]
-    return "\n".join([text, *_study_figures("fig_noise", shown)])
+    return "\n".join([text, *_study_figures("fig_noise", _noise_figures(study))])
 
 
 def rewards_study(tables: Path = FIGURES) -> str:

@@ -120,6 +120,8 @@ def test_noise_training_that_never_pays_counts_where_it_costs():
     answer = answers.training_answer(answers.NoiseStudy.of({}, [], [], rows))  # s.e. 3e-4: slower, same, slower
     assert answer.startswith("No: at none of 3 (R_b, mode, kT)") and answer.endswith("; at 2 it is slower.")
     assert "slower" not in answers.training_answer(answers.NoiseStudy.of({}, [], [], rows[1:2]))
+    single = answers.NoiseStudy.of({}, [], [], [_trained_row(seeds_gain_se=NAN)])  # one seed: no spread
+    assert answers.training_answer(single).startswith("Untested")
 
 
 def test_noise_training_not_yet_trained_says_so():

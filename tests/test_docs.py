@@ -54,8 +54,10 @@ def test_readme_is_a_landing_page_that_links_every_docs_page():
     assert not unlinked, f"docs pages the README does not link: {unlinked}"
 
 
-def test_every_committed_figure_is_shown_by_a_page():
+def test_every_published_figure_is_shown_by_a_page():
     """A PNG in docs/figures that no page shows is a leftover (drawn from data no longer shipped): none may stay."""
     shown = {(page.parent / t.partition("#")[0]).resolve() for page in PAGES for t in relative_links(page)}
-    figures = sorted((ROOT / "docs" / "figures").glob("*"))
-    assert figures and not [p.name for p in figures if p.resolve() not in shown]
+    figures = sorted((ROOT / "docs" / "figures").glob("*.png"))
+    assert figures, "docs/figures holds no PNG"
+    leftovers = [p.name for p in figures if p.resolve() not in shown]
+    assert not leftovers, f"figures in docs/figures that no page shows: {leftovers}"

@@ -58,7 +58,7 @@ def _plain_rotne_prager(pos3, radii, eta):
     return M
 
 
-def _pygrpy(pos, radii, eta=1.0):
+def pygrpy_mobility(pos, radii, eta=1.0):
     """pygrpy's translational mobility (eta = 1 there) as a (3N, 3N) matrix, divided by eta."""
     n = len(radii)
     return muTT(np.column_stack([pos, np.zeros(n)]), np.asarray(radii, float)).transpose(0, 2, 1, 3).reshape(
@@ -83,7 +83,7 @@ def test_the_mobility_is_pygrpys_in_every_regime(rng):
         radii = np.array([rng.uniform(1.5, 8), rng.uniform(0.5, 1.5), 1.0])
         pos = rng.uniform(-1, 1, size=(3, 2)) * rng.uniform(1, 12)
         seen.update(_regimes(pos, radii))
-        M, ref = mobility_matrix(pos, radii), _pygrpy(pos, radii)
+        M, ref = mobility_matrix(pos, radii), pygrpy_mobility(pos, radii)
         np.testing.assert_allclose(M, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
     assert seen == {"far", "overlap", "inside"}
 

@@ -10,7 +10,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from pygrpy.grpy_tensors import muTT
+
+from test_hydro import pygrpy_mobility
 
 from biflag.hydro import in_plane_divergence, mobility_matrix, overlap_depth
 from biflag.model import population_integrals, simulate, thermal_displacements
@@ -170,12 +171,11 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
 
 
 def _pygrpy_in_plane(pos: np.ndarray, radii: np.ndarray, eta: float) -> np.ndarray:
-    """pygrpy's translational mobility (eta = 1 there) of beads in the plane z = 0: its in-plane 6 x 6 block."""
-    M = muTT(np.column_stack([pos, np.zeros(3)]), radii).transpose(0, 2, 1, 3).reshape(9, 9) / eta
-    return _in_plane(M)
+    """pygrpy's translational mobility of beads in the plane z = 0: its in-plane 6 x 6 block."""
+    return _in_plane(pygrpy_mobility(pos, radii, eta))
 
 
-def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np.ndarray, h: float = 1e-6):
+def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np.ndarray, h: float = 1e-5):
     """The noisy time loop written the obvious way, sharing no hydrodynamics with biflag: positions (steps + 1, 3, 2).
 
     dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M pygrpy's generalized mobility,
@@ -201,8 +201,14 @@ def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np
 
 
 def test_the_noisy_kernel_steps_as_the_obvious_euler_maruyama_with_pygrpys_mobility():
-    """Strong noise (kT = 0.05, beads overlapping in many steps): the kernel's trajectory is the reference's, given the
-    same kicks, to 1e-9 R_f after 1500 steps; central differences (h = 1e-6) bring O(h^2) errors, far below it."""
+    """Strong noise (kT = 0.05, beads overlapping in 20 steps): the kernel's trajectory is the reference's, given the
+    same kicks, to 1e-9 R_f after 1500 steps.
+
+    The reference's central differences (h = 1e-5) err by about 2e-13 R_f per step in kT (div M) dt (rounding
+    eps |M| / h and truncation O(h^2) together, measured); added up over 1500 steps, 3e-10 at most (2e-12 seen).
+    A drift of the wrong sign, a missing drift, kicks of the wrong scale or a transposed or reordered Cholesky factor
+    each move the first step by 1e-4 R_f or more.
+    """
     p, steps = Params(R_b=5.0, kT=0.05), 1500
     xi = thermal_kicks([4], steps)
     kernel = simulate(sign_policy(-5.0, 8.0, 1.5), p, steps, kicks=xi).positions

@@ -103,7 +103,9 @@ def test_the_noise_training_renders_when_trained(tables, tmp_path):
     # then and now (data/noise_stop_rule beside the sample): where the sample trained (8 N at 0.01: 0.0095 / 0.0029)
     # and where it did not (5 S at 0.01)
     assert "| 8 | N | 7,200 K (kT = 1.0×10⁻²) | 3.69 | faster | 3.28 | faster |" in text
-    assert "| 5 | S | 7,200 K (kT = 1.0×10⁻²) | 2.12 | faster | - | - |" in text
+    assert "| 5 | S | 7,200 K (kT = 1.0×10⁻²) | 2.12 | faster | not trained | not trained |" in text
+    # the stop rule's level 0.000414 is the sample's ROOM_KT (4.1419e-4) to the levels' 3 digits: the same row
+    assert "| 8 | N | 300 K (kT = 4.1×10⁻⁴) | 1.00 | slower | 1.31 | same |" in text
 
 
 def test_a_stale_cache_is_named_in_its_section(tables):
@@ -172,13 +174,16 @@ def test_cost_gives_each_version_and_scales_the_timed_sweep():
     assert "at this pace" not in short and "at this pace" not in unstratified  # not the paper's sweep: no 240
 
 
-def test_publish_copies_the_figures_the_notebooks_drew_and_removes_nothing(tmp_path):
-    source, target = tmp_path / "figures", tmp_path / "published"
-    source.mkdir()
+def test_publish_copies_the_figures_the_notebooks_drew_and_the_report_shows_and_removes_nothing(tmp_path):
+    source, target = _tables(tmp_path / "figures"), tmp_path / "published"  # no noise-trained runs in its answers
     target.mkdir()
     (source / "fig_rewards_windows.png").write_bytes(b"new")
+    (source / "fig_noise_training.png").write_bytes(b"left over")  # drawn when data/noise had runs: not shown now
     (target / "fig1_model.png").write_bytes(b"committed")  # not drawn this time (make paper not run): kept
     assert reproduction.publish(source, target) == ["fig_rewards_windows"]
+    assert not (target / "fig_noise_training.png").exists()
+    answers.write(source, sample_noise())  # now with noise-trained runs: shown, so published
+    assert "fig_noise_training" in reproduction.publish(source, target)
     assert (target / "fig_rewards_windows.png").read_bytes() == b"new"
     assert (target / "fig1_model.png").read_bytes() == b"committed"
 

@@ -554,14 +554,17 @@ def training_answer(study: NoiseStudy | None) -> str:
     if not rows:
         return NOT_TRAINED
     faster = [r for r in rows if r.verdict == "faster"]
+    tested = [r for r in rows if r.verdict != "untested"]
+    if not tested:
+        return f"Untested: no standard error at any of {len(rows)} (R_b, mode, kT) (a single seed each)."
     if not faster:
         slower = sum(r.verdict == "slower" for r in rows)
-        return (f"No: at none of {len(rows)} (R_b, mode, kT) is a typical noise-trained run faster than its twin"
+        return (f"No: at none of {len(tested)} (R_b, mode, kT) is a typical noise-trained run faster than its twin"
                 + (f"; at {slower} it is slower." if slower else "."))
     ratios = [r.ratio for r in faster if not math.isnan(r.ratio)]
     sigmas = [r.seeds_gain / r.seeds_gain_se for r in faster if r.seeds_gain_se > 0]  # s.e. 0: no spread to count
     by = f", by {min(sigmas):.1f} s.e. or more" if sigmas else ""
-    return (f"Yes at {len(faster)} of {len(rows)} (R_b, mode, kT), from {temperature(min(r.kT for r in faster))}:"
+    return (f"Yes at {len(faster)} of {len(tested)} (R_b, mode, kT), from {temperature(min(r.kT for r in faster))}:"
             f" a typical noise-trained run beats its twin{by}."
             + (f" There the best is {_span(ratios, '.2f')} times the best twin's." if ratios else ""))
 
@@ -666,9 +669,10 @@ def noise_markdown(study: NoiseStudy | None, stop_rule: tuple[list[dict], list[d
 
 
 def _contact_model(rows: Sequence[Robustness], old_robust: list[dict], old_trained: list[dict],
-                   trained: Sequence[NoiseTraining] = ()) -> list[str]:
+                   now: Sequence[NoiseTraining] = ()) -> list[str]:
     """The stop rule (biflag 0.5: a swimmer stopped where its beads touched) beside the generalized mobility:
-    robustness per (R_b, mode), and training under noise per (R_b, mode, kT) with its `trained` rows now."""
+    robustness per (R_b, mode), and training under noise at each (R_b, mode, kT) the stop rule trained at, with the
+    `now` row of the same (R_b, mode, kT) beside it (kT to the 3 digits of the levels: `_level_key`)."""
     out = []
     for r in rows:
         old = sorted((o for o in old_robust if (float(o["rb"]), o["mode"]) == (r.rb, r.mode)),
@@ -680,26 +684,32 @@ def _contact_model(rows: Sequence[Robustness], old_robust: list[dict], old_train
         i = r.at(stop) if stop is not None else None
         out.append([f"{r.rb:g}", r.mode, _level(touch), _level(stop), f"{r.fitness[i]:.2f}" if i is not None else "-",
                     _level(r.stroke_gone)])
-    now = {(t.rb, t.mode, t.kT): t for t in trained}
+    trained_now = {(t.rb, t.mode, _level_key(t.kT)): t for t in now}
     gains = []
     for o in old_trained:
         rb, kT, best, twin = (float(o[k]) for k in ("rb", "kT", "trained", "quiet"))
-        t = now.get((rb, o["mode"], kT))
+        t = trained_now.get((rb, o["mode"], _level_key(kT)))
         gains.append([f"{rb:g}", o["mode"], temperature(kT), _ratio(best / twin if twin > 0 else math.nan),
                       noise.verdict(float(o["seeds_gain"]), float(o["seeds_gain_se"])),
-                      "-" if t is None else _ratio(t.ratio), "-" if t is None else t.verdict])
+                      *(("not trained", "not trained") if t is None else (_ratio(t.ratio), t.verdict))])
     return ["What the contact model changes. Under the stop rule (biflag 0.5) a swimmer stopped where two beads"
             " touched; now they overlap and are pushed apart:", "",
             table(["R_b", "mode", "stop rule: beads first touch", "stop rule: every realization stops",
                    "now: fitness / noise-free there", "now: stroke gone"], out), "",
-            "Training under noise then and now: the best noise-trained run over the best twin, and the typical"
-            " run's verdict (`noise.verdict` of its seed-paired gain):", "",
+            "Training under noise at each level the stop rule trained at, then and now: the best noise-trained run"
+            " over the best twin, and the typical run's verdict (`noise.verdict` of its seed-paired gain):", "",
             table(["R_b", "mode", "level", "stop rule: best / twin", "stop rule: typical", "now: best / twin",
                    "now: typical"], gains), ""]
 
 
 def _ratio(x: float) -> str:
+    """A best / twin fitness ratio, "-" where it is undefined (NaN: the twin's fitness not positive)."""
     return "-" if math.isnan(x) else f"{x:.2f}"
+
+
+def _level_key(kT: float) -> str:
+    """A noise level to the 3 significant digits the levels are given in (`noise.KT_LEVELS`, the Makefile's)."""
+    return f"{kT:.3g}"
 
 
 def training_markdown(rows: Sequence[NoiseTraining]) -> str:

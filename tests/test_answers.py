@@ -118,7 +118,8 @@ def test_noise_training_that_never_pays_counts_where_it_costs():
     rows = [_trained_row(seeds_gain=-0.0009), _trained_row(kT=0.01, seeds_gain=-0.0001), _trained_row(kT=ROOM_KT,
                                                                                                   seeds_gain=-0.002)]
     answer = answers.training_answer(answers.NoiseStudy.of({}, [], [], rows))  # s.e. 3e-4: slower, same, slower
-    assert answer.startswith("No: at none of 3 (R_b, mode, kT)") and answer.endswith("; at 2 it is slower.")
+    assert answer.startswith("No: at none of 3 (R_b, mode, kT)") and "; at 2 it is slower" in answer
+    assert "typical gain -24.1 to -1.2 % of the best twin's fitness" in answer  # -0.002 and -0.0001 of 0.0083
     assert "slower" not in answers.training_answer(answers.NoiseStudy.of({}, [], [], rows[1:2]))
     single = answers.NoiseStudy.of({}, [], [], [_trained_row(seeds_gain_se=NAN)])  # one seed: no spread
     assert answers.training_answer(single).startswith("Untested")

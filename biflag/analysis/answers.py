@@ -559,8 +559,10 @@ def training_answer(study: NoiseStudy | None) -> str:
         return f"Untested: no standard error at any of {len(rows)} (R_b, mode, kT) (a single seed each)."
     if not faster:
         slower = sum(r.verdict == "slower" for r in rows)
+        gains = [100 * r.seeds_gain / r.quiet for r in tested if r.quiet > 0]
         return (f"No: at none of {len(tested)} (R_b, mode, kT) is a typical noise-trained run faster than its twin"
-                + (f"; at {slower} it is slower." if slower else "."))
+                + (f"; at {slower} it is slower" if slower else "")
+                + (f" (typical gain {_span(gains, '+.1f')} % of the best twin's fitness)." if gains else "."))
     ratios = [r.ratio for r in faster if not math.isnan(r.ratio)]
     sigmas = [r.seeds_gain / r.seeds_gain_se for r in faster if r.seeds_gain_se > 0]  # s.e. 0: no spread to count
     by = f", by {min(sigmas):.1f} s.e. or more" if sigmas else ""

@@ -253,12 +253,12 @@ def cost(index: list[dict], timing: dict | None, same: int = 0) -> str:
     return "\n".join(lines) + "\n"
 
 
-def publish(source: Path = FIGURES, target: Path = PUBLISHED, names: Sequence[str] | None = None) -> list[str]:
-    """Copy each figure's PNG that the report shows (`names`, default `shown_figures(source)`) from `make paper`'s
-    output into the committed folder; the names copied. A leftover in `source` that the report does not show (drawn
-    from runs no longer shipped) is not copied. Nothing is removed: without `make paper`, `source` is empty."""
+def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
+    """Copy each figure's PNG that the report shows (`shown_figures`) from `make paper`'s output into the committed
+    folder; the names copied. A leftover in `source` that the report does not show (drawn from runs no longer
+    shipped) is not copied. Nothing is removed: without `make paper`, `source` is empty."""
     copied = []
-    for name in shown_figures(source) if names is None else names:
+    for name in shown_figures(source):
         if (source / f"{name}.png").exists():
             write_atomic(target / f"{name}.png", (source / f"{name}.png").read_bytes())
             copied.append(name)

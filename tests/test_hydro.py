@@ -59,10 +59,10 @@ def _plain_rotne_prager(pos3, radii, eta):
 
 
 def pygrpy_mobility(pos, radii, eta=1.0):
-    """pygrpy's translational mobility (eta = 1 there) as a (3N, 3N) matrix, divided by eta."""
+    """pygrpy's translational mobility (eta = 1 there) as a (3N, 3N) matrix, divided by eta; pos (N, 2) lies in z = 0."""
     n = len(radii)
-    return muTT(np.column_stack([pos, np.zeros(n)]), np.asarray(radii, float)).transpose(0, 2, 1, 3).reshape(
-        3 * n, 3 * n) / eta
+    pos3 = np.column_stack([pos, np.zeros(n)]) if np.shape(pos)[1] == 2 else pos
+    return muTT(np.asarray(pos3, float), np.asarray(radii, float)).transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) / eta
 
 
 def test_far_apart_the_mobility_is_eq_M(rng):
@@ -128,8 +128,10 @@ def test_continuous_where_the_regimes_meet(ri, rj):
         np.testing.assert_allclose(below, above, rtol=1e-9, atol=1e-9 * abs(below[0]))
 
 
-def _numeric_divergence(pos: np.ndarray, radii: np.ndarray, dims: int, h: float = 1e-5) -> np.ndarray:
-    """sum_j d M_ij / d r_j by central differences of the numpy mobility, over the first `dims` coordinates."""
+def numeric_divergence(pos: np.ndarray, radii: np.ndarray, dims: int, h: float = 1e-5,
+                       mobility=mobility_matrix) -> np.ndarray:
+    """sum_j d M_ij / d r_j per bead (N, 3) by central differences of `mobility` (pos3, radii) -> (3N, 3N) (default
+    the numpy one), over the first `dims` coordinates."""
     n = len(pos)
     pos3 = np.column_stack([pos, np.zeros(n)])
     out = np.zeros((n, 3))
@@ -138,7 +140,7 @@ def _numeric_divergence(pos: np.ndarray, radii: np.ndarray, dims: int, h: float 
             up, down = pos3.copy(), pos3.copy()
             up[j, b] += h
             down[j, b] -= h
-            dM = (mobility_matrix(up, radii) - mobility_matrix(down, radii)) / (2 * h)
+            dM = (mobility(up, radii) - mobility(down, radii)) / (2 * h)
             out += dM[:, 3 * j + b].reshape(n, 3)
     return out
 
@@ -159,8 +161,8 @@ def test_divergence_free_in_3d_but_not_in_the_plane(rng, regime):
                 np.linalg.norm(pos[i] - pos[j]) for i, j in PAIRS) < 0.1:
             continue
         checked += 1
-        full = _numeric_divergence(pos, radii, dims=3)
-        planar = _numeric_divergence(pos, radii, dims=2)
+        full = numeric_divergence(pos, radii, dims=3)
+        planar = numeric_divergence(pos, radii, dims=2)
         scale = np.abs(planar).max()
         assert scale > 1e-5  # the planar drift is really there
         np.testing.assert_allclose(full, 0.0, atol=1e-6 * scale)  # central differences: error O(h^2)

@@ -7,11 +7,12 @@ shipped run exactly); here kT > 0.
 
 import math
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import pytest
 
-from test_hydro import pygrpy_mobility
+from test_hydro import numeric_divergence, pygrpy_mobility
 
 from biflag.hydro import in_plane_divergence, mobility_matrix, overlap_depth
 from biflag.model import population_integrals, simulate, thermal_displacements
@@ -170,29 +171,20 @@ def test_noisy_population_is_independent_of_grouping_threads_and_order(evolved, 
     assert not np.array_equal(quiet.displacement, one.displacement)  # the noise really acts
 
 
-def _pygrpy_in_plane(pos: np.ndarray, radii: np.ndarray, eta: float) -> np.ndarray:
-    """pygrpy's translational mobility of beads in the plane z = 0: its in-plane 6 x 6 block."""
-    return _in_plane(pygrpy_mobility(pos, radii, eta))
-
-
-def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np.ndarray, h: float = 1e-5):
+def _euler_maruyama_with_pygrpy(forces, params: Params, pos0: np.ndarray, xi: np.ndarray):
     """The noisy time loop written the obvious way, sharing no hydrodynamics with biflag: positions (steps + 1, 3, 2).
 
     dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M pygrpy's generalized mobility,
-    div M_a = sum_b dM_ab/dr_b by central differences (step h) and L numpy's Cholesky factor.
+    div M its in-plane divergence by central differences (`numeric_divergence`, h = 1e-5) and L numpy's Cholesky factor.
     """
     kT, dt, radii = params.thermal_energy, params.dt, params.radii
-    pos, out = np.array(pos0, dtype=float), []
-    out.append(pos.copy())
+    mobility = partial(pygrpy_mobility, eta=params.eta)
+    pos = np.array(pos0, dtype=float)
+    out = [pos.copy()]
     for x in xi:
         arms = np.linalg.norm(pos[ARMS[:, 0]] - pos[ARMS[:, 1]], axis=1)
-        M = _pygrpy_in_plane(pos, radii, params.eta)
-        div = np.zeros(6)
-        for b in range(6):
-            up, down = pos.copy(), pos.copy()
-            up.flat[b] += h
-            down.flat[b] -= h
-            div += (_pygrpy_in_plane(up, radii, params.eta) - _pygrpy_in_plane(down, radii, params.eta))[:, b] / (2 * h)
+        M = _in_plane(mobility(pos, radii))
+        div = numeric_divergence(pos, radii, dims=2, mobility=mobility)[:, :2].ravel()
         step = (dt * M @ reference_forces(pos, forces(arms), params).ravel() + kT * dt * div
                 + math.sqrt(2 * kT * dt) * np.linalg.cholesky(M) @ x)
         pos = pos + step.reshape(3, 2)

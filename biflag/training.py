@@ -151,22 +151,25 @@ def _belongs(state: _State, spec: RunSpec, folder: Path) -> bool:
 
 # -- the run -------------------------------------------------------------------
 
-def _metadata(spec: RunSpec, state: _State, finished: bool) -> dict[str, Any]:
+def _metadata(spec: RunSpec, state: _State, finished: bool, ended_early: str | None) -> dict[str, Any]:
+    """The run's metadata.json; `ended_early` (neat-python's reason) only in a run that stopped before its last
+    generation, whose `generations_done` counts the generations evaluated, the last one without offspring."""
     versions = {pkg: importlib.metadata.version(pkg) for pkg in ("numpy", "numba", "neat-python")}
     return {
         "spec": spec.to_dict(),
         "seeds": {"python_random": spec.seed, "numpy_initial_conditions": f"default_rng([{spec.seed}, generation])"},
         "params": asdict(spec.params),
         "dt": spec.params.dt,
-        "generations_done": state.generation,
+        "generations_done": len(state.history),
         "finished": finished,
+        **({"ended_early": ended_early} if ended_early else {}),
         "wall_time_s": state.wall_time,
         "versions": {"python": platform.python_version(), "biflag": biflag.__version__, **versions},
         "machine": platform.machine(),
     }
 
 
-def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -> None:
+def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool, ended_early: str | None = None) -> None:
     write_csv(folder / "history.csv", state.history, HISTORY_COLUMNS)
     for gen, record in state.snapshots.items():  # a snapshot never changes: write it once
         path = folder / "genomes" / f"gen_{gen:05d}.json"
@@ -174,7 +177,7 @@ def _write_outputs(folder: Path, spec: RunSpec, state: _State, finished: bool) -
             write_json(path, record)
     if state.best is not None:
         write_json(folder / "best_genome.json", state.best)
-    write_json(folder / "metadata.json", _metadata(spec, state, finished))
+    write_json(folder / "metadata.json", _metadata(spec, state, finished, ended_early))
 
 
 def _check_folder(folder: Path, spec: RunSpec, resume: bool) -> bool:
@@ -232,7 +235,8 @@ def train(
 
     A new run that fails (RunError naming the generation, an OSError) before its first
     checkpoint removes its folder, so that the same command starts it afresh; after one,
-    its files stay to be resumed.
+    its files stay to be resumed. A run that neat-python cannot carry on (its species outnumber
+    what the population holds) ends there, finished: its metadata says so (`ended_early`).
 
     Args:
         spec: the run.
@@ -355,6 +359,7 @@ def _run(
         if state.best is None or best.fitness > state.best["fitness"]:
             state.best = record
 
+    ended_early = None
     bar = tqdm(total=spec.generations, initial=state.generation, desc=spec.name, unit="gen",
                disable=(not sys.stderr.isatty()) if progress is None else not progress)
     try:
@@ -362,9 +367,11 @@ def _run(
             t0 = time.perf_counter()
             try:
                 pop.run(fitness_function, 1)
-            except RuntimeError as exc:  # neat-python's species-size conflict: more species than the population holds
-                raise RunError(f"{spec.name}, generation {state.generation}: {exc} "
-                               "Train with a larger --population.") from exc
+            except RuntimeError as exc:  # neat-python cannot share the next generation out among its species
+                ended_early = f"neat-python could not reproduce generation {state.generation}: {exc}"
+                print(f"biflag: {spec.name} ended early: {ended_early}. Its results are those of the generations "
+                      "evaluated; a larger --population leaves room for more species.", file=sys.stderr, flush=True)
+                break
             if state.generation % checkpoint_every == 0 and state.generation < spec.generations:
                 state.wall_time += time.perf_counter() - t0  # a checkpoint's writes count too (from the next on)
                 t0 = time.perf_counter()
@@ -375,6 +382,6 @@ def _run(
             bar.set_postfix(best=f"{state.history[-1]['best']:.5f}")
     finally:
         bar.close()
-    _write_outputs(folder, spec, state, finished=True)
+    _write_outputs(folder, spec, state, finished=True, ended_early=ended_early)
     checkpoint.unlink(missing_ok=True)  # a finished run is never resumed
     return folder

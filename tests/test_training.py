@@ -126,7 +126,7 @@ def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path, spec):
     subprocess.run([*child, "-1"], check=True)
     assert _files(out / spec.name) == _files(reference)
     meta = json.loads((out / spec.name / "metadata.json").read_text())
-    assert meta["finished"] and meta["generations_done"] == spec.generations
+    assert meta["finished"] and meta["generations_done"] == spec.generations and "ended_early" not in meta
 
 
 def test_refuses_a_folder_with_different_parameters(tmp_path):
@@ -360,13 +360,31 @@ def test_check_resumable_names_the_run_of_the_same_rb_mode_and_seed(tmp_path):
     training.check_resumable(replace(spec, kT=0.003), tmp_path)  # there: train checks its spec
 
 
-def test_a_species_size_conflict_is_one_run_error(tmp_path, monkeypatch):
-    def conflict(*args, **kwargs):
-        raise RuntimeError("Configuration conflict: population size 20 is less than num_species * min_species_size")
+def test_a_run_neat_python_cannot_carry_on_ends_early_with_what_it_trained(tmp_path, monkeypatch, capsys):
+    """As rb5_N_kT0.01_seed1 of data/noise: neat-python's spawn adjustment raises at generation 7 of 12 (here
+    forced). The run ends there, finished, keeping its 8 evaluated generations; a resume leaves it alone."""
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    reproduce = neat.DefaultReproduction.reproduce
 
-    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", conflict)
-    with pytest.raises(RunError, match="generation 0: Configuration conflict.*larger --population"):
-        train(RunSpec(mode="S", seed=0, **SMALL), tmp_path, progress=False)
+    def fails_at_7(self, config, species, pop_size, generation):
+        if generation == 7:
+            raise RuntimeError("Internal error adjusting spawn counts: could not match pop_size=30")
+        return reproduce(self, config, species, pop_size, generation)
+
+    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", fails_at_7)
+    folder = train(spec, tmp_path, progress=False)
+    assert "ended early: neat-python could not reproduce generation 7" in capsys.readouterr().err
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["finished"] and meta["generations_done"] == 8
+    assert meta["ended_early"].endswith("could not match pop_size=30")
+    history = read_csv(folder / "history.csv")
+    assert [int(row["generation"]) for row in history] == list(range(8))
+    assert json.loads((folder / "best_genome.json").read_text())["fitness"] == max(float(r["best"]) for r in history)
+    assert not (folder / "checkpoint.pkl").exists()
+    before = {f: f.read_bytes() for f in folder.rglob("*") if f.is_file()}
+    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", reproduce)
+    train(spec, tmp_path, resume=True, progress=False)
+    assert {f: f.read_bytes() for f in folder.rglob("*") if f.is_file()} == before
 
 
 @pytest.mark.parametrize("mode, seed", [("S", 6), ("N", 7)])

@@ -294,6 +294,11 @@ class Run:
         return {key: np.array([float(x) for x in columns[key]]) for key in HISTORY_COLUMNS}
 
     @property
+    def ended_early(self) -> str | None:
+        """Why neat-python stopped the run before its last generation (docs/model.md, Decisions); None if it did not."""
+        return read_json(self.file("metadata.json")).get("ended_early")
+
+    @property
     def best_record(self) -> dict:
         return read_json(self.file("best_genome.json"))
 

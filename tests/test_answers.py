@@ -22,7 +22,8 @@ def _trained_row(**changes):
     fits = {f"{prefix}_{key}": value for prefix, values in (("fit", (-2.17, 8.4, 1.13, 7.32, 0.92, 0.81, 0.97)),
                                                             ("quiet_fit", (-5.11, 8.03, 1.43, 6.37, 0.95, 0.94, 0.99)))
             for key, value in zip(answers.FIT_KEYS, values)}
-    return {"rb": 8.0, "mode": "N", "kT": 0.003, "seed": 4, "quiet_seed": 7, "runs": 10, "realizations": 32,
+    return {"rb": 8.0, "mode": "N", "kT": 0.003, "seed": 4, "quiet_seed": 7, "runs": 10, "ended_early": 0,
+            "realizations": 32,
             "trained": 0.0109, "trained_se": 1.2e-4, "quiet": 0.0083, "quiet_se": 5.4e-4, "gain": 0.0026,
             "gain_se": 5.6e-4, "seeds_gain": 0.0019, "seeds_gain_se": 3e-4, "seeds_faster": 7, "seeds_slower": 1,
             "trained_overlapped": 1, "quiet_overlapped": 20, **fits, **changes}
@@ -123,6 +124,12 @@ def test_noise_training_that_never_pays_counts_where_it_costs():
     assert "slower" not in answers.training_answer(answers.NoiseStudy.of({}, [], [], rows[1:2]))
     single = answers.NoiseStudy.of({}, [], [], [_trained_row(seeds_gain_se=NAN)])  # one seed: no spread
     assert answers.training_answer(single).startswith("Untested")
+
+
+def test_runs_that_ended_early_are_counted_in_the_runs_column():
+    rows = answers.NoiseStudy.of({}, [], [], [_trained_row(), _trained_row(kT=0.01, ended_early=1)]).training
+    text = answers.training_markdown(rows)
+    assert "| 10 (1 ended early) |" in text and text.count("ended early) |") == 1
 
 
 def test_noise_training_not_yet_trained_says_so():

@@ -1,5 +1,6 @@
 """The noise study's analysis: phases, slips, robustness rows, paired comparisons."""
 
+import json
 import shutil
 
 import numpy as np
@@ -101,6 +102,8 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
                 for side, group in sides.items()}
     compared = {side: {s: c for s, c in noise.head_to_head(group, params, n).items()} for side, group in sides.items()}
     assert row["kT"] == kT and row["runs"] == len(runs) and row["realizations"] == n
+    metadata = [json.loads((f / "metadata.json").read_text()) for f in (NOISE_STUDY / "runs").glob(f"rb8_S_kT{kT:g}_*")]
+    assert len(metadata) == len(runs) and row["ended_early"] == sum("ended_early" in m for m in metadata)
     for side, seed in (("trained", row["seed"]), ("quiet", row["quiet_seed"])):
         assert seed == max(held_out[side], key=held_out[side].get)
         assert row[side] == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)

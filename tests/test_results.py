@@ -42,6 +42,15 @@ def test_best_run_is_the_one_whose_analysed_genome_scored_highest(shipped):
     assert best.best_record["fitness"] == max(r.best_record["fitness"] for r in results.runs(5.0, "S", shipped))
 
 
+def test_a_run_that_ended_early_ships_and_says_why(shipped, tmp_path):
+    runs = shutil.copytree(shipped / "runs", tmp_path / "runs")
+    meta = runs / "rb5_S_seed1" / "metadata.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "ended_early": "neat-python could not reproduce"}))
+    results.ship(runs, tmp_path / "data")
+    assert {r.spec.seed: r.ended_early for r in results.runs(5.0, "S", tmp_path / "data")} == {
+        0: None, 1: "neat-python could not reproduce"}
+
+
 def test_importing_results_does_not_load_dask_or_training():
     code = "import sys, biflag.results; print(sorted(m for m in ('dask', 'distributed', 'biflag.training', " \
            "'biflag.sweep') if m in sys.modules))"

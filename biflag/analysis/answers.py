@@ -198,6 +198,7 @@ class NoiseTraining:
     mode: str
     kT: float
     runs: int
+    ended_early: int  # runs neat-python stopped before their last generation
     realizations: int
     seed: int
     quiet_seed: int
@@ -721,12 +722,15 @@ def training_markdown(rows: Sequence[NoiseTraining]) -> str:
     lines = ["Each noise-trained best against the best of its noise-free twins (the paper's runs of the same"
              " seeds), both picked alike in held-out realizations, then compared in the same realizations"
              " (paired).", "",
+             "- *runs*: seeds trained; *ended early*: runs that neat-python stopped before their last generation"
+             " ([Decisions](docs/model.md#decisions)), with the best of the generations they ran.",
              "- *its gain*: the best's paired gain; *typical gain*: the mean over seeds of noise-trained less twin.",
              "- *seeds faster / slower*: seeds whose noise-trained run beats (or trails) its twin by > 2 s.e.",
              "- *verdict*: the typical gain against 2 s.e.", ""]
     lines += [table(["R_b", "mode", "level", "runs", "best trained (seed)", "best twin (seed)", "best / twin",
                      "its gain", "typical gain", "seeds faster / slower", "beads overlapped", "verdict"],
-                    [[f"{r.rb:g}", r.mode, temperature(r.kT), str(r.runs),
+                    [[f"{r.rb:g}", r.mode, temperature(r.kT),
+                      f"{r.runs} ({r.ended_early} ended early)" if r.ended_early else str(r.runs),
                       f"{_pm(r.trained, r.trained_se)} ({r.seed})", f"{_pm(r.quiet, r.quiet_se)} ({r.quiet_seed})",
                       _ratio(r.ratio), _pm(r.gain, r.gain_se, "+.5f"),
                       "-" if math.isnan(r.seeds_gain_se) else _pm(r.seeds_gain, r.seeds_gain_se, "+.5f"),

@@ -350,6 +350,7 @@ def noise_training(
     the same realizations, the best of ten would be credited with the luck of its pick
     (and a recorded fitness is one lucky draw too). Columns:
 
+    * ended_early: how many of the runs neat-python stopped before their last generation;
     * trained, quiet (seed, quiet_seed): the best noise-trained and the best noise-free
       twin, mean and standard error over realizations; gain: their paired difference;
     * seeds_gain: the mean over seeds of (noise-trained - its twin), its standard error
@@ -370,7 +371,8 @@ def noise_training(
             twins = {r.spec.seed: r.policy() for r in results.runs(rb, mode, quiet_data)} if levels else {}
             for kT in levels:
                 params = Params(R_b=rb, kT=kT)
-                trained = {r.spec.seed: r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
+                runs = results.runs(rb, mode, noise_data, kT=kT)
+                trained = {r.spec.seed: r.policy() for r in runs}
                 if missing := sorted(set(trained) - set(twins)):
                     raise results.MissingResult(f"{quiet_data}/runs has no noise-free run of R_b = {rb:g}, mode {mode},"
                                                 f" seeds {missing}: the twins of the runs trained at kT = {kT:g}")
@@ -382,7 +384,8 @@ def noise_training(
                 contests = head_to_head(contenders, params, realizations)
                 fits = {k: c.fitness for k, c in contests.items()}
                 row = {"rb": rb, "mode": mode, "kT": kT, "seed": best["trained"][1], "quiet_seed": best["quiet"][1],
-                       "runs": len(trained), "realizations": realizations}
+                       "runs": len(trained), "ended_early": sum(r.ended_early is not None for r in runs),
+                       "realizations": realizations}
                 for side in ("trained", "quiet"):
                     row[side], row[f"{side}_se"] = _mean_se(list(fits[best[side]]))
                 row["gain"], row["gain_se"] = paired_difference(fits[best["trained"]], fits[best["quiet"]])

@@ -166,6 +166,7 @@ def _train(args: argparse.Namespace) -> None:
 
 def _sweep(args: argparse.Namespace) -> None:
     from biflag.analysis.convergence import summary_table
+    from biflag.runfiles import read_metadata
     from biflag.storage import check_writable_folder
     from biflag.sweep import connect, record_timing, run_sweep, sweep_specs
 
@@ -185,6 +186,8 @@ def _sweep(args: argparse.Namespace) -> None:
         if args.record:
             record_timing(args.record, specs, rows, time.perf_counter() - t0, client)
     print(summary_table(rows))
+    if ended := [s.name for s in specs if "ended_early" in read_metadata(Path(args.out) / s.name)]:
+        print(f"Ended early, as neat-python could not carry them on (their metadata.json says why): {', '.join(ended)}")
 
 
 def _bench(args: argparse.Namespace) -> None:

@@ -133,10 +133,11 @@ def load_config(mode: str, population: int = 100, path: Path | None = None) -> n
 def min_population(mode: str) -> int:
     """The smallest population the packaged NEAT config's species settings allow: room for ten species.
 
-    neat-python stops a run, at whatever generation it happens, once its species outnumber
-    population / max(min_species_size, elitism). Tried (R_b = 5, S, 300 steps): a population
-    of 10 stopped in one of three 600-generation runs, 20 finished all six 2000-generation
-    runs; the paper's 100 has up to 40 species in the shipped runs.
+    neat-python cannot breed a generation whose species outnumber population /
+    max(min_species_size, elitism), and the run ends early there (`training.train`). Tried
+    (R_b = 5, S, 300 steps): a population of 10 stopped in one of three 600-generation runs,
+    20 finished all six 2000-generation runs; the paper's 100 has up to 43 species in the
+    shipped runs.
     """
     reproduction = load_config(mode).reproduction_config
     return 10 * max(reproduction.min_species_size, reproduction.elitism)
@@ -151,7 +152,7 @@ def read_metadata(folder: Path) -> dict[str, Any]:
 
 
 def is_finished(folder: Path) -> bool:
-    """Whether the run's files were written for its last generation."""
+    """Whether the run's files were written for its last generation (or the one it ended early at)."""
     return (folder / "metadata.json").exists() and read_metadata(folder).get("finished") is True
 
 

@@ -26,6 +26,7 @@ import shutil
 import socket
 import sys
 import time
+import traceback
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -235,8 +236,9 @@ def train(
 
     A new run that fails (RunError naming the generation, an OSError) before its first
     checkpoint removes its folder, so that the same command starts it afresh; after one,
-    its files stay to be resumed. A run that neat-python cannot carry on (its species outnumber
-    what the population holds) ends there, finished: its metadata says so (`ended_early`).
+    its files stay to be resumed. A run that neat-python cannot carry on (it finds no way to share
+    the next generation out among the species) ends there, finished, with the generations it
+    evaluated: its metadata says so (`ended_early`).
 
     Args:
         spec: the run.
@@ -294,6 +296,12 @@ def _run_lock(folder: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _cannot_share_out(exc: RuntimeError) -> bool:
+    """Whether neat-python's spawn adjustment raised exc: it found no way to share the next generation out among
+    the species, at least min_species_size each (docs/model.md, Decisions)."""
+    return traceback.extract_tb(exc.__traceback__)[-1].name == "_adjust_spawn_exact"
+
+
 def _check_config(path: Path, config: neat.Config) -> None:
     """RunError unless path holds the NEAT config the run trains with (as written at its start)."""
     if not path.is_file() or path.read_bytes() != config_text(config).encode():
@@ -337,7 +345,10 @@ def _run(
     use_fast_speciation(pop, fast)
     compiler = GenomeCompiler(config, spec.mode) if fast else None
 
+    last_record: dict[str, Any] | None = None  # the best genome of the generation evaluated last
+
     def fitness_function(genomes: list[tuple[int, neat.DefaultGenome]], cfg: neat.Config) -> None:
+        nonlocal last_record
         gen = pop.generation
         try:
             fit = evaluate([g for _, g in genomes], cfg, spec, gen, threads, compiler)
@@ -353,7 +364,7 @@ def _run(
                 "best_connections": sum(c.enabled for c in best.connections.values()),
             }
         )
-        record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb}
+        record = last_record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb}
         if gen % spec.snapshot_every == 0 or gen == spec.generations - 1:
             state.snapshots[gen] = record
         if state.best is None or best.fitness > state.best["fitness"]:
@@ -367,10 +378,15 @@ def _run(
             t0 = time.perf_counter()
             try:
                 pop.run(fitness_function, 1)
-            except RuntimeError as exc:  # neat-python cannot share the next generation out among its species
-                ended_early = f"neat-python could not reproduce generation {state.generation}: {exc}"
-                print(f"biflag: {spec.name} ended early: {ended_early}. Its results are those of the generations "
-                      "evaluated; a larger --population leaves room for more species.", file=sys.stderr, flush=True)
+            except RuntimeError as exc:
+                if not _cannot_share_out(exc):
+                    raise RunError(f"{spec.name}, generation {state.generation}: {exc}") from exc
+                state.snapshots[state.generation] = last_record  # evaluated, but nothing can be bred from it
+                state.wall_time += time.perf_counter() - t0
+                ended_early = f"neat-python could not breed from generation {state.generation}: {exc}"
+                print(f"biflag: {spec.name} ended early: {ended_early}. Its results are those of the "
+                      f"{len(state.history)} generations evaluated (a larger --population leaves room for more "
+                      "species).", file=sys.stderr, flush=True)
                 break
             if state.generation % checkpoint_every == 0 and state.generation < spec.generations:
                 state.wall_time += time.perf_counter() - t0  # a checkpoint's writes count too (from the next on)

@@ -102,8 +102,6 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
                 for side, group in sides.items()}
     compared = {side: {s: c for s, c in noise.head_to_head(group, params, n).items()} for side, group in sides.items()}
     assert row["kT"] == kT and row["runs"] == len(runs) and row["realizations"] == n
-    metadata = [json.loads((f / "metadata.json").read_text()) for f in (NOISE_STUDY / "runs").glob(f"rb8_S_kT{kT:g}_*")]
-    assert len(metadata) == len(runs) and row["ended_early"] == sum("ended_early" in m for m in metadata)
     for side, seed in (("trained", row["seed"]), ("quiet", row["quiet_seed"])):
         assert seed == max(held_out[side], key=held_out[side].get)
         assert row[side] == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)
@@ -116,6 +114,18 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
                                                           sum(g < -2 * e for g, e in paired))
     assert row["fit_l23_at_l_b"] == pytest.approx(row["fit_l_a"] + row["fit_c_a"] * row["fit_l_b"])
     assert 0.5 < row["quiet_fit_agreement_f12"] <= 1
+
+
+@pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
+def test_noise_training_counts_the_runs_that_ended_early(tmp_path):
+    kT = noise.trained_levels(NOISE_STUDY, 8.0, "S")[0]
+    for run in results.runs(8.0, "S", NOISE_STUDY, kT=kT)[:2]:
+        shutil.copytree(run.folder, tmp_path / "runs" / run.folder.name)
+    meta = tmp_path / "runs" / run.folder.name / "metadata.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "ended_early": "neat-python could not breed"}))
+    results.write_index(tmp_path)
+    results.write_manifest(tmp_path)
+    assert [row["ended_early"] for row in noise.noise_training(tmp_path, [8.0], ["S"], realizations=2)] == [1]
 
 
 @pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")

@@ -75,6 +75,18 @@ def test_sweep_records_its_timing_and_refuses_to_time_a_started_sweep(tmp_path, 
     assert not (tmp_path / "again.json").exists()
 
 
+def test_the_sweep_names_the_runs_that_ended_early(tmp_path, client, capsys):
+    specs = sweep_specs([5.0], ["S"], 2, **{**RUN, "generations": 3, "steps": 300})
+    run_sweep(specs, tmp_path, client, progress=False)
+    args = ["sweep", "--rb", "5", "--mode", "S", "--seeds", "2", "--generations", "3", "--population", "30",
+            "--steps", "300", "--out", str(tmp_path), "--scheduler", client.scheduler_info()["address"]]
+    assert main(args) == 0 and "Ended early" not in capsys.readouterr().out
+    meta = tmp_path / specs[1].name / "metadata.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "ended_early": "neat-python could not breed"}))
+    assert main(args) == 0
+    assert capsys.readouterr().out.splitlines()[-1].endswith("(their metadata.json says why): rb5_S_seed1")
+
+
 def test_a_run_that_fails_is_reported_once_not_retried(tmp_path, client):
     specs = sweep_specs([5.0], ["S"], 2, **{**RUN, "generations": 3, "steps": 300})
     train(RunSpec(**{**specs[0].to_dict(), "steps": 400}), tmp_path, progress=False)  # same folder, other run

@@ -1,4 +1,5 @@
 import fcntl
+import itertools
 import json
 import os
 import pickle
@@ -360,31 +361,49 @@ def test_check_resumable_names_the_run_of_the_same_rb_mode_and_seed(tmp_path):
     training.check_resumable(replace(spec, kT=0.003), tmp_path)  # there: train checks its spec
 
 
+def _spawn_adjustment_failing_at(generation: int):
+    """neat-python's spawn adjustment, raising as it did in rb5_N_kT0.01_seed1 when breeding from `generation`."""
+    adjust, calls = neat.DefaultReproduction._adjust_spawn_exact, itertools.count()
+
+    def _adjust_spawn_exact(self, spawn_amounts, pop_size, min_species_size):  # neat-python's name: it is checked
+        if next(calls) == generation:
+            raise RuntimeError(f"Internal error adjusting spawn counts: could not match pop_size={pop_size}")
+        return adjust(self, spawn_amounts, pop_size, min_species_size)
+    return _adjust_spawn_exact
+
+
 def test_a_run_neat_python_cannot_carry_on_ends_early_with_what_it_trained(tmp_path, monkeypatch, capsys):
-    """As rb5_N_kT0.01_seed1 of data/noise: neat-python's spawn adjustment raises at generation 7 of 12 (here
-    forced). The run ends there, finished, keeping its 8 evaluated generations; a resume leaves it alone."""
+    """As rb5_N_kT0.01_seed1 of data/noise: past its checkpoint (generation 5), the run cannot breed from
+    generation 7 of 12 (here forced). It ends there, finished, with its 8 generations as they were, the last
+    one's best kept as a snapshot (shipped as final_genome.json); a resume leaves it alone."""
     spec = RunSpec(mode="S", seed=0, **SMALL)
-    reproduce = neat.DefaultReproduction.reproduce
-
-    def fails_at_7(self, config, species, pop_size, generation):
-        if generation == 7:
-            raise RuntimeError("Internal error adjusting spawn counts: could not match pop_size=30")
-        return reproduce(self, config, species, pop_size, generation)
-
-    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", fails_at_7)
-    folder = train(spec, tmp_path, progress=False)
-    assert "ended early: neat-python could not reproduce generation 7" in capsys.readouterr().err
+    reference = read_csv(train(spec, tmp_path / "ref", progress=False) / "history.csv")
+    monkeypatch.setattr(neat.DefaultReproduction, "_adjust_spawn_exact", _spawn_adjustment_failing_at(7))
+    folder = train(spec, tmp_path, progress=False, checkpoint_every=5)
+    assert "ended early: neat-python could not breed from generation 7" in capsys.readouterr().err
     meta = json.loads((folder / "metadata.json").read_text())
     assert meta["finished"] and meta["generations_done"] == 8
     assert meta["ended_early"].endswith("could not match pop_size=30")
     history = read_csv(folder / "history.csv")
-    assert [int(row["generation"]) for row in history] == list(range(8))
+    assert history == reference[:8]
+    last = json.loads((folder / "genomes" / "gen_00007.json").read_text())
+    assert last["generation"] == 7 and last["fitness"] == float(history[7]["best"])
     assert json.loads((folder / "best_genome.json").read_text())["fitness"] == max(float(r["best"]) for r in history)
     assert not (folder / "checkpoint.pkl").exists()
     before = {f: f.read_bytes() for f in folder.rglob("*") if f.is_file()}
-    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", reproduce)
+    monkeypatch.undo()
     train(spec, tmp_path, resume=True, progress=False)
     assert {f: f.read_bytes() for f in folder.rglob("*") if f.is_file()} == before
+
+
+def test_any_other_neat_python_error_fails_the_run_naming_the_generation(tmp_path, monkeypatch):
+    def reproduce(*args, **kwargs):
+        raise RuntimeError("Fitness not assigned to genome 12")
+
+    monkeypatch.setattr(neat.DefaultReproduction, "reproduce", reproduce)
+    with pytest.raises(RunError, match=r"rb5_S_seed0, generation 0: Fitness not assigned to genome 12$"):
+        train(RunSpec(mode="S", seed=0, **SMALL), tmp_path, progress=False)
+    assert not (tmp_path / "rb5_S_seed0").exists()  # failed before its first checkpoint: nothing to resume
 
 
 @pytest.mark.parametrize("mode, seed", [("S", 6), ("N", 7)])

@@ -64,6 +64,15 @@ def test_best_genome_reproduces_its_recorded_fitness(folder):
     assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
 
 
+@pytest.mark.parametrize("folder", RUNS + STUDY_RUNS, ids=lambda p: str(p.relative_to(results.DATA.parent)))
+def test_the_final_genome_is_the_last_generation_s_best_and_only_a_run_that_ended_early_is_short(folder):
+    run = results.Run(folder)
+    history = run.history
+    assert run.final_record["generation"] == history["generation"][-1]
+    assert run.final_record["fitness"] == pytest.approx(history["best"][-1], rel=1e-6)  # history.csv: 8 digits
+    assert (len(history["generation"]) < run.spec.generations) == (run.ended_early is not None)
+
+
 def test_missing_results_say_how_to_make_them(tmp_path):
     (tmp_path / "runs").mkdir()
     with pytest.raises(results.MissingResult, match="make sweep"):

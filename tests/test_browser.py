@@ -225,6 +225,11 @@ def act(d, index: int, kind: str, label: str, arg, arm) -> None:
     if kind == "slider":
         key, times = arg
         handle = control.find_element(By.CSS_SELECTOR, ".noUi-handle")
+        now, low, high = (handle.get_attribute(f"aria-value{a}") for a in ("now", "min", "max"))
+        if now is not None and float(now) >= float(high) and key == Keys.ARROW_RIGHT:
+            key = Keys.ARROW_LEFT  # at its end (where a play can leave the frame slider): a step the other way
+        elif now is not None and float(now) <= float(low) and key == Keys.ARROW_LEFT:
+            key = Keys.ARROW_RIGHT
         d.execute_script("arguments[0].focus();", handle)
         for _ in range(times):
             handle.send_keys(key)

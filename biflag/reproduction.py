@@ -265,11 +265,12 @@ def publish(source: Path = FIGURES, target: Path = PUBLISHED) -> list[str]:
     return copied
 
 
-def figures(rows: list[dict], claims: list[dict], shown: Path = PUBLISHED) -> str:
-    """Every figure of the paper as ours (the PNG in `shown`), under the paper's caption, with its numbers."""
+def figures(rows: list[dict], claims: list[dict], drawn: Path = FIGURES) -> str:
+    """Every figure of the paper as ours (the PNG published from `drawn`), under the paper's caption, with its
+    numbers."""
     lines = []
     for name, label, caption, words in CAPTIONS:
-        lines += [f"### {label}", "", f"*The paper:* {caption}", "", _picture(name, f"{label}, ours", shown), ""]
+        lines += [f"### {label}", "", f"*The paper:* {caption}", "", _picture(name, f"{label}, ours", drawn), ""]
         about = [c for c in claims if any(word in c["claim"] for word in words)]
         if about:
             lines += [report.markdown(about)]
@@ -280,10 +281,13 @@ def figures(rows: list[dict], claims: list[dict], shown: Path = PUBLISHED) -> st
     return "\n".join(lines)
 
 
-def _picture(name: str, label: str, shown: Path = PUBLISHED) -> str:
+def _picture(name: str, label: str, drawn: Path = FIGURES, shown: Path = PUBLISHED) -> str:
+    """The link to a figure's PNG in `shown`, if it is there or `publish` copies it there from `drawn` (so a figure
+    drawn for the first time is linked on the first run); else a line saying it is missing."""
     picture = shown / f"{name}.png"
-    return (f"![{label}]({picture.relative_to(TARGET.parent).as_posix()})" if picture.exists()
-            else f"(`{name}.png` is not in `{shown.name}/`: run `make paper`)")
+    return (f"![{label}]({picture.relative_to(TARGET.parent).as_posix()})"
+            if picture.exists() or (drawn / picture.name).exists()
+            else f"(`{name}.png` is not drawn yet: run `make paper`)")
 
 
 def _study(tables: Path, study: str) -> tuple[answers.NoiseStudy | answers.RewardsStudy | None, str]:
@@ -294,13 +298,13 @@ def _study(tables: Path, study: str) -> tuple[answers.NoiseStudy | answers.Rewar
         return None, f"({exc})\n"
 
 
-def _study_figures(prefix: str, shown: Sequence[str] = ()) -> list[str]:
+def _study_figures(prefix: str, drawn: Path, shown: Sequence[str] = ()) -> list[str]:
     """The study figures whose names start with `prefix` (only those in `shown`, if given), captioned; a figure
     not yet drawn says so under its heading, so that links to the heading resolve."""
     lines = []
     for name, label, caption in STUDY_FIGURES:
         if name.startswith(prefix) and (not shown or name in shown):
-            lines += [f"### {label}", "", caption, "", _picture(name, label), ""]
+            lines += [f"### {label}", "", caption, "", _picture(name, label, drawn), ""]
     return lines
 
 
@@ -325,7 +329,7 @@ def noise_study(tables: Path = FIGURES) -> str:
     if stale:
         return stale
     text = answers.noise_markdown(study, noise.stop_rule_tables() if study else None)
-    return "\n".join([text, *_study_figures("fig_noise", _noise_figures(study))])
+    return "\n".join([text, *_study_figures("fig_noise", tables, _noise_figures(study))])
 
 
 def rewards_study(tables: Path = FIGURES) -> str:
@@ -333,7 +337,7 @@ def rewards_study(tables: Path = FIGURES) -> str:
     study, stale = _study(tables, "rewards")
     if stale:
         return stale
-    return "\n".join([answers.rewards_markdown(study), *_study_figures("fig_rewards")])
+    return "\n".join([answers.rewards_markdown(study), *_study_figures("fig_rewards", tables)])
 
 
 def render(data: Path = results.DATA, tables: Path = FIGURES, cache: Path | None = CACHE) -> str:
@@ -384,7 +388,7 @@ def render(data: Path = results.DATA, tables: Path = FIGURES, cache: Path | None
         "Drawn by the notebooks (`make paper`) and copied to `docs/figures/` (PNG). The same data give the same"
         " bytes, so a change in a figure shows in `git diff`.",
         "",
-        figures(rows, claims),
+        figures(rows, claims, tables),
         "## The paper's statements next to ours",
         "",
         report.markdown(claims),

@@ -134,8 +134,8 @@ def test_runs_that_ended_early_are_counted_in_the_runs_column():
 
 def test_noise_training_not_yet_trained_says_so():
     study = sample_noise(trained=False)
-    assert "Not yet trained" in answers.training_answer(study)
-    assert "Not yet trained" in answers.noise_markdown(study)
+    assert answers.training_answer(study) == answers.NOT_TRAINED
+    assert answers.NOT_TRAINED in answers.noise_markdown(study)
 
 
 def test_rewards_rows_and_verdicts():

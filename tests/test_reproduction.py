@@ -69,7 +69,7 @@ def test_the_report_opens_with_its_answers_in_one_screen(text):
     opening = _section(text, "Answers")
     assert len(opening.split()) <= ANSWER_WORDS
     assert "[table](#the-papers-statements-next-to-ours)" in opening
-    assert "Not yet trained" in opening  # data/noise is not shipped: the answer says so
+    assert answers.NOT_TRAINED in opening  # the sample study has no noise-trained runs: the answer says so
     assert "300 K (kT = 4.1×10⁻⁴)" in opening and "at R_b = 5, p̄ = -1.01 at 0.80 of the pusher's speed" in opening
 
 
@@ -186,6 +186,14 @@ def test_publish_copies_the_figures_the_notebooks_drew_and_the_report_shows_and_
     assert "fig_noise_training" in reproduction.publish(source, target)
     assert (target / "fig_rewards_windows.png").read_bytes() == b"new"
     assert (target / "fig1_model.png").read_bytes() == b"committed"
+
+
+def test_a_figure_drawn_for_the_first_time_is_linked_on_the_first_run(tmp_path):
+    name = "fig_drawn_now"  # not in the committed docs/figures: `publish` copies it there after `render`
+    assert not (reproduction.PUBLISHED / f"{name}.png").exists()
+    assert reproduction._picture(name, "Now", tmp_path) == f"(`{name}.png` is not drawn yet: run `make paper`)"
+    (tmp_path / f"{name}.png").write_bytes(b"drawn")
+    assert reproduction._picture(name, "Now", tmp_path) == f"![Now](docs/figures/{name}.png)"
 
 
 def test_reproduced_counts_runs_that_end_exactly_as_shipped(shipped):

@@ -499,8 +499,7 @@ def _load(cls: type, values: Mapping):
 #: A question whose notebook has not cached its answers.
 NOT_COMPUTED = "Not yet computed (notebook {}, `make paper`)."
 #: Noise training with no noise-trained runs shipped in data/noise.
-NOT_TRAINED = ("Not yet trained on the generalized mobility: the noise-trained runs are being retrained"
-               " (`make sweep-noise`).")
+NOT_TRAINED = "No noise-trained runs in `data/noise/` (`make sweep-noise` trains them)."
 
 
 def _level(kT: float | None) -> str:

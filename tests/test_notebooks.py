@@ -60,3 +60,11 @@ def test_sources_are_committed_without_outputs(path):
             assert cell["outputs"] == [] and cell["execution_count"] is None
             assert "papermill" not in cell["metadata"]
     assert sum("parameters" in c["metadata"].get("tags", []) for c in nb["cells"]) == 1
+
+
+@pytest.mark.parametrize("path", sorted(NOTEBOOKS.glob("*.ipynb")), ids=lambda p: p.stem)
+def test_every_cell_has_its_own_id(path):
+    """nbformat 4.5 requires a cell id (a missing one is a warning now, an error in future nbformat)."""
+    nb = json.loads(path.read_text())
+    ids = [cell.get("id") for cell in nb["cells"]]
+    assert (nb["nbformat"], nb["nbformat_minor"]) >= (4, 5) and None not in ids and len(set(ids)) == len(ids), ids

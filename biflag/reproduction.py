@@ -281,7 +281,7 @@ def figures(rows: list[dict], claims: list[dict], drawn: Path = FIGURES) -> str:
     return "\n".join(lines)
 
 
-def _picture(name: str, label: str, drawn: Path = FIGURES, shown: Path = PUBLISHED) -> str:
+def _picture(name: str, label: str, drawn: Path, shown: Path = PUBLISHED) -> str:
     """The link to a figure's PNG in `shown`, if it is there or `publish` copies it there from `drawn` (so a figure
     drawn for the first time is linked on the first run); else a line saying it is missing."""
     picture = shown / f"{name}.png"

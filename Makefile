@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
 
-.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise pending-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged pending-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -107,6 +107,18 @@ sweep-noise: $(STAMP)
 	  for kT in $(NOISE_LEVELS_8); do $(NOISE_SWEEP) --rb 8 --mode $$mode --kT $$kT || exit 1; done; \
 	done
 	$(NOISE_SWEEP) --rb 8 --mode S --kT 0.003
+
+## make sweep-noise-averaged: the protocol that averages the noise (issue 33): each generation's fitness is the
+## mean over K = 8 thermal realizations shared by the population, at kT 0.01 for R_b 5 S and R_b 8 N, 5 seeds each,
+## into runs/noise beside the one-draw runs (their folders end in _K8_seed*). K: at kT 0.01 one policy's fitness
+## spreads between realizations about 7 times as much as the population's policies differ in one, so the mean
+## needs (7)^2 ~ 50 draws to bring the two level; 8 is the most the protocol allows (docs/thermal-noise.md).
+## The two sweeps run side by side, so that neither leaves a core idle on its last run.
+NOISE_AVERAGED = $(BIN)/biflag sweep --seeds 5 --kT 0.01 --realizations 8 --out runs/noise $(SWEEP_ARGS)
+sweep-noise-averaged: $(STAMP)
+	if [ -d pending/noise/runs ]; then mkdir -p runs/noise && cp -Rn pending/noise/runs/. runs/noise/; fi
+	$(NOISE_AVERAGED) --rb 5 --mode S & first=$$!; $(NOISE_AVERAGED) --rb 8 --mode N; second=$$?; \
+	  wait $$first && exit $$second
 
 ## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),
 ## so that a new machine resumes it: make sweep-noise copies them back into runs/noise first, and training leaves

@@ -138,7 +138,7 @@ def _reward_args(args: argparse.Namespace) -> dict[str, float]:
 def _run_fields(args: argparse.Namespace) -> dict:
     """The RunSpec fields that train and sweep share, from their common options."""
     return dict(generations=args.generations, population=args.population, steps=args.steps, jitter=args.jitter,
-                reward=args.reward, reward_args=_reward_args(args), kT=args.kT)
+                reward=args.reward, reward_args=_reward_args(args), kT=args.kT, realizations=args.realizations)
 
 
 def _check_out(out: str) -> Path:
@@ -240,6 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="speed-dipole and speed-stroke-dipole rewards: the largest mean force dipole "
                                "without penalty")
     run_args.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
+    run_args.add_argument("--realizations", type=int, default=1, metavar="K",
+                          help="with --kT: thermal realizations per generation, shared by the population; the "
+                               "fitness is their mean (default 1)")
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 
     tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")

@@ -35,6 +35,8 @@ UNVERSIONED = "0.1.0"
 #: Upper bounds of a run's size, beyond which it would hang or overflow rather than finish: refused up front.
 MAX_STEPS = 10**7
 MAX_POPULATION = 10**5
+#: Most thermal realizations per generation (docs/thermal-noise.md: 8 already costs 8 times the evaluation).
+MAX_REALIZATIONS = 8
 
 #: Old spellings of RunSpec fields, accepted when reading spec.json files written before the rename.
 _OLD_NAMES = {"noise": "jitter"}
@@ -55,9 +57,10 @@ class RunSpec:
     reward: str = "speed"  # a name in rewards.REWARDS
     reward_args: dict[str, float] = field(default_factory=dict)
     kT: float = 0.0  # thermal energy in units of f_max R_f (Params.kT); 0: the paper's noise-free model
+    realizations: int = 1  # K: thermal realizations per generation, shared by the population; fitness their mean
 
     def __post_init__(self) -> None:
-        for name in ("seed", "generations", "population", "steps", "snapshot_every"):
+        for name in ("seed", "generations", "population", "steps", "snapshot_every", "realizations"):
             if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int):
                 raise ValueError(f"{name} must be an integer, got {getattr(self, name)!r}")
         for name in ("rb", "jitter", "kT"):
@@ -76,6 +79,11 @@ class RunSpec:
         if not min_population(self.mode) <= self.population <= MAX_POPULATION:
             raise ValueError(f"population must be between {min_population(self.mode)} (the NEAT config's species "
                              f"settings) and {MAX_POPULATION}, got {self.population}")
+        if not 1 <= self.realizations <= MAX_REALIZATIONS:
+            raise ValueError(f"realizations must be between 1 and {MAX_REALIZATIONS}, got {self.realizations}")
+        if self.realizations > 1 and not self.kT:
+            raise ValueError(f"realizations {self.realizations} needs thermal noise (kT > 0): without it every "
+                             "realization is the same")
         if self.steps > MAX_STEPS:
             raise ValueError(f"steps must be at most {MAX_STEPS}, got {self.steps}")
         if not 0 <= self.jitter <= MAX_JITTER:  # NaN fails too
@@ -103,15 +111,15 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_kT{kT}]_seed{seed}.
+        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_kT{kT}[_K{realizations}]]_seed{seed}.
 
         The reward only if it is not the paper's speed (with its parameters that differ
-        from their defaults), kT only if it is not 0: the paper's runs keep their names.
+        from their defaults), kT only if it is not 0, K only if it is not 1: the paper's runs keep their names.
         """
         defaults = reward_defaults(self.reward)
         reward = "" if self.reward == "speed" else f"_{self.reward}" + "".join(
             f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()) if defaults.get(k) != v)
-        thermal = f"_kT{self.kT:g}" if self.kT else ""
+        thermal = (f"_kT{self.kT:g}" if self.kT else "") + (f"_K{self.realizations}" if self.realizations > 1 else "")
         return f"rb{self.rb:g}_{self.mode}{reward}{thermal}_seed{self.seed}"
 
     @property

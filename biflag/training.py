@@ -37,10 +37,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import biflag
-from biflag import rewards
-from biflag.model import population_integrals
 from biflag.policies import GenomeCompiler, compile_genome
-from biflag.protocol import generation_kicks, generation_start
+from biflag.protocol import generation_fitness
 from biflag.runfiles import HISTORY_COLUMNS, RunSpec, is_finished, load_config
 from biflag.speciation import use_fast_speciation
 from biflag.storage import (
@@ -63,16 +61,12 @@ def evaluate(
     genomes: list[neat.DefaultGenome], config: neat.Config, spec: RunSpec, generation: int, threads: int | None = None,
     compiler: GenomeCompiler | None = None,
 ) -> np.ndarray:
-    """Fitness (the spec's reward) of each genome in this generation's conditions, in one population call.
+    """Fitness of each genome in this generation's conditions (`protocol.generation_fitness`).
 
-    The conditions: the start positions and, with kT > 0, one thermal realization, both
-    drawn from (seed, generation) and shared by the whole population. compiler: the run's
-    (which reuses what it compiled in earlier generations); None compiles every genome afresh.
+    compiler: the run's (which reuses what it compiled in earlier generations); None compiles every genome afresh.
     """
     policies = compiler(genomes) if compiler else [compile_genome(g, config, spec.mode) for g in genomes]
-    integrals = population_integrals(policies, spec.params, generation_start(spec, generation), spec.steps, threads,
-                                     kicks=generation_kicks(spec, generation))
-    return rewards.fitness(spec.reward, integrals, spec.reward_args)
+    return generation_fitness(policies, spec, generation, threads)
 
 
 # -- checkpoints ---------------------------------------------------------------
@@ -144,7 +138,7 @@ def _belongs(state: _State, spec: RunSpec, folder: Path) -> bool:
     """Whether a checkpoint's state is this run's: by its spec, or (a checkpoint from before they carried one)
     by its history, which the folder's history.csv, written after each checkpoint, must begin."""
     if state.spec is not None:
-        return state.spec == spec.to_dict()
+        return RunSpec.from_dict(state.spec) == spec
     on_disk = read_csv(folder / "history.csv") if (folder / "history.csv").exists() else []
     ours = [{k: str(v) for k, v in row.items()} for row in state.history[:len(on_disk)]]
     return bool(on_disk) and on_disk == ours

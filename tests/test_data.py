@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from biflag import results, rewards
-from biflag.model import population_integrals
+from biflag import results
+from biflag.protocol import generation_fitness
 from biflag.storage import read_manifest, sha256
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
@@ -55,12 +55,10 @@ def test_study_folders_match_their_manifests_and_indexes(study):
 
 @pytest.mark.parametrize("folder", RUNS + STUDY_RUNS, ids=lambda p: str(p.relative_to(results.DATA.parent)))
 def test_best_genome_reproduces_its_recorded_fitness(folder):
-    """Bit for bit, under its reward and, for runs trained under noise, in its generation's realization."""
+    """Bit for bit, under its reward and, for runs trained under noise, in its generation's realizations."""
     run = results.Run(folder)
-    spec = run.spec
-    integrals = population_integrals([run.policy()], spec.params, run.initial_positions(), spec.steps,
-                                     kicks=run.kicks(spec.steps))
-    assert rewards.fitness(spec.reward, integrals, spec.reward_args)[0] == run.best_record["fitness"]  # bit for bit
+    fitness = generation_fitness([run.policy()], run.spec, run.best_record["generation"])
+    assert fitness[0] == run.best_record["fitness"]  # bit for bit
     assert run.history["best"].max() == pytest.approx(run.best_record["fitness"], rel=1e-6)
 
 

@@ -61,3 +61,13 @@ def test_summary_records_the_reward(tmp_path):
     assert row["reward"] == "efficiency" and json.loads((tmp_path / spec.name / "spec.json").read_text())[
         "reward"] == "efficiency"
     assert row["reward_args"] == "min_speed=0.003 penalty=100"  # the defaults, as --reward-arg would take them
+
+
+def test_k_realizations_need_noise_are_bounded_and_name_the_folder():
+    assert RunSpec(rb=5.0, mode="S", seed=1, kT=0.01, realizations=8).name == "rb5_S_kT0.01_K8_seed1"
+    assert RunSpec(rb=5.0, mode="S", seed=1, kT=0.01).name == "rb5_S_kT0.01_seed1"
+    for bad in (0, 9, 2.0, True):
+        with pytest.raises(ValueError, match="realizations"):
+            RunSpec(rb=5.0, mode="S", seed=1, kT=0.01, realizations=bad)
+    with pytest.raises(ValueError, match="kT > 0"):
+        RunSpec(rb=5.0, mode="S", seed=1, realizations=2)

@@ -19,7 +19,7 @@ import pytest
 from biflag import metrics, training
 from biflag.model import population_integrals, simulate
 from biflag.policies import compile_genome
-from biflag.protocol import generation_kicks, generation_start
+from biflag.protocol import generation_fitness, generation_kicks, generation_start
 from biflag.runfiles import RunSpec, load_config
 from biflag.storage import config_text, load_genome, read_csv
 from biflag.training import RunError, train
@@ -90,6 +90,17 @@ def test_noisy_run_shares_one_realization_per_generation_and_reproduces_its_fitn
     assert quiet.speed[0] != record["fitness"]
 
 
+def test_a_k_realization_run_reproduces_its_fitness_as_the_mean_over_its_generation_s_k(tmp_path):
+    spec = RunSpec(mode="N", seed=2, kT=0.01, realizations=3, **SMALL)
+    folder = train(spec, tmp_path, progress=False)
+    assert folder.name == "rb5_N_kT0.01_K3_seed2"
+    record = json.loads((folder / "best_genome.json").read_text())
+    policy = compile_genome(load_genome(folder / "best_genome.json"), load_config("N"), "N")
+    assert generation_fitness([policy], spec, record["generation"])[0] == record["fitness"]
+    one_draw = generation_fitness([policy], replace(spec, realizations=1), record["generation"])[0]
+    assert one_draw != record["fitness"]
+
+
 _TRAIN = (
     "import json, sys, time; from pathlib import Path; from biflag import training\n"
     "from biflag.runfiles import RunSpec\n"
@@ -109,7 +120,8 @@ _TRAIN = (
     RunSpec(rb=5.0, mode="N", seed=3, generations=60, population=30, steps=4000),
     RunSpec(rb=5.0, mode="S", seed=3, generations=40, population=30, steps=2000, kT=0.003,
             reward="speed-stroke-dipole", reward_args={"dipole_max": 1.0}),
-], ids=["paper", "noise-and-reward"])
+    RunSpec(rb=5.0, mode="N", seed=3, generations=40, population=30, steps=1000, kT=0.01, realizations=3),
+], ids=["paper", "noise-and-reward", "k-realizations"])
 def test_resume_after_kill_9_ends_like_an_uninterrupted_run(tmp_path, spec):
     """Killed twice, at points chosen without a clock, in a generation's evaluation (paused there): generation 9,
     right after a checkpoint, and generation 31, one generation past the last one (lost, and trained again)."""

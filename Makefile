@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 
 NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
-SOURCES   := $(wildcard biflag/*.py biflag/analysis/*.py)
+SOURCES   := $(wildcard biflag/*.py biflag/*/*.py)
 
 .PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged pending-noise lab strip clean
 
@@ -25,7 +25,7 @@ paper: $(EXECUTED) REPRODUCTION.md
 
 ## REPRODUCTION.md shows the notebooks' figures: it copies their PNGs into docs/figures/
 REPRODUCTION.md: $(EXECUTED) $(SOURCES) $(wildcard data/index.csv data/*/index.csv data/sweep_timing.json) $(STAMP)
-	$(BIN)/python -m biflag.reproduction
+	$(BIN)/python -m biflag.figures.reproduction
 
 build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv data/*/index.csv) $(STAMP)
 	@mkdir -p $(@D)
@@ -70,7 +70,7 @@ sweep: $(STAMP)
 
 ## make sweep-shipped: the sweep, then ship it into data/ (what data/ holds)
 sweep-shipped: sweep
-	$(BIN)/python -m biflag.results runs
+	$(BIN)/python -m biflag.data.results runs
 
 ## make sweep-timing: time a tenth of the sweep (seeds 0 and 1 everywhere) from scratch, into data/sweep_timing.json
 sweep-timing: $(STAMP)
@@ -125,7 +125,7 @@ sweep-noise-averaged: $(STAMP)
 ## a finished run alone. No analysis reads pending/ (tests/test_data.py checks it); when the sweep is done its runs
 ## are shipped into data/noise.
 pending-noise: $(STAMP)
-	$(BIN)/python -m biflag.results runs/noise pending/noise
+	$(BIN)/python -m biflag.data.results runs/noise pending/noise
 
 clean:
 	rm -rf $(VENV) build

@@ -1,6 +1,6 @@
 """biflag: the three-bead biflagellate microswimmer of Bulusu & Zoettl, trained with NEAT."""
 
-from biflag.params import Params, Units
+from biflag.model.params import Params, Units
 
 #: Recorded in every run's metadata. 0.2: the time loop runs swimmers side by side
 #: (SIMD lanes), with the same results as 0.1's scalar loop, about twice as fast.

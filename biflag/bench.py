@@ -44,11 +44,11 @@ import numba
 import numpy as np
 
 from biflag._jit import set_threads
-from biflag.model import population_integrals
-from biflag.params import ROOM_KT, TRAINING_STEPS, Params, thermal_kicks
-from biflag.policies import compile_genome, sign_policy
-from biflag.reference import evolved_genomes, network_forces, reference_simulate
-from biflag.runfiles import RunSpec, load_config
+from biflag.model.kernel import population_integrals
+from biflag.model.params import ROOM_KT, TRAINING_STEPS, Params, thermal_kicks
+from biflag.model.policies import compile_genome, load_config, sign_policy
+from biflag.model.reference import evolved_genomes, network_forces, reference_simulate
+from biflag.training.runfiles import RunSpec
 
 #: Issue 23's goal for the cost of thermal noise: the noisy step at most this many times the noise-free one.
 THERMAL_RATIO_GOAL = 2.5
@@ -73,7 +73,7 @@ def _ns_per_step(policies: list, params: Params, pos0: np.ndarray, steps: int, r
 
 def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.Config, str, float]]:
     """The shipped best genomes of data/ with at most max_hidden hidden nodes: (genome, config, mode, R_b)."""
-    from biflag import results
+    from biflag.data import results
     from biflag.storage import genome_from_dict
 
     out = []
@@ -168,7 +168,7 @@ def training_costs(generations: int = RunSpec.generations, seed: int = 11, kT: f
     evaluates the very same populations through the same calls (its files are fast's), so it is given
     fast's evaluation. On a machine whose load changes between the two runs, the split is off by that much.
     """
-    from biflag import training
+    from biflag.training import trainer
 
     spec = RunSpec(rb=5.0, mode="S", seed=seed, generations=generations)
     thermal = replace(spec, kT=kT)
@@ -178,14 +178,14 @@ def training_costs(generations: int = RunSpec.generations, seed: int = 11, kT: f
     figures: dict[str, Any] = {"training_generations": generations, "thermal_kT": kT}
     try:
         for n, run in enumerate((spec, thermal)):  # compile (without and with noise) outside the timings
-            training.train(replace(run, generations=2), out / f"warm-up-{n}", threads=1, progress=False)
+            trainer.train(replace(run, generations=2), out / f"warm-up-{n}", threads=1, progress=False)
         for name, (run, fast) in runs.items():
             t0 = time.perf_counter()
-            training.train(run, out / name, threads=1, progress=False, fast=fast)
+            trainer.train(run, out / name, threads=1, progress=False, fast=fast)
             figures[f"{name}_run_seconds"] = time.perf_counter() - t0
             if fast:  # profiled right after, so that both runs see the same load on the machine
                 profile = cProfile.Profile()
-                profile.runcall(training.train, run, out / f"{name}-profiled", threads=1, progress=False)
+                profile.runcall(trainer.train, run, out / f"{name}-profiled", threads=1, progress=False)
                 figures[f"{name}_evaluation_seconds"] = _evaluation_seconds(profile)
         figures["stock_evaluation_seconds"] = figures["fast_evaluation_seconds"]
         for name in runs:

@@ -15,7 +15,7 @@ import time
 import warnings
 from pathlib import Path
 
-from biflag.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
+from biflag.model.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
 
 KT_HELP = "thermal energy kT / (f_max R_f) (default 0: no thermal noise; 300 K is about 4.1e-4)"
 
@@ -26,8 +26,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _policy_from_args(args: argparse.Namespace):
-    from biflag.policies import compile_genome, sign_policy
-    from biflag.runfiles import load_config
+    from biflag.model.policies import compile_genome, load_config, sign_policy
     from biflag.storage import load_genome, read_json
 
     if args.policy == "sign":
@@ -57,9 +56,9 @@ def _policy_from_args(args: argparse.Namespace):
 
 
 def _simulate(args: argparse.Namespace) -> None:
-    from biflag.metrics import stroke_metrics
-    from biflag.model import simulate
-    from biflag.runfiles import MAX_STEPS
+    from biflag.model.kernel import simulate
+    from biflag.model.metrics import stroke_metrics
+    from biflag.training.runfiles import MAX_STEPS
 
     if not (math.isfinite(args.jitter) and args.jitter >= 0):
         raise ValueError(f"--jitter must be a finite non-negative number, got {args.jitter}")
@@ -152,8 +151,8 @@ def _check_out(out: str) -> Path:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from biflag.runfiles import RunSpec
-    from biflag.training import check_resumable, train
+    from biflag.training.runfiles import RunSpec
+    from biflag.training.trainer import check_resumable, train
 
     spec = RunSpec(rb=args.rb, mode=args.mode, seed=args.seed, **_run_fields(args))
     _check_out(args.out)
@@ -166,9 +165,9 @@ def _train(args: argparse.Namespace) -> None:
 
 def _sweep(args: argparse.Namespace) -> None:
     from biflag.analysis.convergence import summary_table
-    from biflag.runfiles import read_metadata
     from biflag.storage import check_writable_folder
-    from biflag.sweep import connect, record_timing, run_sweep, sweep_specs
+    from biflag.training.runfiles import read_metadata
+    from biflag.training.sweep import connect, record_timing, run_sweep, sweep_specs
 
     specs = sweep_specs(args.rb, args.mode, args.seeds, **_run_fields(args))
     _check_out(args.out)
@@ -233,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_args.add_argument("--steps", type=int, default=TRAINING_STEPS, help="Euler steps per fitness evaluation")
     run_args.add_argument("--jitter", type=float, default=DEFAULT_JITTER,
                           help="std of each generation's start-position jitter, units of R_f")
-    run_args.add_argument("--reward", default="speed", help="training reward, a name in biflag.rewards (default speed)")
+    run_args.add_argument("--reward", default="speed", help="training reward, a name in biflag.model.rewards (default speed)")
     run_args.add_argument("--reward-arg", action="append", default=[], metavar="NAME=VALUE",
                           help="a parameter of the reward (repeatable)")
     run_args.add_argument("--dipole-max", type=float, default=None,
@@ -272,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     from biflag.storage import describe_os_error
-    from biflag.training import RunError
+    from biflag.training.trainer import RunError
 
     try:
         with warnings.catch_warnings():  # a numerical warning (overflow, invalid value) goes into the one line

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -9,12 +11,22 @@ import neat
 import numpy as np
 import pytest
 
-from biflag import results
-from biflag.reference import evolved_genomes
-from biflag.runfiles import RunSpec
-from biflag.training import train
+from biflag.data import results
+from biflag.model.reference import evolved_genomes
+from biflag.training.runfiles import RunSpec
+from biflag.training.trainer import train
 
 matplotlib.use("Agg")
+
+
+def wait_until(condition: Callable[[], bool], what: str, timeout: float = 300.0) -> None:
+    """Poll condition every 0.1 s; fail the test, naming what never happened, after timeout seconds (a deadline
+    against a hang, not a speed bound: generous for a loaded machine)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what} did not happen within {timeout:g} s")
+        time.sleep(0.1)
 
 
 @pytest.fixture(autouse=True)

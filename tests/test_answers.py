@@ -7,7 +7,7 @@ import pytest
 
 import biflag
 from biflag.analysis import answers
-from biflag.params import ROOM_KT
+from biflag.model.params import ROOM_KT
 
 NAN = float("nan")
 

@@ -6,9 +6,9 @@ import json
 import pytest
 
 from biflag import bench
-from biflag.model import population_integrals
-from biflag.params import Params
-from biflag.policies import sign_policy
+from biflag.model.kernel import population_integrals
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
 
 
 def test_run_bench_reports_every_figure():

@@ -18,10 +18,10 @@ from biflag.analysis.circular import (
     mirrored,
     stroke_path,
 )
-from biflag.model import simulate
-from biflag.params import Params
-from biflag.policies import sign_policy
-from biflag.trajectory import Trajectory
+from biflag.model.kernel import simulate
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
+from biflag.model.trajectory import Trajectory
 
 PARAMS = Params(R_b=5)
 RADIUS, CENTER, PERIOD = 3.0, (7.5, 5.5), 50.0

@@ -7,8 +7,9 @@ import sys
 
 import pytest
 
-from biflag import results, storage
+from biflag import storage
 from biflag.cli import main
+from biflag.data import results
 
 KEYS = {"rb", "steps", "dt", "period", "frequency", "speed", "fitness", "power", "power_ratio", "efficiency",
         "dipole_mean", "d_power", "d_recov", "kT", "seed"}
@@ -228,17 +229,17 @@ def _typed(err: str) -> list[str]:
 
 
 def test_ctrl_c_says_what_to_type_and_that_command_continues(tmp_path, monkeypatch, capsys):
-    from biflag import training
+    from biflag.training import trainer
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
     argv = [*TRAIN, "--out", str(tmp_path)]
-    monkeypatch.setattr(training, "train", interrupt)  # before anything is written
+    monkeypatch.setattr(trainer, "train", interrupt)  # before anything is written
     assert main(argv) == 130
     assert "nothing was written" in capsys.readouterr().err
     monkeypatch.undo()
-    monkeypatch.setattr(training, "_write_outputs", interrupt)  # after spec.json and config.ini, before any output
+    monkeypatch.setattr(trainer, "_write_outputs", interrupt)  # after spec.json and config.ini, before any output
     assert main(argv) == 130
     again = _typed(capsys.readouterr().err)
     assert again == [*argv, "--resume"]
@@ -249,7 +250,7 @@ def test_ctrl_c_says_what_to_type_and_that_command_continues(tmp_path, monkeypat
 
 
 def test_ctrl_c_in_a_sweep_says_to_type_it_again_without_record(tmp_path, monkeypatch, capsys):
-    from biflag import sweep
+    from biflag.training import sweep
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
@@ -278,20 +279,20 @@ def test_a_non_finite_step_inside_the_kT_bound_is_one_line_naming_the_step(monke
     planted in the thermal kicks at step 123), the command ends with one line naming the step."""
     import numpy as np
 
-    from biflag import model
-    from biflag.params import Params
+    from biflag.model import kernel
+    from biflag.model.params import Params
 
     top = repr(Params().max_kT)
     assert main(["simulate", "--kT", top, "--steps", "4000", "--json"]) == 0
     assert all(np.isfinite(v) for v in json.loads(capsys.readouterr().out).values() if isinstance(v, float))
-    real = model.thermal_kicks
+    real = kernel.thermal_kicks
 
     def planted(entropy, steps):
         kicks = real(entropy, steps)
         kicks[123, 2] = np.nan
         return kicks
 
-    monkeypatch.setattr(model, "thermal_kicks", planted)
+    monkeypatch.setattr(kernel, "thermal_kicks", planted)
     assert main(["simulate", "--kT", top, "--steps", "4000"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("biflag: error:") and "at step 123" in err and err.count("\n") == 1

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from biflag import results
-from biflag.protocol import generation_fitness
+from biflag.data import results
 from biflag.storage import read_manifest, sha256
+from biflag.training.protocol import generation_fitness
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
 #: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest;

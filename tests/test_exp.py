@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biflag._exp import _HEAD, _TAIL, exp_nonpositive
 from biflag._jit import jit
+from biflag.model._exp import _HEAD, _TAIL, exp_nonpositive
 
 
 def _glibc_with_fma() -> bool:

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from biflag import metrics
 from biflag.analysis import flows
-from biflag.hydro import mobility_matrix
-from biflag.model import simulate
-from biflag.params import TRANSIENT, Params
-from biflag.policies import sign_policy
-from biflag.trajectory import Trajectory
+from biflag.model import metrics
+from biflag.model.hydro import mobility_matrix
+from biflag.model.kernel import simulate
+from biflag.model.params import TRANSIENT, Params
+from biflag.model.policies import sign_policy
+from biflag.model.trajectory import Trajectory
 
 ETA = 1.7  # not 1, so that a missing eta shows
 

@@ -17,11 +17,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from biflag import results
 from biflag.cli import main
-from biflag.params import TRANSIENT, Params
-from biflag.runfiles import RunSpec
+from biflag.data import results
+from biflag.model.params import TRANSIENT, Params
 from biflag.storage import genome_from_dict, read_csv
+from biflag.training.runfiles import RunSpec
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
@@ -197,7 +197,7 @@ _SWEEP = ["--rb", "--seeds", "--generations", "--population", "--steps", "--jitt
 @given(st.sampled_from(_SWEEP), numbers)
 def test_any_number_given_to_sweep_is_a_sweep_of_valid_runs_or_refused(capsys, monkeypatch, tmp_path, flag, value):
     """Up to the cluster: the specs it would train (the cluster and the runs are test_sweep's)."""
-    from biflag import sweep
+    from biflag.training import sweep
 
     asked = []
     monkeypatch.setattr(sweep, "connect", lambda scheduler: nullcontext())

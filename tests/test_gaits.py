@@ -11,10 +11,10 @@ from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
 from biflag.analysis.gaits import Gait, gait, physical
-from biflag.metrics import stroke_crossings
-from biflag.model import simulate
-from biflag.params import Params
-from biflag.policies import Policy, compile_network, sign_policy
+from biflag.model.kernel import simulate
+from biflag.model.metrics import stroke_crossings
+from biflag.model.params import Params
+from biflag.model.policies import Policy, compile_network, sign_policy
 
 PARAMS = Params(R_b=5)
 SIGN = (-5.0, 8.0, 1.5)

@@ -10,9 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pygrpy.grpy_tensors import muTT
 
-from biflag.hydro import (
-    check_distinct, check_no_overlap, grpy_coefficients, in_plane_divergence, mobility_matrix, overlap_depth,
-    pair_block, rpy_coefficients,
+from biflag.model.hydro import (
+    check_distinct,
+    check_no_overlap,
+    grpy_coefficients,
+    in_plane_divergence,
+    mobility_matrix,
+    overlap_depth,
+    pair_block,
+    rpy_coefficients,
 )
 
 PAIRS = ((0, 1), (0, 2), (1, 2))

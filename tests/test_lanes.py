@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from biflag import lanes
+from biflag.model import lanes
 
 
 def _docstring_rows() -> list[tuple[str, int]]:

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from biflag import metrics, params
-from biflag.model import simulate
-from biflag.params import Params
-from biflag.policies import sign_policy
-from biflag.trajectory import Trajectory
+from biflag.model import metrics, params
+from biflag.model.kernel import simulate
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
+from biflag.model.trajectory import Trajectory
 
 PARAMS = Params()
 PERIOD = 30.7  # about 313 steps of dt = 0.098: not commensurate with the time step

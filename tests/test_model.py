@@ -2,11 +2,11 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.model import population_integrals, simulate
-from biflag.params import Params
-from biflag.policies import compile_genome, sign_policy
-from biflag.reference import network_forces, reference_simulate, sign_forces
-from biflag.rewards import Integrals
+from biflag.model.kernel import population_integrals, simulate
+from biflag.model.params import Params
+from biflag.model.policies import compile_genome, sign_policy
+from biflag.model.reference import network_forces, reference_simulate, sign_forces
+from biflag.model.rewards import Integrals
 
 OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max
 CLOSED = sign_policy(l_a=-1e9, l_b=1e9, c_a=0.0)  # every arm pulled closed with -f_max

@@ -11,16 +11,15 @@ from functools import partial
 
 import numpy as np
 import pytest
-
 from test_hydro import numeric_divergence, pygrpy_mobility
 
-from biflag.hydro import in_plane_divergence, mobility_matrix, overlap_depth
-from biflag.model import population_integrals, simulate, thermal_displacements
-from biflag.params import ROOM_KT, Params, Units, thermal_kicks
-from biflag.policies import compile_genome, passive, sign_policy
-from biflag.reference import reference_forces, sign_forces
-from biflag.rewards import Integrals, taper
-from biflag.trajectory import ARMS
+from biflag.model.hydro import in_plane_divergence, mobility_matrix, overlap_depth
+from biflag.model.kernel import population_integrals, simulate, thermal_displacements
+from biflag.model.params import ROOM_KT, Params, Units, thermal_kicks
+from biflag.model.policies import compile_genome, passive, sign_policy
+from biflag.model.reference import reference_forces, sign_forces
+from biflag.model.rewards import Integrals, taper
+from biflag.model.trajectory import ARMS
 
 HELD_OPEN = sign_policy(l_a=1e9, l_b=-1e9, c_a=0.0)  # every arm pushed open with +f_max against its spring
 HELD_CLOSED = sign_policy(l_a=-1e9, l_b=1e9, c_a=0.0)  # every arm pushed closed with -f_max against its spring

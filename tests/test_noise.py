@@ -6,11 +6,11 @@ import shutil
 import numpy as np
 import pytest
 
-from biflag import results
 from biflag.analysis import noise
-from biflag.params import Params
-from biflag.policies import sign_policy
-from biflag.trajectory import Trajectory
+from biflag.data import results
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
+from biflag.model.trajectory import Trajectory
 
 P = Params(R_b=5.0)
 SIGN = sign_policy(-5.0, 8.0, 1.5)

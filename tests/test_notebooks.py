@@ -8,8 +8,8 @@ from pathlib import Path
 import papermill
 import pytest
 
-from biflag import results
 from biflag.analysis import noise
+from biflag.data import results
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 PRESENT = results.available()

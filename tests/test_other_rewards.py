@@ -2,12 +2,13 @@
 
 import pytest
 
-from biflag import results, rewards
 from biflag.analysis import other_rewards, policy_maps
-from biflag.metrics import stroke_metrics
-from biflag.model import population_integrals
-from biflag.params import Params
-from biflag.policies import sign_policy
+from biflag.data import results
+from biflag.model import rewards
+from biflag.model.kernel import population_integrals
+from biflag.model.metrics import stroke_metrics
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
 
 STUDY = results.DATA / "rewards"
 DIPOLE = other_rewards.DIPOLE_REWARD

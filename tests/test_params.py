@@ -4,7 +4,7 @@ import re
 import numpy as np
 import pytest
 
-from biflag.params import MAX_THERMAL_STEP, ROOM_KT, Params, Units
+from biflag.model.params import MAX_THERMAL_STEP, ROOM_KT, Params, Units
 
 
 def test_derived_lengths_follow_the_paper():

@@ -8,10 +8,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from biflag import plotting
-from biflag.model import simulate
-from biflag.params import Params
-from biflag.policies import sign_policy
+from biflag.figures import plotting
+from biflag.model.kernel import simulate
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
 
 
 @pytest.fixture(scope="module")

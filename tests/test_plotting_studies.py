@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from test_plotting import same_png
 
-from biflag import plotting, plotting_studies
 from biflag.analysis import flows
+from biflag.figures import plotting, studies
 
 
 def _row(rb, mode, scale):
@@ -19,14 +19,14 @@ def _row(rb, mode, scale):
 def test_efficiency_figure_draws_s_as_lines_and_n_as_points(tmp_path):
     rows = [_row(rb, "S", 1.0) for rb in (3.0, 4.0, 5.0)] + [_row(5.0, "N", 1.5)]
     analytic = [{"rb": rb, "efficiency": 0.002, "speed": 0.01} for rb in (3.0, 5.0)]
-    fig = plotting_studies.fig_efficiency(rows, analytic)
+    fig = studies.fig_efficiency(rows, analytic)
     efficiency = fig.axes[0]
     drawn = {line.get_label(): line for line in efficiency.lines}
     assert list(drawn["trained for efficiency"].get_xdata()) == [3.0, 4.0, 5.0]
     assert list(drawn["N, trained for efficiency"].get_ydata()) == [100 * 1.5 * 0.01]
     assert list(drawn["N, trained for speed"].get_ydata()) == [100 * 1.5 * 0.008]
     assert "N, trained for efficiency" not in {line.get_label() for line in
-                                               plotting_studies.fig_efficiency(rows[:3], analytic).axes[0].lines}
+                                               studies.fig_efficiency(rows[:3], analytic).axes[0].lines}
     assert all(p.stat().st_size > 1000 for p in plotting.save(fig, tmp_path, "eff"))
 
 
@@ -37,7 +37,7 @@ def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
     dipoles = [{"dipole_max": x, "window_dipole": x - 0.3, "stroke_dipole": x + 3} for x in (-2.0, 0.0, 3.0)]
     efficiencies = [{"window_efficiency": 0.003, "tapered_efficiency": 0.002, "stroke_efficiency": e}
                     for e in (0.002, None)]
-    fig = plotting_studies.fig_window_means(series, dipoles, efficiencies)
+    fig = studies.fig_window_means(series, dipoles, efficiencies)
     a, b, c = (ax for ax in fig.axes if ax.get_xlabel())
     assert {"plain window mean: -2.10", "strokes' $\\bar p$: +1.68", "tapered running mean"} <= {
         line.get_label() for line in a.lines}
@@ -52,7 +52,7 @@ def test_noise_speed_figure_draws_every_level_and_marks_where_every_realization_
                 "fitness": 0.01 - kT, "fitness_se": 1e-4, "speed": speed, "speed_se": 1e-4, "frequency": 0.03,
                 "frequency_se": 1e-4}
     rows = [row(0.0, 0, 0.010), row(1e-3, 0, 0.009), row(3e-3, 2, 0.008), row(1e-2, 4, 0.002)]
-    fig = plotting_studies.fig_noise_speed({(5.0, "S"): rows})
+    fig = studies.fig_noise_speed({(5.0, "S"): rows})
     speed, overlaps = fig.axes[1], fig.axes[3]
     assert speed.get_ylabel().startswith("stroke-averaged speed")
     assert np.allclose(speed.lines[0].get_ydata(), [0.9, 0.8, 0.2])  # every noisy level, relative to kT = 0
@@ -72,7 +72,7 @@ def test_noise_training_figure_draws_a_column_per_body_size_and_mode_and_the_fit
                 "quiet_se": 1e-4, "gain": 0.001, "gain_se": 5e-5, "seeds_gain": 0.0005, "seeds_gain_se": seeds_gain_se,
                 **fits, "fit_l23_at_l_b": 6.5 + kT}
     rows = [row(5.0, "S", kT) for kT in (1e-2, 4e-4)] + [row(8.0, "N", 3e-3, float("nan"))]
-    fig = plotting_studies.fig_noise_training(rows)
+    fig = studies.fig_noise_training(rows)
     assert len(fig.axes) == 8 and [ax.get_title() for ax in fig.axes[:2]] == ["$R_b = 5$, S", "$R_b = 8$, N"]
     thresholds = {line.get_label(): line for line in fig.axes[4].lines}
     boundary = thresholds["$l_{23}$ of the $f_{12}$ boundary at $l_b$ (noise-trained)"]
@@ -133,14 +133,14 @@ def _study_inputs(rng):
     r = np.linalg.norm(grid, axis=-1)[..., None]
     averaged = {"stroke": (grid, rng.normal(1, 0.1) * grid * (grid[..., :1] ** 2 / r**2 - 1 / 3) / r**3,
                            np.array([5.0, 1.0, 1.0]))}
-    return {plotting_studies.fig_noise_speed: ((robust,), ()),
-            plotting_studies.fig_synchrony: ((robust,), (5.0, levels[1:4])),
-            plotting_studies.fig_noise_training: ((comparisons,), ()),
-            plotting_studies.fig_efficiency: ((rows, analytic), ()),
-            plotting_studies.fig_window_means: ((series, dipoles, efficiencies), ()),
-            plotting_studies.fig_orbits: ((gaits,), ()),
-            plotting_studies.fig_dipole_front: ((fronts, pushers), ()),
-            plotting_studies.fig_averaged_flows: ((averaged,), ())}
+    return {studies.fig_noise_speed: ((robust,), ()),
+            studies.fig_synchrony: ((robust,), (5.0, levels[1:4])),
+            studies.fig_noise_training: ((comparisons,), ()),
+            studies.fig_efficiency: ((rows, analytic), ()),
+            studies.fig_window_means: ((series, dipoles, efficiencies), ()),
+            studies.fig_orbits: ((gaits,), ()),
+            studies.fig_dipole_front: ((fronts, pushers), ()),
+            studies.fig_averaged_flows: ((averaged,), ())}
 
 
 @pytest.mark.parametrize("figure", list(_study_inputs(np.random.default_rng(0))), ids=lambda f: f.__name__)

@@ -5,7 +5,16 @@ import neat
 import numpy as np
 import pytest
 
-from biflag.policies import OUTPUTS, GenomeCompiler, check_mode, compile_genome, compile_network, forces_at, phenotype, sign_policy
+from biflag.model.policies import (
+    OUTPUTS,
+    GenomeCompiler,
+    check_mode,
+    compile_genome,
+    compile_network,
+    forces_at,
+    phenotype,
+    sign_policy,
+)
 from biflag.storage import genome_from_dict, genome_to_dict
 
 F_MAX = 10.0

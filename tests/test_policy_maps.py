@@ -16,11 +16,11 @@ from biflag.analysis.policy_maps import (
     optimise_analytic,
     policy_map,
 )
-from biflag.hydro import check_no_overlap
-from biflag.metrics import fitness, speed
-from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS, Params
-from biflag.policies import compile_genome, compile_network, forces_at, sign_policy
+from biflag.model.hydro import check_no_overlap
+from biflag.model.kernel import simulate
+from biflag.model.metrics import fitness, speed
+from biflag.model.params import ANALYSIS_STEPS, Params
+from biflag.model.policies import compile_genome, compile_network, forces_at, sign_policy
 
 PARAMS = Params(R_b=5)
 SIGN = (-5.0, 8.0, 1.5)

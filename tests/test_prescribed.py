@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from biflag.hydro import mobility_matrix
-from biflag.prescribed import PrescribedStroke, force_free
+from biflag.model.hydro import mobility_matrix
+from biflag.model.prescribed import PrescribedStroke, force_free
 
 RADII = np.array([5.0, 1.0, 1.0])
 OMEGA = 0.4

@@ -3,11 +3,11 @@ the fitness over K realizations."""
 
 import numpy as np
 
-from biflag import metrics
-from biflag.model import simulate
-from biflag.policies import sign_policy
-from biflag.protocol import generation_fitness, generation_kicks, generation_start
-from biflag.runfiles import RunSpec
+from biflag.model import metrics
+from biflag.model.kernel import simulate
+from biflag.model.policies import sign_policy
+from biflag.training.protocol import generation_fitness, generation_kicks, generation_start
+from biflag.training.runfiles import RunSpec
 
 SPEC = RunSpec(rb=5.0, mode="S", seed=3, steps=500)
 

@@ -1,4 +1,4 @@
-"""REPRODUCTION.md (`biflag.reproduction`): its answers first, its sections, its cache of CMA-ES optima, its CLI."""
+"""REPRODUCTION.md (`biflag.figures.reproduction`): its answers first, its sections, its cache of CMA-ES optima, its CLI."""
 
 import math
 import re
@@ -9,8 +9,9 @@ from types import SimpleNamespace
 import pytest
 from test_answers import sample_noise, sample_rewards
 
-from biflag import reproduction, results
 from biflag.analysis import answers, policy_maps
+from biflag.data import results
+from biflag.figures import reproduction
 
 ANSWER_WORDS = 300  # one screen (issue 24)
 SENTENCE_CHARS = 200
@@ -126,7 +127,7 @@ def test_main_writes_what_render_gives_and_publishes_beside_its_target(shipped, 
 
 def test_a_missing_data_folder_is_one_line_naming_it(tmp_path):
     missing = tmp_path / "nonexistent"
-    out = subprocess.run([sys.executable, "-m", "biflag.reproduction", str(tmp_path / "R.md"), str(missing)],
+    out = subprocess.run([sys.executable, "-m", "biflag.figures.reproduction", str(tmp_path / "R.md"), str(missing)],
                          capture_output=True, text=True)
     assert out.returncode == 1 and out.stderr.count("\n") == 1
     assert str(missing) in out.stderr and "no such folder" in out.stderr and "tamper" not in out.stderr

@@ -1,4 +1,4 @@
-"""Shipping runs into a data folder, and loading them back through the checked door (`biflag.results`)."""
+"""Shipping runs into a data folder, and loading them back through the checked door (`biflag.data.results`)."""
 
 import ast
 import json
@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from biflag import results, storage
+from biflag import storage
+from biflag.data import results
 from biflag.storage import MANIFEST, read_csv, read_manifest
 
 
@@ -52,8 +53,8 @@ def test_a_run_that_ended_early_ships_and_says_why(shipped, tmp_path):
 
 
 def test_importing_results_does_not_load_dask_or_training():
-    code = "import sys, biflag.results; print(sorted(m for m in ('dask', 'distributed', 'biflag.training', " \
-           "'biflag.sweep') if m in sys.modules))"
+    code = "import sys, biflag.data.results; print(sorted(m for m in ('dask', 'distributed', 'biflag.training.trainer', " \
+           "'biflag.training.sweep') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -137,10 +138,10 @@ def _code_sources() -> dict[str, str]:
 def test_only_results_names_an_index_file():
     """The one checked door: no module or notebook but `results` builds a path to an index.csv (docstrings may
     mention it), so every read of data/ goes through `results.index` and the manifest."""
-    named = [name for name, source in _code_sources().items() if name != "biflag/results.py"
+    named = [name for name, source in _code_sources().items() if name != "biflag/data/results.py"
              for node in ast.walk(ast.parse(source))
              if isinstance(node, ast.Constant) and node.value == "index.csv"]
-    assert not named, f"reads an index.csv around biflag.results: {named}"
+    assert not named, f"reads an index.csv around biflag.data.results: {named}"
 
 
 def test_a_study_without_shipped_runs_has_no_rows_and_an_emptied_index_is_tampered(shipped, tmp_path):

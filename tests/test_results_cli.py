@@ -1,4 +1,4 @@
-"""`python -m biflag.results`: shipped data is re-approved only on purpose; symbolic links, stray files and broken
+"""`python -m biflag.data.results`: shipped data is re-approved only on purpose; symbolic links, stray files and broken
 manifests are TamperedData; `results.runs` matches R_b and the mode exactly.
 
 Everything runs on copies in tmp_path of three shipped runs (data/ itself is only read).
@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from biflag import results
+from biflag.data import results
 from biflag.storage import MANIFEST, read_manifest
 
 NAMES = ("rb5_S_seed0", "rb5_S_seed1", "rb5_N_seed0")
@@ -102,10 +102,10 @@ def test_nothing_re_approves_a_changed_file_but_an_explicit_manifest_command(arg
     before = snapshot(copy)
     code, out, err = cli(*(a.format(**folders) for a in argv), capsys=capsys)
     if argv[:1] == ["--help"]:
-        assert code == 0 and out.startswith("usage: python -m biflag.results [-h] RUNS [DATA]\n") and err == ""
+        assert code == 0 and out.startswith("usage: python -m biflag.data.results [-h] RUNS [DATA]\n") and err == ""
         assert "--manifest DIR --force DIR" in out
     else:
-        assert code == 2 and out == "" and err.startswith("biflag.results: error: ") and err.count("\n") == 1
+        assert code == 2 and out == "" and err.startswith("biflag.data.results: error: ") and err.count("\n") == 1
     assert snapshot(copy) == before
     with pytest.raises(results.TamperedData, match=re.escape(f"{changed}: changed since it was shipped")):
         results.verify(copy)
@@ -142,7 +142,7 @@ def test_the_manifest_command_refuses_an_inconsistent_folder(copy, damage, capsy
         (runs / "rb5_S_seed0" / "best_genome.json").symlink_to(runs / "rb5_S_seed1" / "best_genome.json")
     before = (copy / MANIFEST).read_bytes()
     code, out, err = cli("--manifest", copy, "--force", copy, capsys=capsys)
-    assert code == 2 and err.startswith("biflag.results: error: ") and err.count("\n") == 1
+    assert code == 2 and err.startswith("biflag.data.results: error: ") and err.count("\n") == 1
     assert (copy / MANIFEST).read_bytes() == before
 
 
@@ -163,11 +163,11 @@ def test_shipping_refuses_data_with_files_but_no_manifest_and_writes_nothing(sou
 
 def test_the_module_runs_as_a_command_without_a_traceback(tmp_path):
     stamp = (results.DATA / MANIFEST).stat().st_mtime_ns
-    command = [sys.executable, "-m", "biflag.results"]
+    command = [sys.executable, "-m", "biflag.data.results"]
     done = subprocess.run([*command, "--help"], capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0 and "--manifest DIR --force DIR" in done.stdout
     done = subprocess.run([*command, "/no/such/runs", str(tmp_path / "data")], capture_output=True, text=True)
-    assert done.returncode == 2 and done.stderr == "biflag.results: error: RUNS /no/such/runs: no such folder\n"
+    assert done.returncode == 2 and done.stderr == "biflag.data.results: error: RUNS /no/such/runs: no such folder\n"
     assert (results.DATA / MANIFEST).stat().st_mtime_ns == stamp and not (tmp_path / "data").exists()
 
 

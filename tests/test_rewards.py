@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from biflag import metrics, rewards
-from biflag.model import population_integrals, simulate
-from biflag.params import TRANSIENT, Params
-from biflag.policies import sign_policy
-from biflag.rewards import Integrals
-from biflag.trajectory import Trajectory
+from biflag.model import metrics, rewards
+from biflag.model.kernel import population_integrals, simulate
+from biflag.model.params import TRANSIENT, Params
+from biflag.model.policies import sign_policy
+from biflag.model.rewards import Integrals
+from biflag.model.trajectory import Trajectory
 
 P = Params(R_b=5.0)
 

@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from biflag.params import MAX_JITTER
-from biflag.runfiles import RunSpec, run_summary
-from biflag.training import train
+from biflag.model.params import MAX_JITTER
+from biflag.training.runfiles import RunSpec, run_summary
+from biflag.training.trainer import train
 
 
 @pytest.mark.parametrize(

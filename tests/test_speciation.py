@@ -7,8 +7,8 @@ import random
 import neat
 import pytest
 
-from biflag.runfiles import load_config
-from biflag.speciation import FastSpeciesSet, use_fast_speciation
+from biflag.model.policies import load_config
+from biflag.training.speciation import FastSpeciesSet, use_fast_speciation
 
 
 class _Messages(neat.reporting.BaseReporter):

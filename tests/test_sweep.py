@@ -6,13 +6,14 @@ import sys
 import time
 
 import pytest
+from conftest import wait_until
 from dask.distributed import Client, LocalCluster, as_completed
 
 from biflag.analysis.convergence import summary_table
 from biflag.cli import main
-from biflag.runfiles import RunSpec, run_summary
-from biflag.sweep import SweepError, run_sweep, submit, sweep_specs
-from biflag.training import train
+from biflag.training.runfiles import RunSpec, run_summary
+from biflag.training.sweep import SweepError, run_sweep, submit, sweep_specs
+from biflag.training.trainer import train
 
 RUN = dict(generations=25, population=30, steps=3000)
 
@@ -100,8 +101,8 @@ def test_a_run_that_fails_is_reported_once_not_retried(tmp_path, client):
 
 def test_a_worker_need_not_know_the_runs_reward(tmp_path, monkeypatch):
     """A long-lived worker may have imported an older biflag: the run's own process trains and summarises it."""
-    from biflag import rewards
-    from biflag.sweep import run_task
+    from biflag.model import rewards
+    from biflag.training.sweep import run_task
 
     spec = RunSpec(rb=5.0, mode="S", seed=0, reward="efficiency", **{**RUN, "generations": 2, "steps": 300})
     task = spec.to_dict(), str(tmp_path), spec.name  # made by the client, which knows the reward
@@ -118,16 +119,14 @@ def test_a_killed_scheduler_ends_the_sweep_with_one_line(tmp_path):
                                   str(tmp_path / "scheduler.json")], stderr=subprocess.DEVNULL)
     worker = None
     try:
-        while not (tmp_path / "scheduler.json").exists():
-            time.sleep(0.1)
+        wait_until((tmp_path / "scheduler.json").exists, "the Dask scheduler writing its address")
         address = json.loads((tmp_path / "scheduler.json").read_text())["address"]
         worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
                                    "--no-dashboard"], stderr=subprocess.DEVNULL)
         sweep = subprocess.Popen([sys.executable, "-m", "biflag.cli", "sweep", "--rb", "5", "--mode", "S", "--seeds",
                                   "2", "--generations", "300", "--population", "30", "--steps", "3000", "--out",
                                   str(tmp_path / "runs"), "--scheduler", address], stderr=subprocess.PIPE, text=True)
-        while not (tmp_path / "runs" / "rb5_S_seed0" / "spec.json").exists():
-            time.sleep(0.1)
+        wait_until((tmp_path / "runs" / "rb5_S_seed0" / "spec.json").exists, "the sweep starting its first run")
         scheduler.kill()
         err = sweep.communicate(timeout=600)[1]  # against a hang only: the loss is reported about 10 s later
     finally:

@@ -16,13 +16,14 @@ from pathlib import Path
 import neat
 import pytest
 
-from biflag import metrics, training
-from biflag.model import population_integrals, simulate
-from biflag.policies import compile_genome
-from biflag.protocol import generation_fitness, generation_kicks, generation_start
-from biflag.runfiles import RunSpec, load_config
+from biflag.model import metrics
+from biflag.model.kernel import population_integrals, simulate
+from biflag.model.policies import compile_genome, load_config
 from biflag.storage import config_text, load_genome, read_csv
-from biflag.training import RunError, train
+from biflag.training import trainer
+from biflag.training.protocol import generation_fitness, generation_kicks, generation_start
+from biflag.training.runfiles import RunSpec
+from biflag.training.trainer import RunError, train
 
 SMALL = dict(rb=5.0, generations=12, population=30, steps=400)
 
@@ -102,16 +103,16 @@ def test_a_k_realization_run_reproduces_its_fitness_as_the_mean_over_its_generat
 
 
 _TRAIN = (
-    "import json, sys, time; from pathlib import Path; from biflag import training\n"
-    "from biflag.runfiles import RunSpec\n"
-    "pause, evaluate = int(sys.argv[3]), training.evaluate\n"
+    "import json, sys, time; from pathlib import Path; from biflag.training import trainer\n"
+    "from biflag.training.runfiles import RunSpec\n"
+    "pause, evaluate = int(sys.argv[3]), trainer.evaluate\n"
     "def paused(genomes, config, spec, generation, *args):\n"
     "    if generation == pause:\n"
     "        print('paused', flush=True)\n"
     "        time.sleep(600)\n"
     "    return evaluate(genomes, config, spec, generation, *args)\n"
-    "training.evaluate = paused\n"
-    "training.train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, progress=False, "
+    "trainer.evaluate = paused\n"
+    "trainer.train(RunSpec.from_dict(json.loads(sys.argv[1])), Path(sys.argv[2]), resume=True, progress=False, "
     "checkpoint_every=3)"
 )
 
@@ -194,7 +195,7 @@ def test_a_restart_without_checkpoint_rewrites_every_snapshot(tmp_path):
 
 def _interrupted(spec, out, monkeypatch):
     """Train spec into out until its second checkpoint (generation 10), as if killed right after writing it."""
-    real, calls = training._write_outputs, []
+    real, calls = trainer._write_outputs, []
 
     def write(*args, **kwargs):
         calls.append(1)
@@ -202,7 +203,7 @@ def _interrupted(spec, out, monkeypatch):
             raise KeyboardInterrupt
         real(*args, **kwargs)
 
-    monkeypatch.setattr(training, "_write_outputs", write)
+    monkeypatch.setattr(trainer, "_write_outputs", write)
     with pytest.raises(KeyboardInterrupt):
         train(spec, out, progress=False, checkpoint_every=5)
     monkeypatch.undo()
@@ -311,12 +312,12 @@ def test_a_waiter_woken_on_a_removed_lock_file_locks_the_one_at_the_path(tmp_pat
     said = type("Said", (), {"write": lambda self, s: waiting.set(), "flush": lambda self: None})
     monkeypatch.setattr(sys, "stderr", said())
 
-    def trainer():
-        with training._run_lock(tmp_path / "rb5_S_seed0"):
+    def train_locked():
+        with trainer._run_lock(tmp_path / "rb5_S_seed0"):
             inside.set()
             leave.wait(60)
 
-    thread = threading.Thread(target=trainer)
+    thread = threading.Thread(target=train_locked)
     thread.start()
     assert waiting.wait(60)
     holder.communicate(b"release\n")
@@ -343,14 +344,14 @@ def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, m
     """Failed at generation 7 (a non-finite number, here planted): the error names the generation and the run
     folder is gone, so the same command starts afresh; failed after a checkpoint, the run is kept to resume."""
     spec = RunSpec(mode="S", seed=0, **SMALL)
-    real = training.evaluate
+    real = trainer.evaluate
 
     def failing(genomes, config, spec, generation, *args):
         if generation == 7:
             raise FloatingPointError("swimmer 3: bead velocities became NaN or infinite at step 42")
         return real(genomes, config, spec, generation, *args)
 
-    monkeypatch.setattr(training, "evaluate", failing)
+    monkeypatch.setattr(trainer, "evaluate", failing)
     with pytest.raises(RunError, match=f"{spec.name}, generation 7: swimmer 3: .* at step 42"):
         train(spec, tmp_path, progress=False)
     assert not list(tmp_path.iterdir())  # neither the run folder nor its lock file
@@ -369,8 +370,8 @@ def test_check_resumable_names_the_run_of_the_same_rb_mode_and_seed(tmp_path):
     (tmp_path / "rb5_S_seed9" / "spec.json").write_text("[not a spec]")  # unreadable: passed over
     with pytest.raises(RunError, match=r"nothing to resume: .* holds no run rb5_S_seed0; of the same R_b, mode and "
                                        r"seed, rb5_S_kT0.003_seed0 has kT 0.003 \(asked 0.0\): give its options"):
-        training.check_resumable(spec, tmp_path)
-    training.check_resumable(replace(spec, kT=0.003), tmp_path)  # there: train checks its spec
+        trainer.check_resumable(spec, tmp_path)
+    trainer.check_resumable(replace(spec, kT=0.003), tmp_path)  # there: train checks its spec
 
 
 def _spawn_adjustment_failing_at(generation: int):

@@ -7,10 +7,11 @@ import numpy as np
 import PIL.Image
 import pytest
 
-from biflag import results, widgets
-from biflag.model import simulate
-from biflag.params import Params
-from biflag.policies import sign_policy
+from biflag.data import results
+from biflag.figures import widgets
+from biflag.model.kernel import simulate
+from biflag.model.params import Params
+from biflag.model.policies import sign_policy
 
 # The paper's values everywhere: they stroke at R_b = 5 and not at R_b = 8 (no optimisation needed here).
 PAPER = {rb: (-5.0, 8.0, 1.5) for rb in widgets.RB_STEPS}

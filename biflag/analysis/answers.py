@@ -1,6 +1,6 @@
 """The studies' answers as typed rows, each with its numbers and one verdict, and their Markdown.
 
-The words are made here only: `REPRODUCTION.md` (`biflag.reproduction`) and the notebooks (08, 09) both
+The words are made here only: `REPRODUCTION.md` (`biflag.figures.reproduction`) and the notebooks (08, 09) both
 render these rows. A study's rows are built from its analysis functions' results (`noise`, `other_rewards`)
 and written by its notebook into one cache per study (`write`), which the report reads back (`read`); a
 cache written by another biflag version, or that does not parse into these rows, is `StaleAnswers`.
@@ -24,7 +24,7 @@ import numpy as np
 import biflag
 from biflag.analysis import noise
 from biflag.analysis.noise import FIT_KEYS
-from biflag.params import ROOM_KT, Units
+from biflag.model.params import ROOM_KT, Units
 from biflag.storage import read_json, write_json
 
 #: A plain window mean that exceeds the strokes' by more than this (relative) was won by the start's transient.

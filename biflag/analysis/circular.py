@@ -13,7 +13,7 @@ w = 2 pi / T, s = +1 (bead 2 counter-clockwise) or -1 (clockwise), u_3 the mirro
 image of u_2. The paper's eq. (vcirc) writes v_2 - v_1 = (R_c cos wt, R_c w sin wt):
 its x component lacks the factor w and it is not the derivative of one circle; we use
 the kinematics above, which are. The body velocity and the forces follow from the
-force-free condition (`biflag.prescribed`). The sense s is the one that swims forward
+force-free condition (`biflag.model.prescribed`). The sense s is the one that swims forward
 (+x), found by solving s = +1 and, if that swims backwards, s = -1 (reversing the
 stroke exactly reverses the body's motion). For the upper circle (c_y > 0) it has been
 s = +1 in every geometry tried (R_b = 3, 5, 8; centres in front of and behind the body):
@@ -38,10 +38,10 @@ import sys
 
 import numpy as np
 
-from biflag.metrics import forward_backward, speed, stroke_crossings, stroke_distances, stroke_period
-from biflag.params import TRANSIENT, Params
-from biflag.prescribed import DEFAULT_SAMPLES, PrescribedStroke
-from biflag.trajectory import Trajectory
+from biflag.model.metrics import forward_backward, speed, stroke_crossings, stroke_distances, stroke_period
+from biflag.model.params import TRANSIENT, Params
+from biflag.model.prescribed import DEFAULT_SAMPLES, PrescribedStroke
+from biflag.model.trajectory import Trajectory
 
 #: The smallest circle radius, in units of R_f. The body's displacement per period, of order R_c^2, is what is
 #: left of the beads' motions of order R_c, so its rounding error grows as R_c shrinks: at 1e-3 R_f the speed
@@ -194,7 +194,7 @@ def compare(traj: Trajectory, transient: int = TRANSIENT, samples: int = DEFAULT
 
     Returns 'rl': the stroke's signed area A of bead 2's path, sense (sign of A), radius
     R_c, center, mean_l23, min_l12 (over one period), period, frequency, speed, d_power
-    and d_recov (`biflag.metrics`, over all whole periods after the transient);
+    and d_recov (`biflag.model.metrics`, over all whole periods after the transient);
     'circular': `circular_stroke` of R_c, that centre and period; and the closed paths
     'rl_path' (n, 2, 2) and 'circle_path' (samples + 1, 2, 2) of beads 2, 3 relative to the body.
     ValueError for a stroke whose R_c is below MIN_RADIUS R_f (a stroke that encloses no area).

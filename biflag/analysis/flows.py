@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.hydro import rpy_coefficients
-from biflag.metrics import force_dipole, stroke_crossings, window_weights
-from biflag.params import TRANSIENT
-from biflag.trajectory import Trajectory
+from biflag.model.hydro import rpy_coefficients
+from biflag.model.metrics import force_dipole, stroke_crossings, window_weights
+from biflag.model.params import TRANSIENT
+from biflag.model.trajectory import Trajectory
 
 #: `hydro.rpy_coefficients` as plain Python, evaluated on numpy arrays (under NUMBA_DISABLE_JIT it is plain already).
 _rpy_coefficients = getattr(rpy_coefficients, "py_func", rpy_coefficients)

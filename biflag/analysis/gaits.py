@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.metrics import stroke_crossings, stroke_metrics
-from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS, TRANSIENT, Params, Units
-from biflag.policies import Policy
-from biflag.trajectory import ARMS, Trajectory
+from biflag.model.kernel import simulate
+from biflag.model.metrics import stroke_crossings, stroke_metrics
+from biflag.model.params import ANALYSIS_STEPS, TRANSIENT, Params, Units
+from biflag.model.policies import Policy
+from biflag.model.trajectory import ARMS, Trajectory
 
 
 def _rms(x: np.ndarray) -> float:

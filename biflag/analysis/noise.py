@@ -16,7 +16,7 @@
   under noise against the noise-free one.
 
 Beads that overlap under noise move with the generalized Rotne-Prager-Yamakawa
-mobility and their arms' springs push them apart (`biflag.model`): nothing stops.
+mobility and their arms' springs push them apart (`biflag.model.kernel`): nothing stops.
 
 The realizations used here come from `thermal_kicks([EVALUATION, r])`, a stream of
 their own, so that a policy is never evaluated in the noise it was trained in.
@@ -31,15 +31,16 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-from biflag import results, rewards
 from biflag.analysis.policy_maps import fit_analytic
-from biflag.hydro import overlap_depth
-from biflag.model import population_integrals, simulate
-from biflag.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
-from biflag.policies import Policy
-from biflag.results import DATA
+from biflag.data import results
+from biflag.data.results import DATA
+from biflag.model import rewards
+from biflag.model.hydro import overlap_depth
+from biflag.model.kernel import population_integrals, simulate
+from biflag.model.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
+from biflag.model.policies import Policy
+from biflag.model.trajectory import Trajectory
 from biflag.storage import read_csv
-from biflag.trajectory import Trajectory
 
 #: Entropy tag of the evaluation realizations (not a training seed).
 EVALUATION = 0xE7A1

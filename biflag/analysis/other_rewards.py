@@ -20,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from biflag import results, rewards
 from biflag.analysis.policy_maps import optimise_analytic
-from biflag.metrics import force_dipole, stroke_metrics
-from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS, Params
-from biflag.rewards import Integrals, taper
-from biflag.trajectory import Trajectory
+from biflag.data import results
+from biflag.model import rewards
+from biflag.model.kernel import simulate
+from biflag.model.metrics import force_dipole, stroke_metrics
+from biflag.model.params import ANALYSIS_STEPS, Params
+from biflag.model.rewards import Integrals, taper
+from biflag.model.trajectory import Trajectory
 
 #: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
 EFFICIENCY_REWARD = "stroke-efficiency"

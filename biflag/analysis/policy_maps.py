@@ -17,11 +17,11 @@ from dataclasses import dataclass
 import cma
 import numpy as np
 
-from biflag import rewards
-from biflag.metrics import speed, stroke_crossings
-from biflag.model import population_integrals, simulate
-from biflag.params import ANALYSIS_STEPS, TRAINING_STEPS, TRANSIENT, Params
-from biflag.policies import Policy, forces_at, sign_policy
+from biflag.model import rewards
+from biflag.model.kernel import population_integrals, simulate
+from biflag.model.metrics import speed, stroke_crossings
+from biflag.model.params import ANALYSIS_STEPS, TRAINING_STEPS, TRANSIENT, Params
+from biflag.model.policies import Policy, forces_at, sign_policy
 
 #: How far the map reaches beyond the arms' free ranges. An arm held at +-f_max by its own
 #: force settles f_max/k = 1 R_f beyond its limit; the other arms push it further (strokes

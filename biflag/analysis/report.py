@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from biflag.params import Units
+from biflag.model.params import Units
 from biflag.storage import write_atomic, write_csv
 
 COLUMNS = ["claim", "paper", "ours", "agrees"]

@@ -2,11 +2,11 @@
 
 neat-python does the evolution (Population, reproduction, speciation, stagnation);
 this module only evaluates a generation through the compiled population call and
-keeps the run's files (their schema: `biflag.runfiles`). Protocol (paper Sec. 3):
+keeps the run's files (their schema: `biflag.training.runfiles`). Protocol (paper Sec. 3):
 each generation draws fresh initial conditions (Gaussian jitter on the paper's
 initial shape, one draw shared by the whole population so that genomes compete on
 equal terms) from numpy's generator seeded with (seed, generation); the fitness is
-the spec's reward (`biflag.rewards`; the paper's: (x1(T_T) - x1(0))/T_T) over
+the spec's reward (`biflag.model.rewards`; the paper's: (x1(T_T) - x1(0))/T_T) over
 `steps` Euler steps. Python's `random` (which neat-python uses) is seeded with `seed`.
 checkpoint.pkl is private, never shared (the pickled neat-python state), and removed
 when the run finishes.
@@ -37,10 +37,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import biflag
-from biflag.policies import GenomeCompiler, compile_genome
-from biflag.protocol import generation_fitness
-from biflag.runfiles import HISTORY_COLUMNS, RunSpec, is_finished, load_config
-from biflag.speciation import use_fast_speciation
+from biflag.model.policies import GenomeCompiler, compile_genome, load_config
 from biflag.storage import (
     config_text,
     genome_to_dict,
@@ -51,6 +48,9 @@ from biflag.storage import (
     write_csv,
     write_json,
 )
+from biflag.training.protocol import generation_fitness
+from biflag.training.runfiles import HISTORY_COLUMNS, RunSpec, is_finished
+from biflag.training.speciation import use_fast_speciation
 
 
 class RunError(Exception):
@@ -241,7 +241,7 @@ def train(
         threads: numba threads for the evaluation (None: leave as is).
         progress: tqdm bar; None shows it only on a terminal.
         checkpoint_every: generations between checkpoints (a kill loses at most these).
-        fast: speciate through `biflag.speciation` and compile through a `GenomeCompiler`;
+        fast: speciate through `biflag.training.speciation` and compile through a `GenomeCompiler`;
             False runs neat-python's own speciation and phenotype construction for every
             genome every generation: the same run, byte for byte (the tests and `make bench`
             compare the two).

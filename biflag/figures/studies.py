@@ -12,8 +12,8 @@ import numpy as np
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from biflag.params import ROOM_KT
-from biflag.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
+from biflag.figures.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
+from biflag.model.params import ROOM_KT
 
 Rows = Sequence[Mapping[str, float]]
 

@@ -5,7 +5,7 @@ is skipped, a partial one continues from its checkpoint, and a task whose worker
 is rescheduled by Dask (and resumes). A run that fails on its own (a foreign folder, a
 full disk) is not retried: its task returns the one-line error, and the sweep reports
 it once the other runs are done. Each task trains in a child process (`python -m
-biflag.sweep`): neat-python draws from the global `random` generator, which a Dask
+biflag.training.sweep`): neat-python draws from the global `random` generator, which a Dask
 worker's own threads also use (retry jitter, heartbeats), so only a process of its
 own keeps a run bit-reproducible. A child orphaned by a killed worker finishes its
 run; the retried task waits on the run's lock (see `training.train`) and then finds
@@ -31,9 +31,9 @@ from distributed.scheduler import KilledWorker
 from tqdm.auto import tqdm
 
 import biflag
-from biflag.runfiles import RunSpec, run_summary
 from biflag.storage import describe_os_error, write_json
-from biflag.training import RunError, train
+from biflag.training.runfiles import RunSpec, run_summary
+from biflag.training.trainer import RunError, train
 
 
 class SweepError(RuntimeError):
@@ -52,7 +52,7 @@ def run_task(spec: dict[str, Any], out: str, name: str) -> dict[str, Any]:
     still runs what the child's biflag knows. A failure is returned, not raised, so that
     Dask neither retries it nor logs it.
     """
-    proc = subprocess.run([sys.executable, "-m", "biflag.sweep", json.dumps(spec), out], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "biflag.training.sweep", json.dumps(spec), out], capture_output=True, text=True)
     if proc.returncode != 0:
         lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
         return {"error": f"{name}: {lines[-1].removeprefix('biflag: error: ')}"}

@@ -10,9 +10,9 @@ torque-free by construction. The restoring force -k (l - l_max) above l_max and
 One step (`_advance`): arm lengths, active forces from the policy, bead forces
 (`_bead_forces`: the place for a new force term), velocities v = M F (`_velocities`),
 x += dt v. Beads are numbered as in the paper: 1 is the body, 2 and 3 the flagella.
-The lane layout is `biflag.lanes`'; `reference.py` has the same step written plainly.
+The lane layout is `biflag.model.lanes`'; `reference.py` has the same step written plainly.
 
-The mobility (`biflag.hydro`). Without noise it is the paper's Rotne-Prager tensor
+The mobility (`biflag.model.hydro`). Without noise it is the paper's Rotne-Prager tensor
 (`_rpy_pairs`), operation for operation as the shipped runs were trained with. Under
 thermal noise it is the generalized Rotne-Prager-Yamakawa tensor (`_grpy_pairs`): a
 kick can push beads into each other, and there the tensor stays positive definite
@@ -28,13 +28,13 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from biflag import lanes
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
-from biflag.hydro import check_distinct, check_no_overlap, grpy_coefficients, pair_block, rpy_coefficients
-from biflag.params import Params, thermal_kicks
-from biflag.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
-from biflag.rewards import Integrals, step_dipole, step_power, taper
-from biflag.trajectory import Trajectory
+from biflag.model import lanes
+from biflag.model.hydro import check_distinct, check_no_overlap, grpy_coefficients, pair_block, rpy_coefficients
+from biflag.model.params import Params, thermal_kicks
+from biflag.model.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
+from biflag.model.rewards import Integrals, step_dipole, step_power, taper
+from biflag.model.trajectory import Trajectory
 
 
 class Mechanics(NamedTuple):
@@ -122,7 +122,7 @@ def _bead_forces(
 
 #: A lane's shape: (x1, y1, x2, y2, x3, y3, l12, l13, l23).
 Shape = tuple[float, float, float, float, float, float, float, float, float]
-#: (iso, dyad) of the pair blocks 12, 13, 23 (`biflag.hydro`).
+#: (iso, dyad) of the pair blocks 12, 13, 23 (`biflag.model.hydro`).
 Pairs = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
 
@@ -210,7 +210,7 @@ def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
     (Cholesky; M is positive definite in every configuration) and xi six standard
     normals (shared by the lanes of a group: one realization). The Ito drift
     kT (div M) dt, div M the in-plane divergence sum_b d M_ab / d r_b, pushes the beads
-    of each pair (i, j) apart: + kT dt dyad_ij (r_i - r_j) on bead i (`biflag.hydro`;
+    of each pair (i, j) apart: + kT dt dyad_ij (r_i - r_j) on bead i (`biflag.model.hydro`;
     tested against finite differences of the numpy mobility). Without it the stationary
     distribution would not be Boltzmann's. M F dt is added by the caller.
     """

@@ -13,16 +13,12 @@ from __future__ import annotations
 
 import functools
 from dataclasses import asdict, dataclass, field, fields
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-import neat
-import numpy as np
-
-from biflag.params import DEFAULT_JITTER, MAX_JITTER, TRAINING_STEPS, Params
-from biflag.policies import check_mode
-from biflag.rewards import reward_arguments, reward_defaults
+from biflag.model.params import DEFAULT_JITTER, MAX_JITTER, TRAINING_STEPS, Params
+from biflag.model.policies import check_mode, load_config
+from biflag.model.rewards import reward_arguments, reward_defaults
 from biflag.storage import read_csv, read_json
 
 HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
@@ -125,16 +121,6 @@ class RunSpec:
     @property
     def params(self) -> Params:
         return Params(R_b=self.rb, kT=self.kT)
-
-
-def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
-    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set."""
-    path = path or files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
-    config = neat.Config(
-        neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
-    )
-    config.pop_size = population
-    return config
 
 
 @functools.cache

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from biflag.params import Params
-from biflag.trajectory import Trajectory
+from biflag.model.params import Params
+from biflag.model.trajectory import Trajectory
 
 
 @dataclass(frozen=True)

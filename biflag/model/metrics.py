@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from biflag import rewards
-from biflag.params import TRAINING_STEPS, TRANSIENT
-from biflag.trajectory import Trajectory
+from biflag.model import rewards
+from biflag.model.params import TRAINING_STEPS, TRANSIENT
+from biflag.model.trajectory import Trajectory
 
 
 def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:

@@ -21,8 +21,8 @@ from matplotlib.patches import Circle, FancyArrowPatch
 from matplotlib.streamplot import StreamplotSet
 
 from biflag.analysis.gaits import Gait
-from biflag.params import Params
-from biflag.trajectory import Trajectory
+from biflag.model.params import Params
+from biflag.model.trajectory import Trajectory
 
 MODE_COLOURS = {"S": "tab:orange", "N": "tab:blue"}
 ARM_LABELS = ("$l_{12}$", "$l_{13}$", "$l_{23}$")

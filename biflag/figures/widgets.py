@@ -30,13 +30,13 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from biflag import plotting, results
 from biflag.analysis import flows, gaits, policy_maps
-from biflag.params import DEFAULT_JITTER, Params, Units
-from biflag.policies import sign_policy
-from biflag.runfiles import load_config
+from biflag.data import results
+from biflag.figures import plotting
+from biflag.model.params import DEFAULT_JITTER, Params, Units
+from biflag.model.policies import load_config, sign_policy
+from biflag.model.trajectory import Trajectory
 from biflag.storage import genome_from_dict
-from biflag.trajectory import Trajectory
 
 #: Pixels per inch of the explorers' pictures: small PNGs travel and encode fast.
 DPI = 80

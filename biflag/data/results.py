@@ -10,7 +10,7 @@ checked against it whenever it is loaded, and the index against the run folders,
 that a changed, cut, deleted or added file, or a symbolic link, stops the analysis with a
 line naming it.
 
-`python -m biflag.results RUNS [DATA]` ships; `python -m biflag.results --manifest DIR
+`python -m biflag.data.results RUNS [DATA]` ships; `python -m biflag.data.results --manifest DIR
 --force DIR` re-approves a data folder's files as they are (see `--help`).
 """
 
@@ -25,19 +25,11 @@ from typing import NoReturn
 
 import numpy as np
 
-from biflag.model import simulate
-from biflag.params import ANALYSIS_STEPS
-from biflag.policies import Policy, check_mode, compile_genome
-from biflag.protocol import generation_kicks, generation_start
-from biflag.rewards import reward_arguments
-from biflag.runfiles import (
-    HISTORY_COLUMNS,
-    INDEX_COLUMNS,
-    RunSpec,
-    is_finished,
-    load_config,
-    run_summary,
-)
+from biflag.model.kernel import simulate
+from biflag.model.params import ANALYSIS_STEPS
+from biflag.model.policies import Policy, check_mode, compile_genome, load_config
+from biflag.model.rewards import reward_arguments
+from biflag.model.trajectory import Trajectory
 from biflag.storage import (
     MANIFEST,
     check_writable_folder,
@@ -55,9 +47,16 @@ from biflag.storage import (
     write_atomic,
     write_manifest,
 )
-from biflag.trajectory import Trajectory
+from biflag.training.protocol import generation_kicks, generation_start
+from biflag.training.runfiles import (
+    HISTORY_COLUMNS,
+    INDEX_COLUMNS,
+    RunSpec,
+    is_finished,
+    run_summary,
+)
 
-DATA = Path(__file__).resolve().parent.parent / "data"
+DATA = Path(__file__).resolve().parents[2] / "data"
 _ROUNDED = ("best", "mean", "std")
 
 
@@ -70,7 +69,7 @@ class TamperedData(ValueError):
 
 
 _REPAIR = ("restore the data folder (git checkout data/), or after a deliberate change re-approve it with "
-           "`python -m biflag.results --manifest DIR --force DIR`")
+           "`python -m biflag.data.results --manifest DIR --force DIR`")
 _COPIED = ("spec.json", "config.ini", "metadata.json", "best_genome.json")  # copied as they are
 _manifests: dict[Path, tuple[tuple[int, ...], dict[str, str]]] = {}  # per manifest: its stat stamp, its digests
 
@@ -269,7 +268,7 @@ def approve(data: Path) -> int:
             raise ValueError(f"{others[0]}: not a run folder, so {data} is not a data folder to approve")
         if not table.is_file() or table.read_bytes() != csv_text(_index_rows(data), INDEX_COLUMNS).encode():
             raise ValueError(f"{table}: not what the run folders in {runs} give, so {data} is inconsistent: "
-                             "restore it, or ship the runs again (`python -m biflag.results RUNS DATA`)")
+                             "restore it, or ship the runs again (`python -m biflag.data.results RUNS DATA`)")
     write_manifest(data)
     return len(files)
 
@@ -359,7 +358,7 @@ def select(rbs: list[float], modes: list[str], data: Path = DATA) -> list[tuple[
     missing = [key for key in wanted if key not in present]
     if missing:
         message = (f"{data} lacks runs for {', '.join(f'R_b={rb:g} {m}' for rb, m in missing)}: train them with "
-                   "`make sweep` (or `biflag sweep --rb ... --mode ...`), then `python -m biflag.results runs`")
+                   "`make sweep` (or `biflag sweep --rb ... --mode ...`), then `python -m biflag.data.results runs`")
         if len(missing) == len(wanted):
             raise MissingResult(message)
         print(message)
@@ -386,7 +385,7 @@ def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
         raise MissingResult(
             f"{data}/runs has no trained runs for R_b = {rb:g}, mode {mode}{extra}: train them with "
             f"`biflag sweep --rb {rb:g} --mode {mode}{extra} --seeds 5 --out runs` (or `make sweep`, "
-            f"`make sweep-noise`, `make sweep-rewards`), then ship them with `python -m biflag.results runs {data}`"
+            f"`make sweep-noise`, `make sweep-rewards`), then ship them with `python -m biflag.data.results runs {data}`"
         )
     return found
 
@@ -408,8 +407,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> _Parser:
     parser = _Parser(
-        prog="biflag.results", allow_abbrev=False,
-        usage="python -m biflag.results [-h] RUNS [DATA]\n       python -m biflag.results --manifest DIR --force DIR",
+        prog="biflag.data.results", allow_abbrev=False,
+        usage="python -m biflag.data.results [-h] RUNS [DATA]\n       python -m biflag.data.results --manifest DIR --force DIR",
         description="Ship the finished training runs in RUNS into the data folder DATA (copying their files and "
                     "rewriting DATA's index.csv and MANIFEST.sha256), or, with --manifest, re-approve a data "
                     "folder's files as they are now. Nothing is written unless everything checks.")
@@ -429,7 +428,7 @@ def _parser() -> _Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m biflag.results`: exit status 0, or 2 with one line on stderr and nothing written."""
+    """`python -m biflag.data.results`: exit status 0, or 2 with one line on stderr and nothing written."""
     parser = _parser()
     args = parser.parse_args(argv)
     if args.manifest is None and args.force is not None:
@@ -440,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
             args.manifest)):
         parser.error(f"--manifest {args.manifest} re-approves every file in it: confirm with --force {args.manifest}")
     if args.manifest is None and args.runs is None:
-        parser.error("RUNS is required: python -m biflag.results RUNS [DATA] (or --manifest DIR --force DIR)")
+        parser.error("RUNS is required: python -m biflag.data.results RUNS [DATA] (or --manifest DIR --force DIR)")
     try:
         if args.manifest is not None:
             count = approve(args.manifest)

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.hydro import check_no_overlap, mobility_matrix
-from biflag.metrics import forward_backward
+from biflag.model.hydro import check_no_overlap, mobility_matrix
+from biflag.model.metrics import forward_backward
 
 #: Rows and columns of the x, y components of three beads in the 3D mobility matrix.
 _IN_PLANE = np.array([0, 1, 3, 4, 6, 7])
@@ -112,6 +112,6 @@ class PrescribedStroke:
         return np.arange(samples + 1) * h, x1
 
     def stroke_distances(self, samples: int = DEFAULT_SAMPLES) -> tuple[float, float]:
-        """(d_power, d_recov): forward and backward motion of x1 in one period, as in `biflag.metrics`."""
+        """(d_power, d_recov): forward and backward motion of x1 in one period, as in `biflag.model.metrics`."""
         _, x1 = self.body_displacement(samples)
         return forward_backward(x1[:, 0])

@@ -15,10 +15,10 @@ from collections.abc import Callable
 import neat
 import numpy as np
 
-from biflag.hydro import mobility_matrix
-from biflag.params import Params
-from biflag.runfiles import load_config
-from biflag.trajectory import ARMS
+from biflag.model.hydro import mobility_matrix
+from biflag.model.params import Params
+from biflag.model.policies import load_config
+from biflag.model.trajectory import ARMS
 
 
 def sign_forces(l_a: float, l_b: float, c_a: float, f_max: float) -> Callable[[np.ndarray], np.ndarray]:

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from biflag import rewards
-from biflag.model import population_integrals
-from biflag.params import thermal_kicks
-from biflag.policies import Policy
-from biflag.runfiles import RunSpec
+from biflag.model import rewards
+from biflag.model.kernel import population_integrals
+from biflag.model.params import thermal_kicks
+from biflag.model.policies import Policy
+from biflag.training.runfiles import RunSpec
 
 
 def _entropy(spec: RunSpec, generation: int, realization: int) -> list[int]:

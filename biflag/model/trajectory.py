@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biflag.params import Params
+from biflag.model.params import Params
 
 #: Bead pairs of the arms 12, 13, 23 (0-based bead indices: 0 is the body, bead 1 of the paper).
 ARMS = np.array([[0, 1], [0, 2], [1, 2]], dtype=np.int64)

@@ -1,0 +1,1 @@
+"""The shipped results: finished runs shipped into data/ and read back, checked against their manifests."""

@@ -1,0 +1,1 @@
+"""Training: the run's files, the protocol's draws, neat-python's run with our evaluation, and the sweep on Dask."""

@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/*/*.py)
 
-.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged pending-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged study-noise pending-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -119,6 +119,12 @@ sweep-noise-averaged: $(STAMP)
 	if [ -d pending/noise/runs ]; then mkdir -p runs/noise && cp -Rn pending/noise/runs/. runs/noise/; fi
 	$(NOISE_AVERAGED) --rb 5 --mode S & first=$$!; $(NOISE_AVERAGED) --rb 8 --mode N; second=$$?; \
 	  wait $$first && exit $$second
+
+## make study-noise: the noise study's long records (biflag/analysis/noise_levels.py): every best noise-free
+## policy at every level, 64 records of 10^5 steps (up to 256 where a bracket is undecided), into
+## data/noise_levels/ with its manifest; resumable (a rerun computes only what is missing). make paper reads it.
+study-noise: $(STAMP)
+	$(BIN)/python -m biflag.analysis.noise_levels
 
 ## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),
 ## so that a new machine resumes it: make sweep-noise copies them back into runs/noise first, and training leaves

@@ -106,23 +106,26 @@ def mirror_flips(positions: np.ndarray, period_samples: float) -> int:
                                          max(int(round(period_samples)), 1)))).sum() // 2)
 
 
-def diffusion(differences: Sequence[np.ndarray], dt: float, period_samples: float) -> tuple[float, float]:
-    """The phase difference's diffusion coefficient D (rad^2 per unit time) and its standard error.
+def record_diffusion(difference: np.ndarray, dt: float, period_samples: float) -> float:
+    """One record's diffusion coefficient D_r of its phase difference (rad^2 per unit time).
 
-    For each realization, the mean squared increment of the difference over every time origin, at lags of
-    DIFFUSION_LAGS strokes; D_r is half the slope of a least-squares line through it against the lag (its
-    intercept takes the locked jitter). D is the mean of the D_r, its error their spread over realizations.
+    The mean squared increment of the difference over every time origin, at lags of DIFFUSION_LAGS strokes;
+    D_r is half the slope of a least-squares line through it against the lag (its intercept takes the locked
+    jitter).
     """
     low, high = (max(int(round(k * period_samples)), 1) for k in DIFFUSION_LAGS)
     lags = np.unique(np.linspace(low, high, 11).round().astype(int))
-    per_realization = []
-    for d in differences:
-        d = np.asarray(d, dtype=float)
-        if len(d) <= lags[-1]:
-            raise ValueError(f"a record of {len(d)} samples is too short for lags up to {lags[-1]}")
-        msd = [np.mean((d[lag:] - d[:-lag]) ** 2) for lag in lags]
-        per_realization.append(np.polyfit(lags * dt, msd, 1)[0] / 2)
-    values = np.asarray(per_realization)
+    d = np.asarray(difference, dtype=float)
+    if len(d) <= lags[-1]:
+        raise ValueError(f"a record of {len(d)} samples is too short for lags up to {lags[-1]}")
+    msd = [np.mean((d[lag:] - d[:-lag]) ** 2) for lag in lags]
+    return float(np.polyfit(lags * dt, msd, 1)[0] / 2)
+
+
+def diffusion(differences: Sequence[np.ndarray], dt: float, period_samples: float) -> tuple[float, float]:
+    """The phase difference's diffusion coefficient D and its standard error: the mean of the records' D_r
+    (`record_diffusion`), the error their spread over realizations."""
+    values = np.array([record_diffusion(d, dt, period_samples) for d in differences])
     if len(values) < 2:
         raise ValueError("D's error needs at least 2 realizations")
     return float(values.mean()), float(values.std(ddof=1) / np.sqrt(len(values)))

@@ -1,0 +1,268 @@
+"""The noise study's heavy part: every best noise-free policy at every noise level, in long records, and the
+levels where things first show, as brackets.
+
+For each (R_b, mode) the best noise-free run's policy swims from its training start, at each
+level of `noise.KT_LEVELS`, in REALIZATIONS records of RECORD_STEPS steps, each level with
+realizations of its own (so that neighbouring levels are independent). Each record gives
+the training fitness (its first window), the strokes, slips (total and net), mirror flips
+and locking from the arms' phases (`synchrony`), its own diffusion coefficient of the phase
+difference, and, as a second opinion, the slips of the body-frame loop phase
+(`noise.flagellum_phases`). A level inside a bracket that is not resolved gets more
+realizations, up to MAX_REALIZATIONS. The samples are written once, by `make study-noise`,
+into data/noise_levels/ (one JSON per (R_b, mode, level), and a manifest); `make paper` only
+reads them (`levels`).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from biflag.analysis import noise, synchrony
+from biflag.data import results
+from biflag.model import metrics
+from biflag.model.kernel import simulate
+from biflag.model.params import TRAINING_STEPS, TRANSIENT, thermal_kicks
+from biflag.storage import read_json, write_json, write_manifest
+
+#: Entropy tag of this study's realizations ("levels" in hex-speak), apart from every other stream.
+LEVELS_STREAM = 0x1E7E15
+
+#: Steps of one record: about 180 strokes at R_b = 5, so that rare slips and flips are counted.
+RECORD_STEPS = 100_000
+
+#: Realizations per level at first, and the most a level gets where a bracket is not resolved.
+REALIZATIONS = 64
+MAX_REALIZATIONS = 256
+
+#: Where the samples are shipped.
+FOLDER = results.DATA / "noise_levels"
+
+#: Records per worker task.
+CHUNK = 8
+
+#: The per-record numbers a level's file holds, each a list over its realizations.
+SAMPLES = ("fitness", "strokes", "slips", "net_slips", "flips", "locking", "D", "loop_slips")
+
+
+@functools.cache
+def _swimmer(rb: float, mode: str, data: Path) -> tuple:
+    """(policy, params, start, period in steps) of the best noise-free run of (R_b, mode)."""
+    run = results.best_run(rb, mode, data)
+    policy, params, start = run.policy(), run.spec.params, run.initial_positions()
+    quiet = simulate(policy, params, RECORD_STEPS // 4, start)
+    first = synchrony.synchrony(quiet, 200, TRANSIENT)
+    period = max(int(round(1 / first.frequency / params.dt)), 1)
+    return run.folder.name, policy, params, start, period
+
+
+def record(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path) -> dict[str, float]:
+    """One record's samples: realization r of level index `level`, its kicks from (LEVELS_STREAM, level, r); at
+    kT = 0 the one noise-free record."""
+    _, policy, params, start, period = _swimmer(rb, mode, data)
+    params = replace(params, kT=kT)
+    kicks = thermal_kicks([LEVELS_STREAM, level, r], steps) if kT else None
+    traj = simulate(policy, params, steps, start, kicks=kicks)
+    s = synchrony.synchrony(traj, period, TRANSIENT)
+    loop2, loop3 = noise.flagellum_phases(traj, period, TRANSIENT)
+    return {"fitness": metrics.fitness(traj, TRAINING_STEPS), "strokes": s.strokes, "slips": s.slips,
+            "net_slips": s.net_slips, "flips": s.flips, "locking": s.locking,
+            "D": synchrony.record_diffusion(s.difference, params.dt, period),
+            "loop_slips": noise.count_slips(loop2 - loop3, period)}
+
+
+def _records(rb: float, mode: str, kT: float, level: int, first: int, n: int, steps: int,
+             data: Path) -> list[dict[str, float]]:
+    return [record(rb, mode, kT, level, r, steps, data) for r in range(first, first + n)]
+
+
+# --- a level's statistics, and the brackets -------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Level:
+    """A noise level's samples, over its realizations (mean and standard error of each per-record number)."""
+
+    kT: float
+    realizations: int
+    fitness: tuple[float, float]
+    locking: tuple[float, float]
+    slip_rate: tuple[float, float]  # slips per stroke, both directions
+    net_slip_rate: tuple[float, float]
+    flip_rate: tuple[float, float]  # mirror flips per stroke
+    loop_slip_rate: tuple[float, float]  # the body-frame loop phase's slips per stroke (second opinion)
+    D: tuple[float, float]  # rad^2 per unit time
+
+    @classmethod
+    def of(cls, kT: float, samples: dict[str, list[float]]) -> Level:
+        strokes = np.maximum(np.asarray(samples["strokes"]), 1.0)
+
+        def stat(x) -> tuple[float, float]:
+            x = np.asarray(x, dtype=float)
+            return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
+
+        return cls(kT=kT, realizations=len(strokes), fitness=stat(samples["fitness"]),
+                   locking=stat(samples["locking"]), slip_rate=stat(np.asarray(samples["slips"]) / strokes),
+                   net_slip_rate=stat(np.asarray(samples["net_slips"]) / strokes),
+                   flip_rate=stat(np.asarray(samples["flips"]) / strokes),
+                   loop_slip_rate=stat(np.asarray(samples["loop_slips"]) / strokes), D=stat(samples["D"]))
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """Something that first shows at some noise level: a per-level number crossing a line, upwards or down."""
+
+    name: str
+    value: Callable[[Level], tuple[float, float]]  # mean and standard error at a level
+    line: Callable[[Level], float]  # the line, given the noise-free level
+    upwards: bool
+
+    def shows(self, level: Level, quiet: Level) -> bool:
+        """Beyond the line by more than 2 standard errors."""
+        (x, se), c = self.value(level), self.line(quiet)
+        return (x - c if self.upwards else c - x) > 2 * se
+
+    def absent(self, level: Level, quiet: Level) -> bool:
+        """On this side of the line by more than 2 standard errors."""
+        (x, se), c = self.value(level), self.line(quiet)
+        return (c - x if self.upwards else x - c) > 2 * se
+
+
+#: A rate of slips or flips shows above one per thousand strokes.
+RATE_FLOOR = 1e-3
+
+CRITERIA = (
+    Criterion("slips begin", lambda v: v.slip_rate, lambda q: RATE_FLOOR, upwards=True),
+    Criterion("flips begin", lambda v: v.flip_rate, lambda q: RATE_FLOOR, upwards=True),
+    Criterion("synchrony lost", lambda v: v.locking, lambda q: 0.5, upwards=False),
+    Criterion("speed halves", lambda v: v.fitness, lambda q: 0.5 * q.fitness[0], upwards=False),
+    Criterion("stroke gone", lambda v: v.fitness, lambda q: noise.GONE * q.fitness[0], upwards=False),
+)
+
+
+@dataclass(frozen=True)
+class Bracket:
+    """Where a criterion first shows: above the last level where it significantly does not (0: noise-free), at or
+    below the first where it significantly does (None: nowhere in the range)."""
+
+    name: str
+    below: float
+    above: float | None
+    resolved: bool  # below and above are neighbouring levels (or: absent at the top level, above None)
+    undecided: tuple[float, ...]  # the levels between, where neither holds at 2 s.e.
+
+
+def bracket(criterion: Criterion, quiet: Level, levels: Sequence[Level]) -> Bracket:
+    """The criterion's bracket over the noisy levels (in increasing kT), the noise-free level `quiet` giving
+    its line."""
+    levels = sorted(levels, key=lambda v: v.kT)
+    first = next((i for i, v in enumerate(levels) if criterion.shows(v, quiet)), None)
+    upto = len(levels) if first is None else first
+    last = max((i for i in range(upto) if criterion.absent(levels[i], quiet)), default=None)
+    below = levels[last].kT if last is not None else 0.0
+    start = -1 if last is None else last
+    undecided = tuple(v.kT for v in levels[start + 1:upto])
+    return Bracket(criterion.name, below, None if first is None else levels[first].kT, resolved=not undecided,
+                   undecided=undecided)
+
+
+# --- running, shipping, reading -------------------------------------------------------------------------------
+
+def _level_file(folder: Path, rb: float, mode: str, kT: float) -> Path:
+    return Path(folder) / f"rb{rb:g}_{mode}" / f"kT{kT:.3g}.json"
+
+
+def _read_samples(path: Path, steps: int) -> dict[str, list[float]]:
+    """The samples in a level's file so far (none if it is not there); ValueError if written for other records."""
+    if not path.exists():
+        return {k: [] for k in SAMPLES}
+    saved = read_json(path)
+    if saved.get("steps") != steps or set(saved.get("samples", {})) != set(SAMPLES):
+        raise ValueError(f"{path}: written for other records (steps {saved.get('steps')}); move it away to redo it")
+    return saved["samples"]
+
+
+def run(rbs: Sequence[float], modes: Sequence[str], folder: Path = FOLDER, data: Path = results.DATA,
+        kTs: Sequence[float] = noise.KT_LEVELS, realizations: int = REALIZATIONS,
+        most: int = MAX_REALIZATIONS, steps: int = RECORD_STEPS, workers: int = 2) -> None:
+    """Compute (or finish) the study into folder, then write its manifest.
+
+    Resumable: each level's file holds its records so far, written whole after every task; a rerun computes
+    only the records missing. A level undecided in some bracket gets four times its realizations, up to
+    `most`, until every bracket is resolved or its undecided levels have `most`.
+    """
+    folder = Path(folder)
+    target = {(rb, m, kT): realizations if kT else 1 for rb in rbs for m in modes for kT in (0.0, *kTs)}
+    with ProcessPoolExecutor(workers) as pool:
+        while True:
+            _compute(pool, target, folder, data, kTs, steps)
+            more = {}
+            for rb in rbs:
+                for mode in modes:
+                    found = levels(rb, mode, folder, kTs, steps, check=False)
+                    for b in (bracket(c, found[0], found[1:]) for c in CRITERIA):
+                        for kT in b.undecided:
+                            if target[(rb, mode, kT)] < most:
+                                more[(rb, mode, kT)] = min(4 * target[(rb, mode, kT)], most)
+            if not more:
+                break
+            target.update(more)
+    write_manifest(folder)
+
+
+def _compute(pool: ProcessPoolExecutor, target: dict, folder: Path, data: Path, kTs: Sequence[float],
+             steps: int) -> None:
+    """Submit every missing record in chunks; as chunks arrive, write each level's file with the records that
+    follow on from the ones it holds (a chunk that arrives early waits in memory for the one before it)."""
+    index = {kT: i for i, kT in enumerate(kTs)}
+    futures, early = {}, {}
+    for (rb, mode, kT), n in target.items():
+        have = len(_read_samples(_level_file(folder, rb, mode, kT), steps)["fitness"])
+        for first in range(have, n, CHUNK):
+            job = (_records, rb, mode, kT, index.get(kT, -1), first, min(CHUNK, n - first), steps, data)
+            futures[pool.submit(*job)] = (rb, mode, kT, first)
+    for future in tqdm(as_completed(futures), total=len(futures), desc="noise levels", unit="chunk"):
+        rb, mode, kT, first = futures[future]
+        early[(rb, mode, kT, first)] = future.result()
+        path = _level_file(folder, rb, mode, kT)
+        samples = _read_samples(path, steps)
+        while (chunk := early.pop((rb, mode, kT, len(samples["fitness"])), None)) is not None:
+            for rec in chunk:
+                for k in SAMPLES:
+                    samples[k].append(rec[k])
+        name, *_, period = _swimmer(rb, mode, data)
+        write_json(path, {"run": name, "kT": kT, "steps": steps, "period_steps": period, "samples": samples})
+
+
+def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = noise.KT_LEVELS,
+           steps: int = RECORD_STEPS, check: bool = True) -> list[Level]:
+    """The noise-free level, then the noisy ones, of (R_b, mode), from the shipped samples (each file checked
+    against the folder's manifest; `check=False` only while the study runs)."""
+    out = []
+    for kT in (0.0, *kTs):
+        path = _level_file(folder, rb, mode, kT)
+        out.append(Level.of(kT, _read_samples(results.checked(path, folder) if check else path, steps)))
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m biflag.analysis.noise_levels [--rb ...] [--mode ...] [--workers N]`: run (or finish) the study."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m biflag.analysis.noise_levels", description=main.__doc__)
+    parser.add_argument("--rb", type=float, nargs="+", default=[3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
+    parser.add_argument("--mode", nargs="+", default=["S", "N"])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=FOLDER)
+    args = parser.parse_args(argv)
+    run(args.rb, args.mode, args.out, workers=args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,91 @@
+"""The heavy noise study: brackets from synthetic levels; a small study runs, resumes to the same bytes, refines
+an undecided level, and reads back checked against its manifest."""
+
+import numpy as np
+import pytest
+
+from biflag.analysis import noise_levels
+from biflag.analysis.noise_levels import CRITERIA, Level, bracket
+from biflag.data import results
+
+SLIPS = next(c for c in CRITERIA if c.name == "slips begin")
+HALVES = next(c for c in CRITERIA if c.name == "speed halves")
+
+
+def _level(kT: float, slip_rate=(0.0, 0.0), fitness=(1.0, 0.01)) -> Level:
+    zero = (0.0, 0.0)
+    return Level(kT=kT, realizations=64, fitness=fitness, locking=(1.0, 0.0), slip_rate=slip_rate,
+                 net_slip_rate=zero, flip_rate=zero, loop_slip_rate=zero, D=zero)
+
+
+QUIET = _level(0.0, fitness=(1.0, 0.0))
+
+
+def test_a_bracket_is_the_last_level_significantly_without_and_the_first_significantly_with():
+    levels = [_level(0.001), _level(0.002, (2e-4, 1e-4)), _level(0.004, (5e-3, 1e-3)), _level(0.008, (2e-2, 2e-3))]
+    b = bracket(SLIPS, QUIET, levels)
+    assert (b.below, b.above, b.resolved, b.undecided) == (0.002, 0.004, True, ())
+
+
+def test_a_level_where_neither_holds_at_2_se_leaves_the_bracket_unresolved_and_names_it():
+    levels = [_level(0.001), _level(0.002, (1e-3, 1e-3)), _level(0.004, (5e-3, 1e-3))]
+    b = bracket(SLIPS, QUIET, levels)
+    assert (b.below, b.above, b.resolved, b.undecided) == (0.001, 0.004, False, (0.002,))
+
+
+def test_absent_at_every_level_is_resolved_as_nowhere_in_range_but_undecided_at_the_top_is_not():
+    assert bracket(SLIPS, QUIET, [_level(0.001), _level(0.002)]) == noise_levels.Bracket(
+        "slips begin", 0.002, None, True, ())
+    b = bracket(SLIPS, QUIET, [_level(0.001), _level(0.002, (1.5e-3, 1e-3))])
+    assert (b.above, b.resolved, b.undecided) == (None, False, (0.002,))
+
+
+def test_the_speed_line_is_half_the_noise_free_fitness_and_showing_from_the_first_level_brackets_from_zero():
+    levels = [_level(0.001, fitness=(0.3, 0.05)), _level(0.002, fitness=(0.2, 0.05))]
+    assert bracket(HALVES, QUIET, levels) == noise_levels.Bracket("speed halves", 0.0, 0.001, True, ())
+    assert bracket(HALVES, _level(0.0, fitness=(0.5, 0.0)), levels).above is None  # line 0.25: 0.3, 0.2 undecided
+
+
+@pytest.fixture(scope="module")
+def small_study(tmp_path_factory):
+    """R_b = 5 S at two levels, 4 records of 20 000 steps each, at most 8 where a bracket is undecided."""
+    if not results.available():
+        pytest.skip("no runs shipped")
+    folder = tmp_path_factory.mktemp("levels")
+    args = dict(rbs=[5.0], modes=["S"], folder=folder, kTs=(0.01, 0.3), realizations=4, most=8, steps=20_000,
+                workers=1)
+    noise_levels.run(**args)
+    return folder, args
+
+
+def test_a_small_study_is_written_with_its_manifest_and_read_back(small_study):
+    folder, args = small_study
+    found = noise_levels.levels(5.0, "S", folder, args["kTs"], args["steps"])
+    assert [v.kT for v in found] == [0.0, 0.01, 0.3]
+    assert found[0].realizations == 1 and all(v.realizations in (4, 8) for v in found[1:])
+    assert found[0].fitness[0] > 0 and found[0].slip_rate == (0.0, 0.0) and found[0].flip_rate == (0.0, 0.0)
+    (folder / "rb5_S" / "kT0.01.json").write_text((folder / "rb5_S" / "kT0.01.json").read_text() + " ")
+    with pytest.raises(results.TamperedData):
+        noise_levels.levels(5.0, "S", folder, args["kTs"], args["steps"])
+
+
+def test_a_rerun_computes_nothing_and_a_lost_file_is_remade_to_the_same_bytes(small_study, tmp_path):
+    folder, args = small_study
+    copy = tmp_path / "copy"
+    noise_levels.run(**{**args, "folder": copy})
+    before = {p.relative_to(copy): p.read_bytes() for p in copy.rglob("*.json")}
+    (copy / "rb5_S" / "kT0.3.json").unlink()
+    noise_levels.run(**{**args, "folder": copy})
+    assert {p.relative_to(copy): p.read_bytes() for p in copy.rglob("*.json")} == before
+
+
+def test_records_of_other_lengths_are_refused_naming_the_file(small_study):
+    folder, args = small_study
+    with pytest.raises(ValueError, match=r"kT0\.json: written for other records \(steps 20000\)"):
+        noise_levels.levels(5.0, "S", folder, args["kTs"], 30_000, check=False)
+
+
+def test_each_level_swims_in_realizations_of_its_own():
+    a = noise_levels.record(5.0, "S", 0.05, 0, 0, 20_000, results.DATA)
+    b = noise_levels.record(5.0, "S", 0.05, 1, 0, 20_000, results.DATA)
+    assert a["fitness"] != b["fitness"] and np.isfinite([a["fitness"], b["fitness"]]).all()

@@ -38,3 +38,38 @@ def test_a_claim_without_data_is_counted_neither_agreeing_nor_differing():
     claims = answers.Claims.of(table)
     assert (claims.agree, claims.total, claims.differ, claims.verdict) == (4, 4, (), "all agree")
     assert answers.Claims.of(report.paper_comparison([])).verdict == "no data"
+
+
+def test_a_claim_agrees_strictly_inside_its_band_and_a_comparison_row_reads_it():
+    speed = report.CLAIMS["speed"]
+    assert speed.agrees(11.0) and not speed.agrees(speed.high) and not speed.agrees(speed.low - 1)
+    assert speed.row("8.5 um/s", 8.5, mode="N") == {"claim": "swimming speed at R_b = 5 (N)", "paper": "~11 um/s",
+                                                     "ours": "8.5 um/s", "agrees": True}
+    assert speed.row("no data", None, mode="N")["agrees"] is None
+
+
+def test_the_comparison_moves_with_the_table(monkeypatch):
+    """Every threshold of the comparison is the table's: narrow a band and the same numbers stop agreeing."""
+    rows = [{"rb": 5.0, "mode": m, "frequency": 0.021, "speed": 0.011, "efficiency": 0.002, "dipole_mean": 2.0}
+            for m in ("S", "N")]
+    before = {r["claim"]: r["agrees"] for r in report.paper_comparison(rows)}
+    assert before["swimming speed at R_b = 5 (S)"] and before["efficiency, largest over R_b and modes"]
+    monkeypatch.setitem(report.CLAIMS, "speed", report.Claim("swimming speed at R_b = 5 ({mode})", "~11 um/s", 12, 14))
+    monkeypatch.setitem(report.CLAIMS, "efficiency", report.Claim("efficiency, largest over R_b and modes", "~",
+                                                                  0.25, 0.45))
+    after = {r["claim"]: r["agrees"] for r in report.paper_comparison(rows)}
+    assert not after["swimming speed at R_b = 5 (S)"] and not after["efficiency, largest over R_b and modes"]
+
+
+def test_no_notebook_types_a_claim_or_its_threshold():
+    """Every finding a notebook prints names a claim of the table (`report.CLAIMS[...]`), never its words."""
+    import json
+    import re
+    from pathlib import Path
+
+    for path in sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb")):
+        for cell in json.loads(path.read_text())["cells"]:
+            source = "".join(cell["source"])
+            if cell["cell_type"] == "code":
+                assert not re.search(r"report\.finding\(\s*f?[\"']", source), f"{path.name} types a claim's words"
+                assert not re.search(r"\d\s*<=?\s*\w+\s*<=?\s*\d", source), f"{path.name} types a band"

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import biflag
-from biflag.analysis import noise
+from biflag.analysis import noise, report
 from biflag.analysis.noise import FIT_KEYS
 from biflag.model.params import ROOM_KT, Units
 from biflag.storage import read_json, write_json
@@ -584,7 +584,7 @@ def efficiency_answer(study: RewardsStudy | None) -> str:
     versus = (f", above the analytic optimum at {len(above)} of {len(tested)} R_b" if tested else "")
     return (f"The most efficient stroke reaches {100 * best.efficiency:.2f} % (R_b = {best.rb:g}, {best.mode},"
             f" {best.speed / best.speed_trained_speed:.2f} of the speed-trained speed){versus};"
-            " the paper ~0.3 %, Tam & Hosoi 0.8 %.")
+            f" the paper ~{report.CLAIMS['efficiency'].value:g} %, Tam & Hosoi {report.TAM_HOSOI_EFFICIENCY:g} %.")
 
 
 def puller_answer(study: RewardsStudy | None) -> str:
@@ -768,7 +768,8 @@ def rewards_markdown(study: RewardsStudy | None) -> str:
     if study.efficiency:
         lines += ["Best network trained for the strokes' efficiency (`stroke-efficiency`) against the paper's"
                   " speed-trained one, stroke metrics after the transient. Beside them the analytic policy optimised"
-                  " for the same reward. The paper: up to ~0.3 %; Tam & Hosoi: up to 0.8 %.", "",
+                  f" for the same reward. The paper: {report.CLAIMS['efficiency'].paper}; Tam & Hosoi: up to"
+                  f" {report.TAM_HOSOI_EFFICIENCY:g} %.", "",
                   table(["R_b", "mode", "runs", "efficiency", "speed-trained efficiency", "analytic optimum",
                          "speed / speed-trained", "frequency / speed-trained", "P/P0", "p_bar", "verdict"],
                         [[f"{r.rb:g}", r.mode, str(r.runs), *map(_percent, (

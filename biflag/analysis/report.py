@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from biflag.model.params import Units
@@ -10,10 +12,64 @@ from biflag.storage import write_atomic, write_csv
 
 COLUMNS = ["claim", "paper", "ours", "agrees"]
 
+@dataclass(frozen=True)
+class Claim:
+    """A statement of the paper that our numbers check: its words ({mode} filled in where it names one), the
+    paper's own, the paper's number where it gives one, and the open band (low, high) that a number of ours
+    must lie in to agree. The one place where a claim's threshold is typed: the report, the notebooks and the
+    answers read it here."""
+
+    text: str
+    paper: str
+    low: float = -math.inf
+    high: float = math.inf
+    value: float | None = None
+
+    def agrees(self, x: float) -> bool:
+        return self.low < x < self.high
+
+    def row(self, ours: str, x: float | bool | None, **names: object) -> dict:
+        """A row of the comparison table: agrees None where there is no number of ours (no data); x a bool where
+        the claim's verdict comes from other claims' bands (`CLAIMS["analytic_swims"]`)."""
+        agrees = None if x is None else x if isinstance(x, bool) else self.agrees(x)
+        return {"claim": self.text.format(**names), "paper": self.paper, "ours": ours, "agrees": agrees}
+
+
 #: The paper calls its N strokes quasi-symmetric without a number. Ours: the largest
 #: mirror deviation of a stroke (`gaits.Gait.symmetry`, relative to the stroke's own
 #: amplitude) stays below a quarter.
 QUASI_SYMMETRIC = 0.25
+
+#: The paper's checkable statements. Its numbers are read off its fig. 2 ("~", "up to approximately"), so a band
+#: of about +-30 % (efficiency +-50 %) around each counts as agreement.
+CLAIMS = {
+    "frequency": Claim("stroke frequency at R_b = 5 ({mode})", "~21 1/s", 15, 27, value=21.0),
+    "speed": Claim("swimming speed at R_b = 5 ({mode})", "~11 um/s", 8, 14, value=11.0),
+    "efficiency": Claim("efficiency, largest over R_b and modes", "up to ~0.3 %", 0.15, 0.45, value=0.3),
+    "pusher": Claim("stroke-averaged dipole p_bar > 0 (pusher) for all R_b", "p_bar > 0", low=0.0),
+    # the peak's place between the smallest and the largest R_b studied, 0 to 1
+    "speed_peak": Claim("speed peaks at intermediate R_b ({mode})", "local maximum", 0.0, 1.0),
+    "faster_than_circular": Claim("RL (S) faster than the circular stroke for all R_b", "yes", low=1.0),
+    "quasi_symmetric": Claim("N swimmers beat quasi-symmetrically", "quasi-symmetric", high=QUASI_SYMMETRIC),
+    # the share of S runs ending within 5 % of the best S run, less N's
+    "s_converges": Claim("S converges more reliably than N", "yes", low=0.0),
+    # notebook 01: the largest distance of a held-open arm's length from l_max + f_max / k, R_f
+    "held_open": Claim("a held-open arm settles f_max/k = 1 beyond l_max",
+                       "implied by its text (its eqs. 1-2 have the opposite sign)", high=0.1),
+    # notebook 01: agrees where both the speed's and the frequency's claims do
+    "analytic_swims": Claim("the approximate analytic policy swims at R_b = {rb:g} like the learned ones",
+                            "~11 um/s at ~21 1/s"),
+    # notebook 06: the fitted analytic policy's speed over the network's, the smallest
+    "analytic_fit": Claim("the analytic policy f12 = f13 = -f_max sign(l23 - c_a l12 - l_a), f23 = f_max sign(l12 - "
+                          "l_b) approximates the learned policies", "approximately", low=0.9),
+    # notebook 07: RL's backward motion in the recovery stroke over the circular stroke's, the smallest
+    "recovery": Claim("in RL strokes the body moves back further in the recovery stroke than in circular ones",
+                      "yes, for all R_b", low=1.0),
+}
+
+#: A number of the literature the paper sets beside its own: the efficiency of Tam & Hosoi's optimised stroke of a
+#: three-sphere swimmer, percent.
+TAM_HOSOI_EFFICIENCY = 0.8
 
 
 def _at(rows: Sequence[Mapping], rb: float, mode: str) -> Mapping | None:
@@ -37,47 +93,39 @@ def paper_comparison(
         r = _at(rows, 5.0, mode)
         f = u.hertz(r["frequency"]) if r else None
         v = u.um_per_s(r["speed"]) if r else None
-        table.append({"claim": f"stroke frequency at R_b = 5 ({mode})", "paper": "~21 1/s",
-                      "ours": f"{f:.1f} 1/s" if r else "no data", "agrees": 15 <= f <= 27 if r else None})
-        table.append({"claim": f"swimming speed at R_b = 5 ({mode})", "paper": "~11 um/s",
-                      "ours": f"{v:.1f} um/s" if r else "no data", "agrees": 8 <= v <= 14 if r else None})
+        table.append(CLAIMS["frequency"].row(f"{f:.1f} 1/s" if r else "no data", f, mode=mode))
+        table.append(CLAIMS["speed"].row(f"{v:.1f} um/s" if r else "no data", v, mode=mode))
     if rows:
-        eff = max(r["efficiency"] for r in rows)
-        table.append({"claim": "efficiency, largest over R_b and modes", "paper": "up to ~0.3 %",
-                      "ours": f"{100 * eff:.2f} %", "agrees": 0.15 <= 100 * eff <= 0.45})
+        eff = 100 * max(r["efficiency"] for r in rows)
+        table.append(CLAIMS["efficiency"].row(f"{eff:.2f} %", eff))
         dip = min(rows, key=lambda r: r["dipole_mean"])
-        table.append({"claim": "stroke-averaged dipole p_bar > 0 (pusher) for all R_b", "paper": "p_bar > 0",
-                      "ours": f"smallest p_bar {dip['dipole_mean']:+.3g} (R_b = {dip['rb']:g}, {dip['mode']})",
-                      "agrees": dip["dipole_mean"] > 0})
+        table.append(CLAIMS["pusher"].row(f"smallest p_bar {dip['dipole_mean']:+.3g} (R_b = {dip['rb']:g}, "
+                                          f"{dip['mode']})", dip["dipole_mean"]))
         for mode in ("S", "N"):
             by_rb = sorted((r["rb"], r["speed"]) for r in rows if r["mode"] == mode)
             if len(by_rb) >= 3:
                 peak = max(by_rb, key=lambda x: x[1])[0]
-                table.append({"claim": f"speed peaks at intermediate R_b ({mode})", "paper": "local maximum",
-                              "ours": f"peak at R_b = {peak:g}",
-                              "agrees": by_rb[0][0] < peak < by_rb[-1][0]})
+                place = (peak - by_rb[0][0]) / (by_rb[-1][0] - by_rb[0][0])
+                table.append(CLAIMS["speed_peak"].row(f"peak at R_b = {peak:g}", place, mode=mode))
     if circular:
         s_rows = {r["rb"]: r["speed"] for r in rows if r["mode"] == "S"}
-        wins = {rb: s_rows[rb] > v for rb, v in circular.items() if rb in s_rows}
-        table.append({"claim": "RL (S) faster than the circular stroke for all R_b", "paper": "yes",
-                      "ours": ", ".join(f"R_b={rb:g}: {s_rows[rb] / circular[rb]:.2f}x" for rb in sorted(wins)),
-                      "agrees": bool(wins) and all(wins.values())})
+        ratios = {rb: s_rows[rb] / v for rb, v in circular.items() if rb in s_rows}
+        table.append(CLAIMS["faster_than_circular"].row(
+            ", ".join(f"R_b={rb:g}: {ratios[rb]:.2f}x" for rb in sorted(ratios)), min(ratios.values(), default=0.0)))
     n_rows = [r for r in rows if r["mode"] == "N" and "asymmetry" in r]
     if n_rows:
         worst = max(n_rows, key=lambda r: r["asymmetry"])
-        table.append({"claim": "N swimmers beat quasi-symmetrically", "paper": "quasi-symmetric",
-                      "ours": f"largest asymmetry {worst['asymmetry']:.2f} (R_b = {worst['rb']:g}); "
-                              f"quasi-symmetric below {QUASI_SYMMETRIC}",
-                      "agrees": worst["asymmetry"] < QUASI_SYMMETRIC})
+        table.append(CLAIMS["quasi_symmetric"].row(f"largest asymmetry {worst['asymmetry']:.2f} (R_b = "
+                                                   f"{worst['rb']:g}); quasi-symmetric below {QUASI_SYMMETRIC}",
+                                                   worst["asymmetry"]))
     if convergence:
         with_s = {c["rb"] for c in convergence if c["mode"] == "S"}  # N is measured against the best S run
         near = {m: sum(c["within_5pc"] for c in convergence if c["mode"] == m and c["rb"] in with_s) for m in "SN"}
         runs = {m: sum(c["runs"] for c in convergence if c["mode"] == m and c["rb"] in with_s) for m in "SN"}
         if runs["S"] and runs["N"]:
-            table.append({"claim": "S converges more reliably than N", "paper": "yes",
-                          "ours": f"runs ending within 5 % of the best S run: S {near['S']} / {runs['S']}, "
-                                  f"N {near['N']} / {runs['N']}",
-                          "agrees": near["S"] / runs["S"] > near["N"] / runs["N"]})
+            table.append(CLAIMS["s_converges"].row(
+                f"runs ending within 5 % of the best S run: S {near['S']} / {runs['S']}, N {near['N']} / {runs['N']}",
+                near["S"] / runs["S"] - near["N"] / runs["N"]))
     return table
 
 
@@ -98,15 +146,21 @@ def write_table(table: Sequence[Mapping], folder: Path, name: str) -> None:
     write_atomic(folder / f"{name}.md", markdown(table))
 
 
-def finding(claim: str, paper: str, ours: str, agrees: bool | None, why: str = "") -> dict:
-    """One statement of the paper checked against ours, printed as a notebook's conclusion; `why` if it differs."""
-    verdict = "no data." if agrees is None else "agrees." if agrees else f"differs. {why}".strip()
-    print(f"{claim}: paper {paper}; ours {ours}: {verdict}")
-    return {"claim": claim, "paper": paper, "ours": ours, "agrees": agrees}
+def finding(claim: Claim, ours: str, x: float | bool | None, why: str = "", **names: object) -> dict:
+    """One statement of the paper checked against our number x, printed as a notebook's conclusion; `why` if it
+    differs."""
+    row = claim.row(ours, x, **names)
+    _say(row, why)
+    return row
 
 
 def findings(table: Sequence[Mapping], *words: str, why: str = "") -> None:
     """Print the claims of a `paper_comparison` table that mention any of `words`, with `why` where they differ."""
-    for c in table:
-        if any(word in c["claim"] for word in words):
-            finding(c["claim"], c["paper"], c["ours"], c["agrees"], why)
+    for row in table:
+        if any(word in row["claim"] for word in words):
+            _say(row, why)
+
+
+def _say(row: Mapping, why: str) -> None:
+    verdict = "no data." if row["agrees"] is None else "agrees." if row["agrees"] else f"differs. {why}".strip()
+    print(f"{row['claim']}: paper {row['paper']}; ours {row['ours']}: {verdict}")

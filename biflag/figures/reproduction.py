@@ -165,23 +165,20 @@ def convergence_table(data: Path) -> list[list[str]]:
 
 
 #: The paper's point values (Sec. 4.1), for the relative deviations below.
-PAPER_VALUES = {"frequency_hz": 21.0, "speed_um_s": 11.0, "efficiency_max_percent": 0.3}
-
-
 def deviations(rows: list[dict], claims: list[dict]) -> str:
     """How far our numbers are from the paper's point values, and our reading of why."""
     r5 = [r for r in rows if r["rb"] == 5.0]
     lines = []
     for r in r5:
-        f = r["frequency_hz"] / PAPER_VALUES["frequency_hz"] - 1
-        v = r["speed_um_s"] / PAPER_VALUES["speed_um_s"] - 1
+        f = r["frequency_hz"] / report.CLAIMS["frequency"].value - 1
+        v = r["speed_um_s"] / report.CLAIMS["speed"].value - 1
         lines.append(f"- R_b = 5, {r['mode']}: frequency {100 * f:+.0f} %, speed {100 * v:+.0f} % against the paper's"
-                     " ~21 1/s and ~11 um/s.")
+                     f" {report.CLAIMS['frequency'].paper} and {report.CLAIMS['speed'].paper}.")
     if not rows:
         return "no data\n"
-    e = 100 * max(r["efficiency"] for r in rows) / PAPER_VALUES["efficiency_max_percent"] - 1
+    e = 100 * max(r["efficiency"] for r in rows) / report.CLAIMS["efficiency"].value - 1
     slower = [100 * (1 - r["speed"] / r["fitness"]) for r in rows]
-    lines.append(f"- largest efficiency {100 * e:+.0f} % against the paper's 'up to ~0.3 %'.")
+    lines.append(f"- largest efficiency {100 * e:+.0f} % against the paper's '{report.CLAIMS['efficiency'].paper}'.")
     differ = answers.Claims.of(claims).differ
     lines += [
         "",

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
+from biflag.analysis import report
 from biflag.figures.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
 from biflag.model.params import ROOM_KT
 
@@ -147,8 +148,6 @@ def fig_noise_training(comparisons: Rows) -> Figure:
     return fig
 
 
-#: Efficiencies the paper sets its own beside: its largest (~0.3 %) and Tam & Hosoi's optimised breast strokes (0.8 %).
-PAPER_EFFICIENCY, TAM_HOSOI_EFFICIENCY = 0.003, 0.008
 
 
 def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
@@ -175,9 +174,10 @@ def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
                 label="analytic policy, CMA-ES for efficiency")
         ax.set_xlabel("$R_b / R_f$")
         ax.set_ylabel(label + (" (%)" if key == "efficiency" else ""))
-    for level, text in ((PAPER_EFFICIENCY, "paper, up to ~0.3 %"), (TAM_HOSOI_EFFICIENCY, "Tam & Hosoi, 0.8 %")):
-        axes[0].axhline(100 * level, color="tab:red", lw=0.8, ls="-." if level == TAM_HOSOI_EFFICIENCY else ":")
-        axes[0].annotate(text, (0.02, 100 * level), xycoords=("axes fraction", "data"), fontsize=7, color="tab:red",
+    paper, tam_hosoi = report.CLAIMS["efficiency"], report.TAM_HOSOI_EFFICIENCY
+    for level, text in ((paper.value, f"paper, {paper.paper}"), (tam_hosoi, f"Tam & Hosoi, {tam_hosoi:g} %")):
+        axes[0].axhline(level, color="tab:red", lw=0.8, ls="-." if level == tam_hosoi else ":")
+        axes[0].annotate(text, (0.02, level), xycoords=("axes fraction", "data"), fontsize=7, color="tab:red",
                          va="bottom")
     axes[0].legend(fontsize=7, loc="center right")
     fix_limits(fig)

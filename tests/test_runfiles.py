@@ -2,11 +2,14 @@
 
 import json
 import math
+import re
+import shutil
 
 import pytest
 
 from biflag.model.params import MAX_JITTER
-from biflag.training.runfiles import RunSpec, run_summary
+from biflag.cli import main
+from biflag.training.runfiles import MAX_GENERATIONS, RunSpec, is_finished, read_metadata, run_summary
 from biflag.training.trainer import train
 
 
@@ -15,15 +18,17 @@ from biflag.training.trainer import train
     [({"mode": "X"}, "unknown mode"), ({"population": 0}, "population"), ({"generations": -1}, "generations"),
      ({"rb": 0.5}, "must exceed"), ({"jitter": float("nan")}, "jitter"), ({"reward": "fastest"}, "unknown reward"),
      ({"reward_args": {"dipole_max": 1.0}}, "takes no parameters"),
-     ({"jitter": math.nextafter(MAX_JITTER, 1.0)}, "overlapping beads"), ({"jitter": -0.0 - 1e-300}, "jitter")],
+     ({"jitter": math.nextafter(MAX_JITTER, 1.0)}, "overlapping beads"), ({"jitter": -0.0 - 1e-300}, "jitter"),
+     ({"generations": 10**26}, "generations must be at most"), ({"generations": MAX_GENERATIONS + 1}, "at most")],
 )
 def test_bad_specs(kwargs, message):
     with pytest.raises(ValueError, match=message):
         RunSpec(**{**dict(rb=5.0, mode="S", seed=0), **kwargs})
 
 
-def test_the_largest_jitter_is_accepted():
+def test_the_largest_jitter_and_generations_are_accepted():
     assert RunSpec(rb=5.0, mode="S", seed=0, jitter=MAX_JITTER).jitter == MAX_JITTER
+    assert RunSpec(rb=5.0, mode="S", seed=0, generations=MAX_GENERATIONS).generations == MAX_GENERATIONS
 
 
 def test_name_shows_the_reward_only_when_it_is_not_the_papers():
@@ -71,3 +76,58 @@ def test_k_realizations_need_noise_are_bounded_and_name_the_folder():
             RunSpec(rb=5.0, mode="S", seed=1, kT=0.01, realizations=bad)
     with pytest.raises(ValueError, match="kT > 0"):
         RunSpec(rb=5.0, mode="S", seed=1, realizations=2)
+
+
+SMALL = RunSpec(rb=5.0, mode="S", seed=0, generations=2, population=20, steps=300)
+BARE = {"finished": True}  # the whole of a metadata.json that only claims the run finished
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished small run's folder (copied by each test that changes it)."""
+    return train(SMALL, tmp_path_factory.mktemp("runs"), progress=False)
+
+
+@pytest.mark.parametrize("change, problem", [
+    (BARE, "no spec, generations_done, wall_time_s, versions"),
+    ({"spec": {**SMALL.to_dict(), "seed": 1}}, "its spec is not the run's spec.json"),
+    ({"spec": {"rb": 5.0}}, "spec: not a run spec"),
+    ({"finished": "true"}, "finished must be true or false"), ({"generations_done": True}, "generations_done"),
+    ({"generations_done": 3}, "from 0 to 2"), ({"generations_done": 1}, "finished after 1 of 2 generations"),
+    ({"wall_time_s": "1 s"}, "wall_time_s"), ({"wall_time_s": -1.0}, "wall_time_s"),
+    ({"versions": ["numpy"]}, "versions"), ({"versions": {"numpy": 2}}, "versions"),
+    ({"ended_early": 3}, "ended_early"), ({"ended_early": "no offspring", "finished": False}, "ended_early"),
+])
+def test_a_metadata_file_of_the_wrong_shape_is_refused_in_one_line_naming_it(finished, tmp_path, change, problem):
+    """`{"finished": true}` in an unfinished run was taken at its word: `--resume` exited 0 doing nothing."""
+    folder = shutil.copytree(finished, tmp_path / SMALL.name)
+    meta = json.loads((folder / "metadata.json").read_text())
+    (folder / "metadata.json").write_text(json.dumps(change if change is BARE else {**meta, **change}))
+    message = re.escape(f"{folder / 'metadata.json'}: not a run's metadata (") + f".*{problem}"
+    for read in (read_metadata, is_finished, run_summary):
+        with pytest.raises(ValueError, match=message):
+            read(folder)
+    with pytest.raises(ValueError, match=message):
+        train(SMALL, tmp_path, resume=True, progress=False)
+
+
+def test_resuming_a_run_whose_metadata_only_claims_it_finished_exits_2_naming_the_file(finished, tmp_path, capsys):
+    folder = shutil.copytree(finished, tmp_path / SMALL.name)
+    (folder / "metadata.json").write_text(json.dumps(BARE))
+    argv = ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "2", "--population", "20",
+            "--steps", "300", "--out", str(tmp_path), "--resume"]
+    try:
+        status = main(argv)
+    except SystemExit as exc:
+        status = exc.code
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and f"{folder / 'metadata.json'}: not a run's metadata" in err
+
+
+def test_metadata_as_training_writes_it_is_read(finished, tmp_path):
+    folder = shutil.copytree(finished, tmp_path / SMALL.name)
+    assert is_finished(folder) and read_metadata(folder)["generations_done"] == 2
+    meta = json.loads((folder / "metadata.json").read_text())
+    for change in ({"finished": False, "generations_done": 1}, {"generations_done": 1, "ended_early": "no room"}):
+        (folder / "metadata.json").write_text(json.dumps({**meta, **change}))
+        assert is_finished(folder) == change.get("finished", True)

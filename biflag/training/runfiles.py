@@ -12,6 +12,7 @@ has one `run_summary` row (`INDEX_COLUMNS`) per run. What a generation starts fr
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from typing import Any
 from biflag.model.params import DEFAULT_JITTER, MAX_JITTER, TRAINING_STEPS, Params
 from biflag.model.policies import check_mode, load_config
 from biflag.model.rewards import reward_arguments, reward_defaults
-from biflag.storage import read_csv, read_json
+from biflag.storage import read_csv_columns, read_json
 
 HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
 INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "reward_args", "kT", "generations", "best_fitness", "final_best",
@@ -31,6 +32,7 @@ UNVERSIONED = "0.1.0"
 #: Upper bounds of a run's size, beyond which it would hang or overflow rather than finish: refused up front.
 MAX_STEPS = 10**7
 MAX_POPULATION = 10**5
+MAX_GENERATIONS = 10**6
 #: Most thermal realizations per generation (docs/thermal-noise.md: 8 already costs 8 times the evaluation).
 MAX_REALIZATIONS = 8
 
@@ -82,6 +84,8 @@ class RunSpec:
                              "realization is the same")
         if self.steps > MAX_STEPS:
             raise ValueError(f"steps must be at most {MAX_STEPS}, got {self.steps}")
+        if self.generations > MAX_GENERATIONS:
+            raise ValueError(f"generations must be at most {MAX_GENERATIONS}, got {self.generations}")
         if not 0 <= self.jitter <= MAX_JITTER:  # NaN fails too
             raise ValueError(f"jitter must be between 0 and {MAX_JITTER} R_f (params.MAX_JITTER: a larger one"
                              f" starts some generation with overlapping beads), got {self.jitter}")
@@ -137,31 +141,70 @@ def min_population(mode: str) -> int:
     return 10 * max(reproduction.min_species_size, reproduction.elitism)
 
 
+def read_spec(folder: Path) -> RunSpec:
+    """A run's spec.json; ValueError naming the file unless it is a run spec."""
+    path = Path(folder) / "spec.json"
+    data = read_json(path)
+    try:
+        return RunSpec.from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
 def read_metadata(folder: Path) -> dict[str, Any]:
-    """A run's metadata.json; ValueError naming the file unless it is a JSON object."""
-    meta = read_json(folder / "metadata.json")
-    if not isinstance(meta, dict):
-        raise ValueError(f"{folder / 'metadata.json'}: not a run's metadata (a JSON object)")
+    """A run's metadata.json, once it has the shape training writes (ValueError naming the file otherwise): the
+    run's spec (its spec.json's), whether it finished, the generations done (all, in a finished run, unless
+    `ended_early` says why not), the wall time and the versions; other fields are not read."""
+    path = Path(folder) / "metadata.json"
+    meta = read_json(path)
+    problem = _metadata_problem(meta, read_spec(folder)) if isinstance(meta, dict) else "not a JSON object"
+    if problem:
+        raise ValueError(f"{path}: not a run's metadata ({problem})")
     return meta
 
 
+def _metadata_problem(meta: dict[str, Any], spec: RunSpec) -> str | None:
+    """What makes meta not the metadata.json training writes for spec's run (None if nothing)."""
+    missing = [key for key in ("spec", "finished", "generations_done", "wall_time_s", "versions") if key not in meta]
+    if missing:
+        return f"no {', '.join(missing)}"
+    try:
+        if RunSpec.from_dict(meta["spec"]) != spec:
+            return "its spec is not the run's spec.json"
+    except ValueError as exc:
+        return f"spec: {exc}"
+    done, finished, wall, versions = (meta[k] for k in ("generations_done", "finished", "wall_time_s", "versions"))
+    if type(finished) is not bool or type(done) is not int or not 0 <= done <= spec.generations:
+        return f"finished must be true or false and generations_done an integer from 0 to {spec.generations}"
+    if type(wall) not in (int, float) or not 0 <= wall < math.inf:
+        return f"wall_time_s must be a number of seconds, got {wall!r}"
+    if not isinstance(versions, dict) or not all(isinstance(v, str) for v in versions.values()):
+        return "versions must map each package to its version"
+    if "ended_early" in meta and not (finished and isinstance(meta["ended_early"], str)):
+        return "ended_early must say why a finished run stopped"
+    if finished and done < spec.generations and "ended_early" not in meta:
+        return f"finished after {done} of {spec.generations} generations, and no ended_early says why"
+    return None
+
+
 def is_finished(folder: Path) -> bool:
-    """Whether the run's files were written for its last generation (or the one it ended early at)."""
-    return (folder / "metadata.json").exists() and read_metadata(folder).get("finished") is True
+    """Whether the run's files were written for its last generation (or the one it ended early at); ValueError
+    naming metadata.json if it is not a run's metadata (`read_metadata`)."""
+    return (Path(folder) / "metadata.json").exists() and read_metadata(folder)["finished"]
 
 
 def run_summary(folder: Path) -> dict[str, Any]:
     """One row of the index (`INDEX_COLUMNS`) from a run folder's files (ValueError naming a malformed one)."""
     meta = read_metadata(folder)
-    history = read_csv(folder / "history.csv")
+    spec = RunSpec.from_dict(meta["spec"])  # spec.json's (`read_metadata`)
     try:
-        spec = RunSpec.from_dict(meta["spec"])
+        best = read_csv_columns(folder / "history.csv")["best"]
         return {
             "rb": spec.rb, "mode": spec.mode, "seed": spec.seed, "reward": spec.reward,
             "reward_args": " ".join(f"{k}={v:g}" for k, v in sorted(spec.reward_args.items())), "kT": spec.kT,
             "generations": meta["generations_done"],
-            "best_fitness": max(float(r["best"]) for r in history), "final_best": float(history[-1]["best"]),
+            "best_fitness": max(float(x) for x in best), "final_best": float(best[-1]),
             "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
         }
-    except (KeyError, TypeError, AttributeError, IndexError, ValueError) as exc:
-        raise ValueError(f"{folder}: metadata.json or history.csv is malformed ({exc!r})") from exc
+    except (KeyError, IndexError, ValueError) as exc:  # no best column, no row, not a number
+        raise ValueError(f"{folder / 'history.csv'}: not a run's history ({exc!r})") from exc

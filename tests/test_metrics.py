@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -24,15 +26,20 @@ X0, DX, PHI, H = 9.0, 2.0, 0.7, 2.0  # flagella at x1 + (X0 + DX cos(wt + PHI), 
 V, A, PSI = 0.05, 1.5, 0.3  # x1 = V t + A sin(wt + PSI): one step back, two forward
 
 
-def synthetic(coef: np.ndarray, x1_drift: float = V, amplitude: float = A) -> Trajectory:
+def flagella_x(dx: float | np.ndarray = DX) -> np.ndarray:
+    """The flagella's x offset from the body, X0 + dx cos(wt + PHI), dx a number or one per time."""
+    return X0 + dx * np.cos(OMEGA * T + PHI)
+
+
+def synthetic(coef: np.ndarray, x1_drift: float = V, amplitude: float = A, X: np.ndarray | None = None) -> Trajectory:
     """A stroke with closed-form metrics (not a solution of the model: the metrics only read arrays).
 
-    Body at (x1(t), 0), flagella at x1 + (X(t), +-H), so l12 = l13 = sqrt(X^2 + H^2) has the
-    period PERIOD. Bead velocities (a cos wt, b sin wt) and forces (c cos wt + f, e sin wt)
-    per bead, coefficients coef[i] = (a, b, c, e, f).
+    Body at (x1(t), 0), flagella at x1 + (X(t), +-H) (X: `flagella_x()` unless given), so
+    l12 = l13 = sqrt(X^2 + H^2) has the period PERIOD. Bead velocities (a cos wt, b sin wt) and
+    forces (c cos wt + f, e sin wt) per bead, coefficients coef[i] = (a, b, c, e, f).
     """
     x1 = x1_drift * T + amplitude * np.sin(OMEGA * T + PSI)
-    X = X0 + DX * np.cos(OMEGA * T + PHI)
+    X = flagella_x() if X is None else X
     pos = np.zeros((STEPS + 1, 3, 2))
     pos[:, :, 0] = x1[:, None]
     pos[:, 1:, 0] += X[:, None]
@@ -128,12 +135,93 @@ def test_no_backward_motion_without_recovery(coef: np.ndarray) -> None:
 
 def test_rejects_non_periodic_and_short_strokes(traj: Trajectory) -> None:
     still = dataclasses.replace(traj, positions=np.broadcast_to(traj.positions[:1], traj.positions.shape))
-    with pytest.raises(ValueError, match="not periodic or the trajectory is too short"):
+    with pytest.raises(metrics.NoStroke, match=rf"the swimmer stops \(arm amplitude 0 R_f after step {TRANSIENT}\)"):
         metrics.stroke_period(still, TRANSIENT)
     with pytest.raises(ValueError, match="found 1 whole stroke periods"):
         metrics.speed(traj, STEPS - round(1.9 * PERIOD / PARAMS.dt))
     with pytest.raises(ValueError, match="transient"):
         metrics.power(traj, STEPS)
+
+
+FLOOR = metrics.MIN_SWING * PARAMS.R_f
+#: The dx of a given swing of l12 = sqrt((X0 + dx cos)^2 + H^2): about 2 dx X0 / sqrt(X0^2 + H^2) for a small dx.
+DX_PER_SWING = math.hypot(X0, H) / (2 * X0)
+
+
+def swing(traj: Trajectory, start: int = TRANSIENT, stop: int | None = None) -> float:
+    """Peak-to-peak swing of (l12 + l13)/2 over steps start..stop."""
+    return float(np.ptp(traj.arm_lengths[start:stop, :2].mean(axis=1)))
+
+
+def steps_of(time: float) -> int:
+    return math.ceil(time / PARAMS.dt)
+
+
+def stopped(metric: Callable[[Trajectory, int], object], traj: Trajectory) -> tuple[float, int]:
+    """The arm amplitude and the step of the refusal 'the swimmer stops (arm amplitude X R_f after step N)'."""
+    with pytest.raises(metrics.NoStroke) as refusal:
+        metric(traj, TRANSIENT)
+    found = re.fullmatch(
+        r"the swimmer stops \(arm amplitude (\S+) R_f after step (\d+)\): no stroke", str(refusal.value))
+    assert found, refusal.value
+    return float(found[1]), int(found[2])
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_a_sustained_oscillation_is_a_stroke_only_above_the_floor(coef: np.ndarray, factor: float) -> None:
+    traj = synthetic(coef, X=flagella_x(factor * FLOOR * DX_PER_SWING))
+    assert swing(traj) == pytest.approx(factor * FLOOR, rel=0.01)
+    if factor > 1:
+        assert metrics.stroke_period(traj, TRANSIENT) == pytest.approx(PERIOD, rel=1e-6)
+        assert math.isfinite(metrics.stroke_metrics(traj, TRANSIENT)["efficiency"])
+    else:
+        assert stopped(metrics.stroke_metrics, traj) == (float(f"{swing(traj):.2g}"), TRANSIENT)
+
+
+@pytest.mark.parametrize("factor", [0.1, 10.0])
+def test_a_decaying_oscillation_is_a_stroke_while_it_swings_above_the_floor(coef: np.ndarray, factor: float) -> None:
+    """A swimmer spiralling into rest: its swing decays from ~4 R_f to factor x the floor at the end."""
+    decay = T[-1] / math.log(DX / (factor * FLOOR * DX_PER_SWING))
+    traj = synthetic(coef, X=flagella_x(DX * np.exp(-T / decay)))
+    assert factor * FLOOR < swing(traj, -steps_of(PERIOD)) < factor * FLOOR * math.exp(PERIOD / decay)
+    if factor > 1:  # a stroke, if not a steady one: as it decays, its crossings of the window's mean drift
+        m = metrics.stroke_metrics(traj, TRANSIENT)
+        assert m["period"] == pytest.approx(PERIOD, rel=0.05) and m["periods"] >= 5
+        return
+    amplitude, step = stopped(metrics.stroke_metrics, traj)
+    below = STEPS - steps_of(decay * math.log(1 / factor))  # where the swing falls below the floor
+    assert below - steps_of(PERIOD) <= step <= below + steps_of(PERIOD)
+    assert swing(traj, step) < FLOOR < swing(traj, step - 1)
+    assert factor * FLOOR < amplitude < factor * FLOOR * math.exp(1.1 * PERIOD / decay)  # over the last period
+
+
+def test_an_oscillation_that_stops_dead_is_no_stroke(coef: np.ndarray) -> None:
+    """Swinging by ~3 R_f after the transient, down to rest at step 2500 and still from there on: no crossings after."""
+    stop = 2500
+    traj = synthetic(coef, X=flagella_x(DX * np.clip(1 - T / T[stop], 0, None)))
+    assert swing(traj, stop) < 1e-14 and swing(traj, TRANSIENT, stop) > 1  # still, to rounding
+    assert stop - steps_of(PERIOD) <= stopped(metrics.speed, traj)[1] <= stop
+
+
+def test_a_stroke_with_periods_that_barely_swing_is_no_regular_stroke(coef: np.ndarray) -> None:
+    """A slow, small stroke with a step-to-step ripple: around each crossing the ripple crosses back and forth,
+    so the window holds periods of a step or two that swing by less than the floor."""
+    ripple = 0.4 * FLOOR * (-1.0) ** np.arange(STEPS + 1)
+    traj = synthetic(coef, X=flagella_x(0.02) + ripple)
+    assert swing(traj) > 30 * FLOOR
+    with pytest.raises(metrics.NoStroke, match=r"the arms swing by .* R_f in the period after step \d+, less than "
+                                               r"a stroke's 0.001 R_f: no regular stroke"):
+        metrics.dipole_mean(traj, TRANSIENT)
+
+
+def test_the_swimmer_at_rest_of_issue_34_has_no_stroke() -> None:
+    """`biflag simulate --rb 7 --la=-4.05 --lb 8.97 --ca=-0.79` swims to rest by step 3000: every metric refuses."""
+    traj = simulate(sign_policy(-4.05, 8.97, -0.79), Params(R_b=7), 13000)
+    assert swing(traj, params.TRANSIENT) < 1e-10 and swing(traj, 0, 500) > 1
+    for metric in (metrics.stroke_metrics, metrics.stroke_period, metrics.speed, metrics.power, metrics.efficiency,
+                   metrics.dipole_mean, metrics.stroke_distances):
+        with pytest.raises(metrics.NoStroke, match=r"the swimmer stops \(arm amplitude .* after step 3000\)"):
+            metric(traj)
 
 
 @pytest.fixture(scope="module")

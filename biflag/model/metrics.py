@@ -3,9 +3,11 @@
 Every stroke average is taken over the same window: the whole periods between the
 first and the last upward crossing of the mean body-flagellum arm length
 (l12 + l13)/2 through its mean value, after an initial transient is discarded.
-Position signals (x1) are interpolated linearly between time steps; per-step signals
-(velocities, forces and what is built from them) are constant over each Euler step,
-so their window average is the exact integral of that step function.
+A window is a stroke only if that arm length swings by at least `MIN_SWING` in every
+period and goes on swinging to the trajectory's end; otherwise every stroke average raises
+`NoStroke`. Position signals (x1) are interpolated linearly between time steps;
+per-step signals (velocities, forces and what is built from them) are constant over
+each Euler step, so their window average is the exact integral of that step function.
 """
 
 from __future__ import annotations
@@ -18,12 +20,51 @@ from biflag.model import rewards
 from biflag.model.params import TRAINING_STEPS, TRANSIENT
 from biflag.model.trajectory import Trajectory
 
+#: The least peak-to-peak swing of (l12 + l13)/2 in every period of a stroke, in units of R_f. A swimmer at rest
+#: flickers by a few rounding units (at most 1e-14 R_f in every stopped swimmer met): its crossings of the mean are
+#: rounding, and so are its speed and power, so its "efficiency" is any number. The smallest swing of a stroke met
+#: is 0.04 R_f (a sign policy chattering on its switching line, a period of a few steps), of a learned one 0.47 R_f
+#: (every shipped genome at every R_b 3..8). The floor lies far below both, where the metrics still mean something:
+#: a swing a moves the body by about a^2/l per period (l ~ 10 R_f), at a = 1e-3 R_f seven decades above the
+#: rounding of the positions (~1e-15 l). Swimmers spiralling into rest (genomes at other R_b) cross it on the way.
+MIN_SWING = 1e-3
+
+
+class NoStroke(ValueError):
+    """A trajectory without a stroke to measure: too few periods, or arms that stop or barely swing."""
+
+
+def _no_stroke(signal: np.ndarray, i: np.ndarray, transient: int, floor: float) -> str | None:
+    """Why the window whose periods start after the samples i of the post-transient signal is no stroke (or None).
+
+    A stroke swings by at least `floor` in every whole period (samples i[k] + 1 .. i[k + 1]), and it does not stop:
+    the stretch at the end over which the signal swings by less than `floor` (a few samples at an extremum of a
+    stroke) is shorter than the window's longest period. A swimmer that stops is reported with the step from which
+    it swings by less than `floor`, and its swing over the last period's length.
+    """
+    rest = np.maximum.accumulate(signal[::-1])[::-1] - np.minimum.accumulate(signal[::-1])[::-1]
+    still = int(np.argmax(rest < floor))  # rest is 0 at the last sample: the stretch at the end that barely moves
+    longest = int(np.diff(i).max()) if len(i) >= 3 else len(signal) - 1
+    if len(signal) - still > longest:
+        amplitude, step = rest[-longest - 1], transient + still
+        return f"the swimmer stops (arm amplitude {amplitude:.2g} R_f after step {step}): no stroke"
+    if len(i) < 3:
+        return (f"found {max(len(i) - 1, 0)} whole stroke periods after a transient of {transient} steps, "
+                "need at least 2: the stroke is not periodic or the trajectory is too short")
+    swings = (np.maximum.reduceat(signal, i + 1) - np.minimum.reduceat(signal, i + 1))[:-1]
+    if swings.min() < floor:
+        k = int(swings.argmin())
+        return (f"the arms swing by {swings[k]:.2g} R_f in the period after step {transient + i[k] + 1}, less than "
+                f"a stroke's {floor:g} R_f: no regular stroke")
+    return None
+
 
 def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     """Times where (l12 + l13)/2 crosses its post-transient mean upwards: the window's period ends.
 
-    Crossing times are interpolated linearly between time steps. Raises ValueError
-    unless at least two whole periods (three crossings) follow the transient.
+    Crossing times are interpolated linearly between time steps. Raises NoStroke unless at
+    least two whole periods (three crossings) follow the transient, each swinging by at least
+    MIN_SWING R_f, and the arms go on swinging to the end (`_no_stroke`).
     """
     if not 0 <= transient < traj.steps:
         raise ValueError(f"transient must be in [0, {traj.steps}) steps, got {transient}")
@@ -32,11 +73,9 @@ def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     t = traj.time[transient:]
     level = signal.mean()
     i = np.flatnonzero((signal[:-1] < level) & (signal[1:] >= level))
-    if len(i) < 3:
-        raise ValueError(
-            f"found {max(len(i) - 1, 0)} whole stroke periods after a transient of {transient} steps, "
-            "need at least 2: the stroke is not periodic or the trajectory is too short"
-        )
+    why = _no_stroke(signal, i, transient, MIN_SWING * traj.params.R_f)
+    if why:
+        raise NoStroke(why)
     return t[i] + (t[i + 1] - t[i]) * (level - signal[i]) / (signal[i + 1] - signal[i])
 
 

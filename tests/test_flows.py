@@ -190,3 +190,13 @@ def test_dipole_cycle(stroke):
     steps = flows.snapshot_steps(stroke, TRANSIENT)
     np.testing.assert_array_equal(cycle.mark_p, metrics.force_dipole(stroke)[steps])
     np.testing.assert_allclose(cycle.mark_time, np.arange(1, 7) * period / 6, atol=stroke.params.dt / 2 + 1e-9)
+
+
+def test_a_swimmer_at_rest_has_no_flow_cycle():
+    """Issue 34's swimmer at rest (R_b = 7): no period to take snapshots in or to average over."""
+    still = simulate(sign_policy(-4.05, 8.97, -0.79), Params(R_b=7), 13000)
+    points = flows.body_grid(30.0, 4)
+    for analysis in (flows.snapshot_steps, flows.dipole_cycle, lambda traj: flows.averaged_flow(traj, points),
+                     lambda traj: flows.flow_snapshots(traj, points)):
+        with pytest.raises(metrics.NoStroke, match="the swimmer stops"):
+            analysis(still)

@@ -11,8 +11,9 @@ from neat.activations import tanh_activation
 from neat.aggregations import sum_aggregation
 
 from biflag.analysis.gaits import Gait, gait, physical
+from biflag.data import results
 from biflag.model.kernel import simulate
-from biflag.model.metrics import stroke_crossings
+from biflag.model.metrics import NoStroke, stroke_crossings
 from biflag.model.params import Params
 from biflag.model.policies import Policy, compile_network, sign_policy
 
@@ -112,8 +113,20 @@ def test_body_frame_does_not_depend_on_the_lab_frame():
 
 
 def test_a_policy_without_a_stroke_is_refused():
-    with pytest.raises(ValueError, match="periods"):
+    with pytest.raises(NoStroke, match=r"the swimmer stops \(arm amplitude .* R_f after step 3000\): no stroke"):
         gait(sign_policy(-6.0, 7.5, 1.6), PARAMS)
+
+
+_RB5_S = results.DATA / "runs" / "rb5_S_seed0"
+
+
+@pytest.mark.skipif(not _RB5_S.exists(), reason="data/ holds no trained runs")
+def test_a_shipped_genome_that_stops_at_another_body_size_has_no_gait():
+    """Issue 34: rb5_S_seed0 at R_b = 6 comes to rest (its arms flicker by rounding), once a 5.10 % efficient gait."""
+    traj = simulate(results.Run(_RB5_S).policy(), Params(R_b=6), 13000)
+    assert np.ptp(traj.arm_lengths[3000:], axis=0).max() < 1e-10
+    with pytest.raises(NoStroke, match="the swimmer stops"):
+        Gait.from_trajectory(traj)
 
 
 def test_physical_units_are_the_papers():

@@ -18,7 +18,7 @@ from biflag.analysis.policy_maps import (
 )
 from biflag.model.hydro import check_no_overlap
 from biflag.model.kernel import simulate
-from biflag.model.metrics import fitness, speed
+from biflag.model.metrics import NoStroke, fitness, speed
 from biflag.model.params import ANALYSIS_STEPS, Params
 from biflag.model.policies import compile_genome, compile_network, forces_at, sign_policy
 
@@ -154,3 +154,12 @@ def test_the_f12_boundary_at_l_b_is_that_of_the_policy():
     below, above = (forces_at(analytic.policy, 1.0, np.array([[8.2, 8.2, analytic.l23_at_l_b + d]]))[0, 0]
                     for d in (-step, step))
     assert below == 1.0 and above == -1.0
+
+
+def test_a_policy_at_rest_has_no_speed_and_nothing_to_fit():
+    """Issue 34's sign policy comes to rest at R_b = 7: its stroke speed is NaN, never a number, and no fit."""
+    params, still = Params(R_b=7), (-4.05, 8.97, -0.79)
+    with pytest.raises(NoStroke, match="the swimmer stops"):
+        fit_analytic(sign_policy(*still), params)
+    optimum = optimise_analytic(params, start=still, evaluations=16, popsize=8)
+    assert np.isnan(optimum.start_speed)

@@ -63,7 +63,7 @@ def body_grid(half_width: float, n: int = 200) -> np.ndarray:
 
 
 def _cycle(traj: Trajectory, transient: int) -> tuple[float, float]:
-    """Start t0 and period T of the first whole stroke period after the transient."""
+    """Start t0 and period T of the first whole stroke period after the transient (`metrics.NoStroke` if none)."""
     c = stroke_crossings(traj, transient)
     return float(c[0]), float(c[1] - c[0])
 

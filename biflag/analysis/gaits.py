@@ -64,7 +64,7 @@ class Gait:
 
     @classmethod
     def from_trajectory(cls, traj: Trajectory, transient: int = TRANSIENT) -> Gait:
-        """Cut a trajectory to its whole periods after `transient` steps."""
+        """Cut a trajectory to its whole periods after `transient` steps; `metrics.NoStroke` if it has no stroke."""
         crossings = stroke_crossings(traj, transient)
         t = traj.time
         time = np.union1d(crossings, t[(t > crossings[0]) & (t < crossings[-1])])
@@ -125,7 +125,7 @@ def gait(
     policy: Policy, params: Params, steps: int = ANALYSIS_STEPS, transient: int = TRANSIENT,
     pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
 ) -> Gait:
-    """Simulate a policy (arguments as `model.simulate`) and cut its stroke to whole periods."""
+    """Simulate a policy (arguments as `model.simulate`) and cut its stroke to whole periods (or `metrics.NoStroke`)."""
     return Gait.from_trajectory(simulate(policy, params, steps, pos0, jitter, seed), transient)
 
 

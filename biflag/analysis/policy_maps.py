@@ -19,7 +19,7 @@ import numpy as np
 
 from biflag.model import rewards
 from biflag.model.kernel import population_integrals, simulate
-from biflag.model.metrics import speed, stroke_crossings
+from biflag.model.metrics import NoStroke, speed, stroke_crossings
 from biflag.model.params import ANALYSIS_STEPS, TRAINING_STEPS, TRANSIENT, Params
 from biflag.model.policies import Policy, forces_at, sign_policy
 
@@ -76,10 +76,11 @@ def best_thresholds(x: np.ndarray, above: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _stroke_speed(policy: Policy, params: Params, steps: int, pos0: np.ndarray, transient: int) -> float:
-    """Stroke-averaged speed of a policy from pos0, NaN if it does not settle into a periodic stroke."""
+    """Stroke-averaged speed of a policy from pos0; NaN, never a number, where it has no stroke (`metrics.NoStroke`:
+    it stops, or swings without a regular period)."""
     try:
         return speed(simulate(policy, params, steps, pos0), transient)
-    except ValueError:
+    except NoStroke:
         return float("nan")
 
 
@@ -129,7 +130,7 @@ def fit_analytic(
     slope c_a of the grid the exact best l_a is a threshold of l23 - c_a l12, and the
     best slope wins. The fitted policy then swims from the same initial shape. The fit
     drives f13 as f12; agreement_f13 says how well that describes an N policy's second
-    flagellum (for S it is agreement_f12).
+    flagellum (for S it is agreement_f12). A policy without a stroke has nothing to fit: `metrics.NoStroke`.
     """
     traj = simulate(policy, params, steps, pos0, jitter, seed)
     crossings = stroke_crossings(traj, transient)
@@ -158,8 +159,8 @@ class OptimisedAnalytic(AnalyticPolicy):
 
     fitness: float
     start_fitness: float
-    speed: float  # stroke-averaged speed of the optimum (ANALYSIS_STEPS from the same initial shape)
-    start_speed: float
+    speed: float  # stroke-averaged speed of the optimum (ANALYSIS_STEPS from the same initial shape; NaN: no stroke)
+    start_speed: float  # the same of the start
     evaluations: int
 
 

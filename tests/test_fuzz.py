@@ -1,8 +1,10 @@
 """Hostile input, generated: every numeric flag of every command, and JSON run files and genomes of any shape.
 
 Each is refused in one line (exit 2), or it runs and what it prints is physically meaningful: finite numbers,
-whole stroke periods that fit in the steps simulated, a speed no swimmer exceeds. Deterministic (derandomized,
-no example database) and modest in size, so that CI runs the same examples every time in well under a minute.
+whole stroke periods that fit in the steps simulated, a speed no swimmer exceeds, and a stroke only where the
+arms swing (sign policies at any body size, shipped genomes at body sizes they were not trained for: most of
+them stop). Deterministic (derandomized, no example database) and modest in size, so that CI runs the same
+examples every time in about a minute.
 """
 
 from __future__ import annotations
@@ -13,14 +15,19 @@ import tempfile
 from contextlib import nullcontext
 from pathlib import Path
 
+import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from biflag.cli import main
 from biflag.data import results
-from biflag.model.params import TRANSIENT, Params
-from biflag.storage import genome_from_dict, read_csv
+from biflag.model import metrics
+from biflag.model.kernel import simulate
+from biflag.model.params import ANALYSIS_STEPS, TRANSIENT, Params
+from biflag.model.policies import compile_genome, load_config, sign_policy
+from biflag.model.trajectory import Trajectory
+from biflag.storage import genome_from_dict, load_genome, read_csv, read_json
 from biflag.training.runfiles import RunSpec
 
 json_values = st.recursive(
@@ -137,6 +144,63 @@ def test_any_number_given_to_simulate_is_simulated_meaningfully_or_refused(capsy
     status, out = run(["simulate", "--steps", "8000", "--json", f"{flag}={value!r}"], capsys)
     if status == 0:
         assert_meaningful_stroke(json.loads(out))
+
+
+def assert_a_stroke_or_a_refusal(argv: list[str], traj: Trajectory, capsys) -> None:
+    """`simulate --json argv`, which swims `traj`: refused in one line where the metrics find no stroke
+    (`metrics.NoStroke`), else a meaningful stroke whose arms swing: (l12 + l13)/2 moves by at least the floor
+    in every stretch of three periods, back from the end to the transient."""
+    status, out = run(["simulate", "--json", *argv], capsys)
+    try:
+        expected = metrics.stroke_metrics(traj)
+    except metrics.NoStroke:
+        assert status == 2, argv
+        return
+    assert status == 0, argv
+    m = json.loads(out)
+    assert m == {**expected, "kT": 0.0, "seed": 0}, argv  # the command swam this trajectory
+    assert_meaningful_stroke(m)
+    arm = traj.arm_lengths[TRANSIENT:, :2].mean(axis=1)
+    n = math.ceil(3 * m["period"] / traj.params.dt)
+    swings = [np.ptp(arm[k : k + n + 1]) for k in range(len(arm) - 1 - n, -1, -n)]
+    assert min(swings) >= metrics.MIN_SWING * traj.params.R_f, (argv, min(swings))
+
+
+#: Body sizes: the trained ones, and any from just above the 8/3 R_f where the arms' range closes.
+body_sizes = st.one_of(st.sampled_from([3.0, 4.0, 5.0, 6.0, 7.0, 8.0]), st.floats(2.67, 12.0))
+
+
+@st.composite
+def sign_policies(draw: st.DrawFn) -> tuple[float, float, float, float]:
+    """(R_b, l_a, l_b, c_a), l_b around the body-flagellum arm's range (where f23 switches): a few swim, most stop."""
+    rb = draw(body_sizes)
+    params = Params(R_b=rb)
+    l_b = params.l_bf_min + draw(st.floats(-0.5, 1.5)) * (params.l_bf_max - params.l_bf_min)
+    return rb, draw(st.floats(-10, 5)), l_b, draw(st.floats(-1, 3))
+
+
+@fuzz(100)  # cheap, and enough to meet a stopped swimmer the old stroke detection took for a stroke
+@example(policy=(7.0, -4.05, 8.97, -0.79))  # issue 34: at rest by step 3000, once reported as 4.99 % efficient
+@given(policy=sign_policies())
+def test_a_sign_policy_at_any_body_size_is_a_stroke_whose_arms_swing_or_refused(capsys, policy):
+    rb, l_a, l_b, c_a = policy
+    traj = simulate(sign_policy(l_a, l_b, c_a), Params(R_b=rb), ANALYSIS_STEPS)
+    assert_a_stroke_or_a_refusal([f"--rb={rb!r}", f"--la={l_a!r}", f"--lb={l_b!r}", f"--ca={c_a!r}"], traj, capsys)
+
+
+_GENOMES = sorted(path.parent.name for path in (results.DATA / "runs").glob("*/best_genome.json"))
+
+
+@pytest.mark.skipif(not _GENOMES, reason="data/ holds no trained runs")
+@fuzz(30)
+@example(name="rb5_S_seed0", rb=6.0)  # issue 34: at rest, once reported as 5.10 % efficient
+@given(name=st.sampled_from(_GENOMES or ["none"]), rb=body_sizes)
+def test_a_shipped_genome_at_any_body_size_is_a_stroke_whose_arms_swing_or_refused(capsys, name, rb):
+    path = results.DATA / "runs" / name / "best_genome.json"
+    mode = read_json(path)["mode"]
+    traj = simulate(compile_genome(load_genome(path), load_config(mode), mode), Params(R_b=rb), ANALYSIS_STEPS)
+    assert_a_stroke_or_a_refusal(["--policy", "genome", "--genome", str(path), "--any-rb", f"--rb={rb!r}"], traj,
+                                 capsys)
 
 
 _CIRCULAR = {"--rb": "5", "--radius": "2.5", "--period": "55"}

@@ -54,11 +54,6 @@ def test_every_named_row_is_its_own_and_in_the_state():
     assert all(0 <= row < lanes.NODES for name, row in named.items() if name != "NODES")
 
 
-def test_the_triangle_fills_the_mobility_block_once():
-    rows = [lanes.tri(i, j) for i in range(6) for j in range(i + 1)]
-    assert sorted(rows) == list(range(lanes.MOBILITY, lanes.MOBILITY + dict(lanes.BLOCKS)["MOBILITY"]))
-
-
 def test_network_slots_are_the_arm_lengths_then_the_nodes():
     assert [lanes.slot_row(s) for s in range(5)] == [lanes.L12, lanes.L13, lanes.L23, lanes.NODES, lanes.NODES + 1]
 

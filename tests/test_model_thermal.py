@@ -11,7 +11,7 @@ from functools import partial
 
 import numpy as np
 import pytest
-from test_hydro import numeric_divergence, pygrpy_mobility
+from test_hydro import _regimes, numeric_divergence, pygrpy_mobility
 
 from biflag.model.hydro import in_plane_divergence, mobility_matrix, overlap_depth
 from biflag.model.kernel import population_integrals, simulate, thermal_displacements
@@ -76,6 +76,21 @@ def test_the_mean_step_is_the_drift_kT_div_M(shape):
     expected = p.thermal_energy * p.dt * in_plane_divergence(pos, p.radii, p.eta).ravel()
     np.testing.assert_allclose(drift, expected, rtol=1e-12, atol=1e-18)
     assert np.abs(expected).max() > 0
+
+
+def test_each_normal_moves_the_beads_by_its_column_of_the_cholesky_factor(rng):
+    """xi = e_k gives the drift plus sqrt(2 kT dt) times column k of L, L L^T = M: numpy's Cholesky factor of the
+    numpy mobility, to rounding, at random shapes in every regime (the kernel factors M entry by entry)."""
+    p = Params(R_b=4.0, kT=0.2)
+    seen = set()
+    for _ in range(300):
+        pos = rng.uniform(-6, 6, size=(3, 2))
+        seen.update(_regimes(pos, p.radii))
+        drift, *columns = thermal_displacements(pos, p, np.vstack([np.zeros(6), np.eye(6)]))
+        L = (np.array(columns).T - drift[:, None]) / math.sqrt(2 * p.thermal_energy * p.dt)
+        np.testing.assert_allclose(L, np.linalg.cholesky(_in_plane(mobility_matrix(pos, p.radii, p.eta))), rtol=0,
+                                   atol=1e-13)
+    assert seen == {"far", "overlap", "inside"}
 
 
 def test_coincident_beads_are_refused_before_the_cholesky():

@@ -13,6 +13,9 @@ Mech. 741, R5 (2014) for overlapping spheres of unequal radii):
   dyad d^2 = 3 ((R_i - R_j)^2 - d^2)^2 / (32 d^3 6 pi eta R_i R_j);
 * one inside the other, d <= |R_i - R_j|: iso = 1 / (6 pi eta max(R_i, R_j)), dyad = 0.
 
+The self block is Stokes' mobility 1 / (6 pi eta R_i) times I (`stokes_mobility`, also the
+kernel's and `Params`').
+
 The tensor is continuous across the regimes and positive definite in every
 configuration (the tests check both, and pygrpy's `muTT` as an oracle). With all
 positions and forces in the x-y plane its x-y block is all that acts, so the kernel
@@ -21,7 +24,7 @@ divergence, the Ito drift / kT of beads confined to the plane, is just -dyad r p
 sum_j dM_ij/dr_j = sum_{j != i} dyad_ij (r_i - r_j), pushing each pair apart.
 
 `mobility_matrix` (the whole 3D matrix) and `in_plane_divergence` are the numpy
-references built from these coefficients; the time loop (`model`) calls the jitted
+references built from these coefficients; the time loop (`kernel`) calls the jitted
 coefficient functions directly, and `analysis.flows` the same with a point of radius 0.
 """
 
@@ -32,6 +35,12 @@ import math
 import numpy as np
 
 from biflag._jit import jit_inline
+
+
+@jit_inline
+def stokes_mobility(radius: float, eta: float) -> float:
+    """Stokes' mobility 1 / (6 pi eta R) of a lone sphere of radius R: its velocity per unit force."""
+    return 1.0 / (6.0 * math.pi * eta * radius)
 
 
 @jit_inline
@@ -59,7 +68,7 @@ def grpy_coefficients(d: float, inv_d: float, ri: float, rj: float, eta: float) 
     c = inv_d * inv_d * inv_d / (192.0 * math.pi * eta * ri * rj)  # 1 / (32 d^3 6 pi eta R_i R_j)
     near_iso = c * (16.0 * d2 * d * (ri + rj) - q * q)
     near_dyad = c * 3.0 * (s2 - d2) * (s2 - d2) * inv_d * inv_d
-    inside_iso = 1.0 / (6.0 * math.pi * eta * max(ri, rj))
+    inside_iso = stokes_mobility(max(ri, rj), eta)
     apart, outside = d > ri + rj, d > abs(ri - rj)
     iso = far_iso if apart else (near_iso if outside else inside_iso)
     dyad = far_dyad if apart else (near_dyad if outside else 0.0)
@@ -84,7 +93,7 @@ def mobility_matrix(pos: np.ndarray, radii: np.ndarray, eta: float = 1.0) -> np.
     n = len(pos)
     M = np.zeros((3 * n, 3 * n))
     for i in range(n):
-        M[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.eye(3) / (6 * np.pi * eta * radii[i])
+        M[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.eye(3) * stokes_mobility(float(radii[i]), eta)
         for j in range(n):
             if i != j:
                 r = pos[i] - pos[j]

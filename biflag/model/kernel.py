@@ -8,8 +8,10 @@ torque-free by construction. The restoring force -k (l - l_max) above l_max and
 |f^a| = f_max it settles at l_max + f_max/k or l_min - f_max/k (= +-1 R_f here).
 
 One step (`_advance`): arm lengths, active forces from the policy, bead forces
-(`_bead_forces`: the place for a new force term), velocities v = M F (`_velocities`),
-x += dt v. Beads are numbered as in the paper: 1 is the body, 2 and 3 the flagella.
+(`_bead_forces`: the place for a new force term), the in-plane mobility M (`_mobility`, its one
+assembly), velocities v = M F (`_velocities`), x += dt v, and under thermal noise the thermal
+displacement from the same M (`_thermal_displacement`). Beads are numbered as in the paper: 1 is
+the body, 2 and 3 the flagella.
 The lane layout is `biflag.model.lanes`'; `reference.py` has the same step written plainly.
 
 The mobility (`biflag.model.hydro`). Without noise it is the paper's Rotne-Prager tensor
@@ -30,7 +32,14 @@ import numpy as np
 
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
 from biflag.model import lanes
-from biflag.model.hydro import check_distinct, check_no_overlap, grpy_coefficients, pair_block, rpy_coefficients
+from biflag.model.hydro import (
+    check_distinct,
+    check_no_overlap,
+    grpy_coefficients,
+    pair_block,
+    rpy_coefficients,
+    stokes_mobility,
+)
 from biflag.model.params import Params, thermal_kicks
 from biflag.model.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
 from biflag.model.rewards import Integrals, step_dipole, step_power, taper
@@ -56,10 +65,10 @@ class Mechanics(NamedTuple):
     a2_12: float  # R_1^2 + R_2^2, of the Rotne-Prager pair block 12
     a2_13: float
     a2_23: float
-    mu1: float  # self mobility 1/(6 pi eta R_1)
+    mu1: float  # Stokes self mobility 1/(6 pi eta R_1)
     mu2: float
     mu3: float
-    kT: float  # thermal energy, simulation units (0: no thermal noise)
+    thermal_energy: float  # kT in simulation units (`Params.thermal_energy`; 0: no thermal noise)
     kick: float  # sqrt(2 kT dt), the scale of a step's thermal displacement
     touch12: float  # R_1 + R_2: beads 1 and 2 overlap below this distance
     touch13: float
@@ -75,10 +84,20 @@ def mechanics(params: Params) -> Mechanics:
         eta=eta, f_max=params.f_max, k=params.k, dt=params.dt,
         l12_min=l12_min, l12_max=l12_max, l13_min=l13_min, l13_max=l13_max, l23_min=l23_min, l23_max=l23_max,
         r1=r1, r2=r2, r3=r3, a2_12=r1 * r1 + r2 * r2, a2_13=r1 * r1 + r3 * r3, a2_23=r2 * r2 + r3 * r3,
-        mu1=1.0 / (6.0 * math.pi * eta * r1), mu2=1.0 / (6.0 * math.pi * eta * r2), mu3=1.0 / (6.0 * math.pi * eta * r3),
-        kT=params.thermal_energy, kick=math.sqrt(2.0 * params.thermal_energy * params.dt),
+        mu1=stokes_mobility(r1, eta), mu2=stokes_mobility(r2, eta), mu3=stokes_mobility(r3, eta),
+        thermal_energy=params.thermal_energy, kick=math.sqrt(2.0 * params.thermal_energy * params.dt),
         touch12=r1 + r2, touch13=r1 + r3, touch23=r2 + r3,
     )
+
+
+#: A lane's shape: (x1, y1, x2, y2, x3, y3, l12, l13, l23).
+Shape = tuple[float, float, float, float, float, float, float, float, float]
+#: (iso, dyad) of the pair blocks 12, 13, 23 (`biflag.model.hydro`).
+Pairs = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+#: A vector of the six in-plane coordinates x1, y1, x2, y2, x3, y3: velocities, forces, displacements.
+Vector = tuple[float, float, float, float, float, float]
+#: A symmetric 6 x 6 matrix on Vectors, its lower triangle row by row: M11; M21, M22; M31, M32, M33; ... (21 entries).
+Triangle = tuple[float, ...]
 
 
 @jit_inline
@@ -103,7 +122,7 @@ def _arm_force(fa: float, l: float, f_max: float, k: float, l_min: float, l_max:
 def _bead_forces(
     x1: float, y1: float, x2: float, y2: float, x3: float, y3: float,
     l12: float, l13: float, l23: float, f12: float, f13: float, f23: float, m: Mechanics,
-) -> tuple[float, float, float, float, float, float]:
+) -> Vector:
     """Total force (F1x, F1y, F2x, F2y, F3x, F3y) on each bead: F_i = sum_j f_ij r_hat_ij.
 
     f_ij is the arm's active force plus its restoring force (`_arm_force`). A new force
@@ -118,12 +137,6 @@ def _bead_forces(
         -g12 * dx12 + g23 * dx23, -g12 * dy12 + g23 * dy23,
         -g13 * dx13 - g23 * dx23, -g13 * dy13 - g23 * dy23,
     )
-
-
-#: A lane's shape: (x1, y1, x2, y2, x3, y3, l12, l13, l23).
-Shape = tuple[float, float, float, float, float, float, float, float, float]
-#: (iso, dyad) of the pair blocks 12, 13, 23 (`biflag.model.hydro`).
-Pairs = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
 
 @jit_inline
@@ -149,31 +162,48 @@ def _grpy_pairs(shape: Shape, m: Mechanics) -> Pairs:
 
 
 @jit_inline
-def _velocities(
-    shape: Shape, pairs: Pairs, F: tuple[float, float, float, float, float, float], m: Mechanics,
-) -> tuple[float, float, float, float, float, float]:
-    """Bead velocities v = M F from the pair coefficients (whose pair separations are the arm vectors)."""
+def _mobility(shape: Shape, pairs: Pairs, m: Mechanics) -> Triangle:
+    """The in-plane 6 x 6 mobility M from the pair coefficients (whose pair separations are the arm vectors).
+
+    The one assembly of the matrix: the velocities v = M F use it, and under noise its Cholesky factor. A bead's
+    own block is Stokes' mu_i I, so the entries x-y of one bead (M21, M43, M65) are 0.
+    """
     x1, y1, x2, y2, x3, y3 = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]
-    F1x, F1y, F2x, F2y, F3x, F3y = F
     axx, axy, ayy = pair_block(pairs[0][0], pairs[0][1], x1 - x2, y1 - y2)
     bxx, bxy, byy = pair_block(pairs[1][0], pairs[1][1], x1 - x3, y1 - y3)
     cxx, cxy, cyy = pair_block(pairs[2][0], pairs[2][1], x2 - x3, y2 - y3)
+    return (m.mu1,
+            0.0, m.mu1,
+            axx, axy, m.mu2,
+            axy, ayy, 0.0, m.mu2,
+            bxx, bxy, cxx, cxy, m.mu3,
+            bxy, byy, cxy, cyy, 0.0, m.mu3)
+
+
+@jit_inline
+def _velocities(M: Triangle, F: Vector) -> Vector:
+    """Bead velocities v = M F, each v_i = M_ii F_i + sum_j M_ij F_j in j's order, skipping M's zeros (M21, M43, M65).
+
+    The shipped runs were trained with this order of operations.
+    """
+    m11, _, m22, m31, m32, m33, m41, m42, _, m44, m51, m52, m53, m54, m55, m61, m62, m63, m64, _, m66 = M
+    F1, F2, F3, F4, F5, F6 = F
     return (
-        m.mu1 * F1x + axx * F2x + axy * F2y + bxx * F3x + bxy * F3y,
-        m.mu1 * F1y + axy * F2x + ayy * F2y + bxy * F3x + byy * F3y,
-        m.mu2 * F2x + axx * F1x + axy * F1y + cxx * F3x + cxy * F3y,
-        m.mu2 * F2y + axy * F1x + ayy * F1y + cxy * F3x + cyy * F3y,
-        m.mu3 * F3x + bxx * F1x + bxy * F1y + cxx * F2x + cxy * F2y,
-        m.mu3 * F3y + bxy * F1x + byy * F1y + cxy * F2x + cyy * F2y,
+        m11 * F1 + m31 * F3 + m41 * F4 + m51 * F5 + m61 * F6,
+        m22 * F2 + m32 * F3 + m42 * F4 + m52 * F5 + m62 * F6,
+        m33 * F3 + m31 * F1 + m32 * F2 + m53 * F5 + m63 * F6,
+        m44 * F4 + m41 * F1 + m42 * F2 + m54 * F5 + m64 * F6,
+        m55 * F5 + m51 * F1 + m52 * F2 + m53 * F3 + m54 * F4,
+        m66 * F6 + m61 * F1 + m62 * F2 + m63 * F3 + m64 * F4,
     )
 
 
 @jit_inline
-def _lane_mechanics(S: np.ndarray, l: int, shape: Shape, pairs: Pairs, m: Mechanics) -> tuple:
-    """(velocities, forces) of lane l of the lane state S, each a 6-tuple (x1, y1, x2, y2, x3, y3 order)."""
+def _lane_mechanics(S: np.ndarray, l: int, shape: Shape, M: Triangle, m: Mechanics) -> tuple[Vector, Vector]:
+    """(velocities, forces) of lane l of the lane state S, M its mobility."""
     x1, y1, x2, y2, x3, y3, l12, l13, l23 = shape
     F = _bead_forces(x1, y1, x2, y2, x3, y3, l12, l13, l23, S[lanes.F12, l], S[lanes.F13, l], S[lanes.F23, l], m)
-    return _velocities(shape, pairs, F, m), F
+    return _velocities(M, F), F
 
 
 @jit_inline
@@ -201,56 +231,70 @@ def _arm_lengths(S: np.ndarray) -> None:
 
 
 @jit_inline
-def _thermal_step(S: np.ndarray, m: Mechanics, xi: np.ndarray) -> None:
-    """This step's thermal displacement of every lane, into rows KICK..KICK + 5.
+def _cholesky(M: Triangle) -> Triangle:
+    """The lower Cholesky factor L of M (L L^T = M), column by column; NaN where M is not positive definite.
+
+    The generalized mobility is positive definite in every configuration. Its zeros are kept in the arithmetic:
+    the noisy runs were trained with these operations, in this order.
+    """
+    m11, m21, m22, m31, m32, m33, m41, m42, m43, m44, m51, m52, m53, m54, m55, m61, m62, m63, m64, m65, m66 = M
+    l11 = math.sqrt(m11)
+    l21 = m21 / l11
+    l31 = m31 / l11
+    l41 = m41 / l11
+    l51 = m51 / l11
+    l61 = m61 / l11
+    l22 = math.sqrt(m22 - l21 * l21)
+    l32 = (m32 - l31 * l21) / l22
+    l42 = (m42 - l41 * l21) / l22
+    l52 = (m52 - l51 * l21) / l22
+    l62 = (m62 - l61 * l21) / l22
+    l33 = math.sqrt(m33 - l31 * l31 - l32 * l32)
+    l43 = (m43 - l41 * l31 - l42 * l32) / l33
+    l53 = (m53 - l51 * l31 - l52 * l32) / l33
+    l63 = (m63 - l61 * l31 - l62 * l32) / l33
+    l44 = math.sqrt(m44 - l41 * l41 - l42 * l42 - l43 * l43)
+    l54 = (m54 - l51 * l41 - l52 * l42 - l53 * l43) / l44
+    l64 = (m64 - l61 * l41 - l62 * l42 - l63 * l43) / l44
+    l55 = math.sqrt(m55 - l51 * l51 - l52 * l52 - l53 * l53 - l54 * l54)
+    l65 = (m65 - l61 * l51 - l62 * l52 - l63 * l53 - l64 * l54) / l55
+    l66 = math.sqrt(m66 - l61 * l61 - l62 * l62 - l63 * l63 - l64 * l64 - l65 * l65)
+    return (l11, l21, l22, l31, l32, l33, l41, l42, l43, l44, l51, l52, l53, l54, l55, l61, l62, l63, l64, l65, l66)
+
+
+@jit_inline
+def _thermal_displacement(shape: Shape, pairs: Pairs, M: Triangle, xi: Vector, m: Mechanics) -> Vector:
+    """A lane's thermal displacement in one step, kT (div M) dt + L xi, xi = sqrt(2 kT dt) times six standard normals.
 
     Euler-Maruyama for overdamped Langevin dynamics in the plane:
-    dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi, with M the in-plane 6 x 6
-    generalized Rotne-Prager-Yamakawa mobility of the current shape, L L^T = M
-    (Cholesky; M is positive definite in every configuration) and xi six standard
-    normals (shared by the lanes of a group: one realization). The Ito drift
-    kT (div M) dt, div M the in-plane divergence sum_b d M_ab / d r_b, pushes the beads
+    dr = M F dt + kT (div M) dt + sqrt(2 kT dt) L xi', with M the in-plane 6 x 6
+    generalized Rotne-Prager-Yamakawa mobility of the step's start (`_mobility` of `_grpy_pairs`), L its
+    Cholesky factor and xi' six standard normals (shared by the lanes of a group: one realization). The Ito
+    drift kT (div M) dt, div M the in-plane divergence sum_b d M_ab / d r_b, pushes the beads
     of each pair (i, j) apart: + kT dt dyad_ij (r_i - r_j) on bead i (`biflag.model.hydro`;
     tested against finite differences of the numpy mobility). Without it the stationary
-    distribution would not be Boltzmann's. M F dt is added by the caller.
+    distribution would not be Boltzmann's. M F dt is the Euler step's (`_euler_lane`).
     """
-    w = S.shape[1]
-    for l in range(w):
-        shape = _lane_shape(S, l)
-        x1, y1, x2, y2, x3, y3 = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]
-        pairs = _grpy_pairs(shape, m)
-        axx, axy, ayy = pair_block(pairs[0][0], pairs[0][1], x1 - x2, y1 - y2)
-        bxx, bxy, byy = pair_block(pairs[1][0], pairs[1][1], x1 - x3, y1 - y3)
-        cxx, cxy, cyy = pair_block(pairs[2][0], pairs[2][1], x2 - x3, y2 - y3)
-        blocks = (m.mu1, 0.0, m.mu1, axx, axy, m.mu2, axy, ayy, 0.0, m.mu2,
-                  bxx, bxy, cxx, cxy, m.mu3, bxy, byy, cxy, cyy, 0.0, m.mu3)
-        for r in range(21):
-            S[lanes.MOBILITY + r, l] = blocks[r]
-        c = m.kT * m.dt
-        d12, d13, d23 = c * pairs[0][1], c * pairs[1][1], c * pairs[2][1]
-        S[lanes.KICK, l] = d12 * (x1 - x2) + d13 * (x1 - x3)
-        S[lanes.KICK + 1, l] = d12 * (y1 - y2) + d13 * (y1 - y3)
-        S[lanes.KICK + 2, l] = -d12 * (x1 - x2) + d23 * (x2 - x3)
-        S[lanes.KICK + 3, l] = -d12 * (y1 - y2) + d23 * (y2 - y3)
-        S[lanes.KICK + 4, l] = -d13 * (x1 - x3) - d23 * (x2 - x3)
-        S[lanes.KICK + 5, l] = -d13 * (y1 - y3) - d23 * (y2 - y3)
-    for j in range(6):  # Cholesky in place, column by column, every lane at once
-        for k in range(j):
-            for l in range(w):
-                S[lanes.tri(j, j), l] -= S[lanes.tri(j, k), l] * S[lanes.tri(j, k), l]
-        for l in range(w):
-            S[lanes.tri(j, j), l] = math.sqrt(S[lanes.tri(j, j), l])  # NaN if M is not positive definite
-        for i in range(j + 1, 6):
-            for k in range(j):
-                for l in range(w):
-                    S[lanes.tri(i, j), l] -= S[lanes.tri(i, k), l] * S[lanes.tri(j, k), l]
-            for l in range(w):
-                S[lanes.tri(i, j), l] /= S[lanes.tri(j, j), l]
-    for i in range(6):
-        for k in range(i + 1):
-            scaled = m.kick * xi[k]
-            for l in range(w):
-                S[lanes.KICK + i, l] += S[lanes.tri(i, k), l] * scaled
+    x1, y1, x2, y2, x3, y3 = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]
+    l11, l21, l22, l31, l32, l33, l41, l42, l43, l44, l51, l52, l53, l54, l55, l61, l62, l63, l64, l65, l66 = \
+        _cholesky(M)
+    s1, s2, s3, s4, s5, s6 = xi
+    c = m.thermal_energy * m.dt
+    d12, d13, d23 = c * pairs[0][1], c * pairs[1][1], c * pairs[2][1]
+    return (
+        d12 * (x1 - x2) + d13 * (x1 - x3) + l11 * s1,
+        d12 * (y1 - y2) + d13 * (y1 - y3) + l21 * s1 + l22 * s2,
+        -d12 * (x1 - x2) + d23 * (x2 - x3) + l31 * s1 + l32 * s2 + l33 * s3,
+        -d12 * (y1 - y2) + d23 * (y2 - y3) + l41 * s1 + l42 * s2 + l43 * s3 + l44 * s4,
+        -d13 * (x1 - x3) - d23 * (x2 - x3) + l51 * s1 + l52 * s2 + l53 * s3 + l54 * s4 + l55 * s5,
+        -d13 * (y1 - y3) - d23 * (y2 - y3) + l61 * s1 + l62 * s2 + l63 * s3 + l64 * s4 + l65 * s5 + l66 * s6,
+    )
+
+
+@jit_inline
+def _scaled_normals(xi: np.ndarray, m: Mechanics) -> Vector:
+    """sqrt(2 kT dt) times a step's six standard normals xi (6,), the same for every lane of the group."""
+    return m.kick * xi[0], m.kick * xi[1], m.kick * xi[2], m.kick * xi[3], m.kick * xi[4], m.kick * xi[5]
 
 
 @jit_inline
@@ -270,18 +314,14 @@ _step_power, _step_dipole = jit_inline(step_power), jit_inline(step_dipole)
 
 
 @jit_inline
-def _euler_lane(
-    S: np.ndarray, l: int, v: tuple[float, float, float, float, float, float],
-    F: tuple[float, float, float, float, float, float], dt: float, weight: float, failed_now: float,
-) -> None:
+def _euler_lane(S: np.ndarray, l: int, v: Vector, F: Vector, dt: float, weight: float, failed_now: float) -> None:
     """Lane l's sums of this step (power, dipole, each also weighted) and its Euler step x += dt v.
 
     Selects, not branches, so that the loop over lanes vectorizes. A lane whose velocities
     are not finite records failed_now in row FAILED and stops: it adds nothing more.
     """
     v1x, v1y, v2x, v2y, v3x, v3y = v
-    failed = S[lanes.FAILED, l]
-    running = failed < 0.0
+    running = S[lanes.FAILED, l] < 0.0
     power = _step_power(F, v)
     power = power if running else 0.0
     S[lanes.POWER, l] += power
@@ -291,16 +331,28 @@ def _euler_lane(
     p = p if running else 0.0
     S[lanes.DIPOLE, l] += p
     S[lanes.TAPERED_DIPOLE, l] += weight * p
-    finite = abs(v1x + v1y + v2x + v2y + v3x + v3y) < math.inf
+    _displace(S, l, (dt * v1x, dt * v1y, dt * v2x, dt * v2y, dt * v3x, dt * v3y), _finite(v), failed_now)
+
+
+@jit_inline
+def _finite(v: Vector) -> bool:
+    """Whether the sum of the six components is finite: not if one is NaN or infinite (or all together overflow)."""
+    return abs(v[0] + v[1] + v[2] + v[3] + v[4] + v[5]) < math.inf
+
+
+@jit_inline
+def _displace(S: np.ndarray, l: int, d: Vector, finite: bool, failed_now: float) -> None:
+    """Move lane l's beads by d unless the lane has stopped; if not finite, it stops now (row FAILED = failed_now)."""
+    failed = S[lanes.FAILED, l]
     failed = failed if finite else (failed_now if failed < 0.0 else failed)
     S[lanes.FAILED, l] = failed
     alive = failed < 0.0
-    S[lanes.X1, l] = S[lanes.X1, l] + dt * v1x if alive else S[lanes.X1, l]
-    S[lanes.Y1, l] = S[lanes.Y1, l] + dt * v1y if alive else S[lanes.Y1, l]
-    S[lanes.X2, l] = S[lanes.X2, l] + dt * v2x if alive else S[lanes.X2, l]
-    S[lanes.Y2, l] = S[lanes.Y2, l] + dt * v2y if alive else S[lanes.Y2, l]
-    S[lanes.X3, l] = S[lanes.X3, l] + dt * v3x if alive else S[lanes.X3, l]
-    S[lanes.Y3, l] = S[lanes.Y3, l] + dt * v3y if alive else S[lanes.Y3, l]
+    S[lanes.X1, l] = S[lanes.X1, l] + d[0] if alive else S[lanes.X1, l]
+    S[lanes.Y1, l] = S[lanes.Y1, l] + d[1] if alive else S[lanes.Y1, l]
+    S[lanes.X2, l] = S[lanes.X2, l] + d[2] if alive else S[lanes.X2, l]
+    S[lanes.Y2, l] = S[lanes.Y2, l] + d[3] if alive else S[lanes.Y2, l]
+    S[lanes.X3, l] = S[lanes.X3, l] + d[4] if alive else S[lanes.X3, l]
+    S[lanes.Y3, l] = S[lanes.Y3, l] + d[5] if alive else S[lanes.Y3, l]
 
 
 @jit
@@ -314,11 +366,14 @@ def _advance(
     of the power sum_i F_i . v_i and of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
     (same definitions as `metrics`), then x += dt v; beside them the sums of p, the
     power and the body's x displacement weighted by weights[step] (the window's taper).
-    A lane's sums stop with the lane (from the step after it failed). With kT > 0 the thermal
-    displacement (`_thermal_step`, from the standard normals kicks[step] (6,)) is
-    computed at the step's start and added after it, the velocities use the generalized
-    mobility and overlaps are counted (`_overlaps`); with kT = 0 all this is skipped and
-    the step is the paper's, operation for operation. A lane whose velocities (or
+    A lane's sums stop with the lane (from the step after it failed). With kT > 0 the pair
+    coefficients are the generalized ones, computed once, the thermal displacement
+    (`_thermal_displacement`, from the standard normals kicks[step] (6,)) comes from the step's
+    start and is added after the Euler step, and overlaps are counted (`_overlaps`); with kT = 0
+    all this is skipped and the step is the paper's, operation for operation. A lane's whole
+    noisy step, Cholesky factor included, stays in registers: a lane loop that writes more than
+    about ten rows of the state no longer vectorizes (the factor stored in 21 rows and computed
+    there cost 40 % of the noisy step). A lane whose velocities (or
     thermal displacements) are not finite records the step in row FAILED and stops moving. If the rec_ arrays have
     rows, lane 0 is recorded at every step (and the loop ends when it fails); its
     mechanics are then computed a second time for the record, because the vectorized
@@ -327,7 +382,7 @@ def _advance(
     """
     w = S.shape[1]
     record = rec_vel.shape[0] > 0
-    thermal = m.kT > 0.0
+    thermal = m.thermal_energy > 0.0
     dt = m.dt
     for step in range(nsteps):
         failed_now = float(step)
@@ -336,7 +391,8 @@ def _advance(
         lane_forces(S, net, m.f_max)
         if record:
             shape = _lane_shape(S, 0)
-            v, F = _lane_mechanics(S, 0, shape, _grpy_pairs(shape, m) if thermal else _rpy_pairs(shape, m), m)
+            pairs = _grpy_pairs(shape, m) if thermal else _rpy_pairs(shape, m)
+            v, F = _lane_mechanics(S, 0, shape, _mobility(shape, pairs, m), m)
             for i in range(6):
                 rec_pos[step, i // 2, i % 2] = S[lanes.X1 + i, 0]
                 rec_vel[step, i // 2, i % 2] = v[i]
@@ -345,25 +401,19 @@ def _advance(
                 rec_active[step, a] = S[lanes.F12 + a, 0]
         if thermal:
             _overlaps(S, m)
-            _thermal_step(S, m, kicks[step])
-            for l in range(w):  # two loops with one body: the choice of mobility stays out of the vectorized loop
+            xi = _scaled_normals(kicks[step], m)
+            for l in range(w):  # a loop each, noisy or not: the choice stays out of the vectorized loop
                 shape = _lane_shape(S, l)
-                v, F = _lane_mechanics(S, l, shape, _grpy_pairs(shape, m), m)
+                pairs = _grpy_pairs(shape, m)
+                M = _mobility(shape, pairs, m)
+                v, F = _lane_mechanics(S, l, shape, M, m)
                 _euler_lane(S, l, v, F, dt, weight, failed_now)
-            for l in range(w):
-                failed = S[lanes.FAILED, l]
-                total = 0.0
-                for i in range(6):
-                    total += S[lanes.KICK + i, l]
-                failed = failed if abs(total) < math.inf else (failed_now if failed < 0.0 else failed)
-                S[lanes.FAILED, l] = failed
-                for i in range(6):
-                    S[lanes.X1 + i, l] = S[lanes.X1 + i, l] + S[lanes.KICK + i, l] if failed < 0.0 else S[
-                        lanes.X1 + i, l]
+                kick = _thermal_displacement(shape, pairs, M, xi, m)
+                _displace(S, l, kick, _finite(kick), failed_now)
         else:
             for l in range(w):
                 shape = _lane_shape(S, l)
-                v, F = _lane_mechanics(S, l, shape, _rpy_pairs(shape, m), m)
+                v, F = _lane_mechanics(S, l, shape, _mobility(shape, _rpy_pairs(shape, m), m), m)
                 _euler_lane(S, l, v, F, dt, weight, failed_now)
         _tapered_shift(S, weight)
         if record and S[lanes.FAILED, 0] >= 0.0:
@@ -401,7 +451,7 @@ def _population_run(
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
     realization kicks[realization[g]] (steps, 6). sums[p] gets swimmer p's sums over
     the steps of the power, the dipole, and the dipole, the power and the body's x
-    displacement weighted by weights (steps,), and its overlap counts (columns: `_SUMS`);
+    displacement weighted by weights (steps,), and its overlap counts (columns: `_SUM_ROWS`);
     failed[p] is -1, or the step at which it stopped.
     """
     no_record = np.empty((0, 3, 2))
@@ -417,14 +467,16 @@ def _population_run(
         for l in range(hi - lo):
             p = members[l]
             lanes.store_positions(S, l, pos, p)
-            for c in range(len(_SUMS)):
-                sums[p, c] = S[_SUMS[c], l]
+            for c in range(len(_SUM_ROWS)):
+                sums[p, c] = S[_SUM_ROWS[c], l]
             failed[p] = int(S[lanes.FAILED, l])
 
 
-#: The lane rows `_population_run` returns per swimmer, in this order (the columns of its `sums`).
-_SUMS = (lanes.POWER, lanes.DIPOLE, lanes.TAPERED_POWER, lanes.TAPERED_DIPOLE, lanes.TAPERED_SHIFT,
-         lanes.OVERLAP_STEPS, lanes.DEEPEST_OVERLAP)
+#: The lane rows `_population_run` returns per swimmer, by name; _SUM_ROWS are the columns of its `sums`.
+_SUMS = {"power": lanes.POWER, "dipole": lanes.DIPOLE, "tapered_power": lanes.TAPERED_POWER,
+         "tapered_dipole": lanes.TAPERED_DIPOLE, "tapered_shift": lanes.TAPERED_SHIFT,
+         "overlap_steps": lanes.OVERLAP_STEPS, "deepest_overlap": lanes.DEEPEST_OVERLAP}
+_SUM_ROWS = tuple(_SUMS.values())
 
 #: A group's lanes are padded to a multiple of the SIMD width LLVM uses for doubles
 #: on AVX2 machines (4: 256 bits), which spares the loops most scalar remainders; a
@@ -438,16 +490,19 @@ _MAX_LANES = 16
 def _thermal_displacements(pos: np.ndarray, m: Mechanics, xi: np.ndarray, out: np.ndarray) -> None:
     S = lanes.new_state(pos[None], np.zeros(1, dtype=np.int64), 0)
     _arm_lengths(S)
+    shape = _lane_shape(S, 0)
+    pairs = _grpy_pairs(shape, m)
+    M = _mobility(shape, pairs, m)
     for n in range(xi.shape[0]):
-        _thermal_step(S, m, xi[n])
+        kick = _thermal_displacement(shape, pairs, M, _scaled_normals(xi[n], m), m)
         for i in range(6):
-            out[n, i] = S[lanes.KICK + i, 0]
+            out[n, i] = kick[i]
 
 
 def thermal_displacements(pos: np.ndarray, params: Params, xi: np.ndarray) -> np.ndarray:
     """The thermal part of one Euler-Maruyama step from the frozen shape pos (3, 2), for each row of xi (n, 6).
 
-    Exactly what the time loop adds to M F dt (`_thermal_step`): the tests check its
+    Exactly what the time loop adds to M F dt (`_thermal_displacement`): the tests check its
     covariance (2 kT M dt) and its mean (the drift kT div M dt) against the numpy mobility,
     overlapping beads included.
     """
@@ -577,7 +632,7 @@ def population_integrals(
     pos = np.array(np.broadcast_to(pos0, (len(policies), 3, 2)))
     for p in pos0.reshape(-1, 3, 2):
         check_start(p, params)
-    sums = np.zeros((len(policies), len(_SUMS)))
+    sums = np.zeros((len(policies), len(_SUM_ROWS)))
     failed = np.empty(len(policies), dtype=np.int64)
     if threads is not None:
         set_threads(threads)
@@ -590,13 +645,14 @@ def population_integrals(
                     steps, sums, failed)
     if (bad := np.flatnonzero(failed >= 0)).size:
         raise _failure(pos[bad[0]], params.radii, failed[bad[0]], f"swimmer {bad[0]}: ")
-    power, dipole, tapered_power, tapered_dipole, tapered_shift, overlap_steps, deepest_overlap = sums.T
+    total = dict(zip(_SUMS, sums.T))
     thermal = params.kT > 0
     start = np.broadcast_to(pos0, pos.shape)
     return Integrals(
         params=params, steps=steps, displacement=pos[:, 0, 0] - start[:, 0, 0], lateral=pos[:, 0, 1] - start[:, 0, 1],
-        work=power * params.dt, dipole=dipole * params.dt, tapered_work=tapered_power * params.dt,
-        tapered_dipole=tapered_dipole * params.dt, tapered_displacement=tapered_shift,
-        overlap_steps=overlap_steps.astype(np.int64) if thermal else None,
-        deepest_overlap=deepest_overlap if thermal else None,
+        work=total["power"] * params.dt, dipole=total["dipole"] * params.dt,
+        tapered_work=total["tapered_power"] * params.dt, tapered_dipole=total["tapered_dipole"] * params.dt,
+        tapered_displacement=total["tapered_shift"],
+        overlap_steps=total["overlap_steps"].astype(np.int64) if thermal else None,
+        deepest_overlap=total["deepest_overlap"] if thermal else None,
     )

@@ -16,12 +16,12 @@ module alone knows which row holds what. The rows are laid out in the order of
     X1_BEFORE                      x1 at the start of the step (for TAPERED_SHIFT)
     OVERLAP_STEPS                  under thermal noise: steps that began with two beads overlapping
     DEEPEST_OVERLAP                under thermal noise: the largest R_i + R_j - r_ij met at a step's start (0: none)
-    KICK + 0..5                    thermal displacement of this step (x1, y1, x2, y2, x3, y3), when kT > 0
-    MOBILITY + 0..20               the in-plane 6 x 6 mobility's lower triangle (`tri`), then its Cholesky factor
     NODES, NODES + 1, ...          the network's nodes, as many rows as the group's largest network
 
 Everything is one array: with several, LLVM would need more run-time aliasing checks
-than it allows and would not vectorize the loop.
+than it allows and would not vectorize the loop. For the same reason a lane loop writes few
+rows (about ten at most): what a step computes and needs no more, the mobility and its Cholesky
+factor under noise among it, stays in registers.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from biflag._jit import jit_inline
 BLOCKS = (
     ("X1", 6), ("FAILED", 1), ("L12", 3), ("F12", 3), ("ACC", 1), ("POWER", 1), ("DIPOLE", 1),
     ("TAPERED_POWER", 1), ("TAPERED_DIPOLE", 1), ("TAPERED_SHIFT", 1), ("X1_BEFORE", 1),
-    ("OVERLAP_STEPS", 1), ("DEEPEST_OVERLAP", 1), ("KICK", 6), ("MOBILITY", 21), ("NODES", 0),
+    ("OVERLAP_STEPS", 1), ("DEEPEST_OVERLAP", 1), ("NODES", 0),
 )
 
 #: The first row of each block.
@@ -52,8 +52,6 @@ POWER, DIPOLE = FIRST_ROW["POWER"], FIRST_ROW["DIPOLE"]
 TAPERED_POWER, TAPERED_DIPOLE = FIRST_ROW["TAPERED_POWER"], FIRST_ROW["TAPERED_DIPOLE"]
 TAPERED_SHIFT, X1_BEFORE = FIRST_ROW["TAPERED_SHIFT"], FIRST_ROW["X1_BEFORE"]
 OVERLAP_STEPS, DEEPEST_OVERLAP = FIRST_ROW["OVERLAP_STEPS"], FIRST_ROW["DEEPEST_OVERLAP"]
-KICK = FIRST_ROW["KICK"]
-MOBILITY = FIRST_ROW["MOBILITY"]
 NODES = FIRST_ROW["NODES"]
 
 #: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
@@ -64,12 +62,6 @@ _INPUT_SLOTS = 3
 def slot_row(slot: int) -> int:
     """Row of a network slot: the inputs are the arm-length rows, node i is row NODES + i."""
     return L12 + slot if slot < _INPUT_SLOTS else NODES + slot - _INPUT_SLOTS
-
-
-@jit_inline
-def tri(i: int, j: int) -> int:
-    """Row of entry (i, j), j <= i, of the lower triangle of a 6 x 6 matrix stored from row MOBILITY."""
-    return MOBILITY + i * (i + 1) // 2 + j
 
 
 @jit_inline

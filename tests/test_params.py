@@ -4,7 +4,7 @@ import re
 import numpy as np
 import pytest
 
-from biflag.model.params import MAX_THERMAL_STEP, ROOM_KT, Params, Units
+from biflag.model.params import MAX_THERMAL_STEP, PAPER_DT_OVER_TAU, ROOM_KT, Params, Units
 
 
 def test_derived_lengths_follow_the_paper():
@@ -58,7 +58,20 @@ def test_the_kT_bound_is_a_thermal_step_of_0_3_R_f_above_the_noise_studys_levels
     # the study's top level, at dt, dt/2 and dt/4 (`noise.time_step_check`), is inside; its next quarter decade is not
     assert max(KT_LEVELS) <= p.max_kT < max(KT_LEVELS) * 10**0.25
     for n in (1, 2, 4):
-        assert Params(kT=max(KT_LEVELS), dt_over_tau=p.dt_over_tau / n).max_kT == pytest.approx(n * p.max_kT)
+        assert Params(kT=max(KT_LEVELS), dt_over_tau=p.dt_over_tau / n).max_kT == p.max_kT
+
+
+@pytest.mark.parametrize("dt_over_tau", [0.013, 1e-3, 1e-6])
+def test_a_finer_step_admits_no_hotter_swimmer_than_the_papers(dt_over_tau):
+    """The thermal step's bound grows as 1/dt, but nothing above the paper's bound has been checked at any dt: at
+    dt_over_tau = 1e-6 it admitted kT = 2.25e4, where the swimmer's "speed" was 394 (issue 34)."""
+    top = Params().max_kT
+    assert Params(dt_over_tau=dt_over_tau).max_kT == top
+    with pytest.raises(ValueError, match="at most 0.8653 .*at the paper's dt_over_tau 0.026; a finer step allows no"):
+        Params(dt_over_tau=dt_over_tau, kT=math.nextafter(top, math.inf))
+    with pytest.raises(ValueError, match="kT must"):
+        Params(dt_over_tau=dt_over_tau, kT=MAX_THERMAL_STEP**2 / 4 / dt_over_tau)
+    assert Params(dt_over_tau=4 * PAPER_DT_OVER_TAU).max_kT == pytest.approx(top / 4)  # a coarser step: its own bound
 
 
 def test_the_range_in_a_message_is_itself_admitted():

@@ -13,6 +13,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+#: The paper's Euler time step, in units of tau (`Params.dt_over_tau`'s default).
+PAPER_DT_OVER_TAU = 0.026
+
 #: The largest thermal step allowed, in units of R_f: one Euler-Maruyama step's thermal
 #: displacement of a flagellum bead, sqrt(2 kT mu_f dt) per coordinate, may be at most 0.3 of
 #: its radius (`Params.max_kT`; at the paper's dt, kT <= 0.865). The mobility and the arm forces
@@ -20,7 +23,8 @@ import numpy as np
 #: kT = 0.737 (1800 x room temperature, a thermal step of 0.28 R_f, where every learned stroke is
 #: gone), is inside the bound, and there `analysis.noise.time_step_check` compares the answers at
 #: dt, dt/2 and dt/4; the next quarter decade, 1.31, is checked by nothing and is outside. A finer
-#: dt (`dt_over_tau`) allows a larger kT.
+#: dt (`dt_over_tau`) keeps the paper's bound: its step is smaller, but nothing hotter has been
+#: checked at any dt.
 MAX_THERMAL_STEP = 0.3
 
 
@@ -76,7 +80,7 @@ class Params:
     eta: float = 1.0
     f_max: float = 10.0
     k: float = 10.0
-    dt_over_tau: float = 0.026
+    dt_over_tau: float = PAPER_DT_OVER_TAU
     kT: float = 0.0
 
     def __post_init__(self) -> None:
@@ -88,9 +92,12 @@ class Params:
             self._check(name, Bound(0.0))
         self._check("R_b", Bound(8 / 3 * self.R_f, why="8/3 R_f: below it the body-flagellum arm's range "
                                                         "[R_b + 3 R_f, 5/2 R_b - R_f] is empty"))
+        at = (f"the paper's dt_over_tau {PAPER_DT_OVER_TAU:g}; a finer step allows no more: nothing hotter has been "
+              "checked" if self.dt_over_tau <= PAPER_DT_OVER_TAU else
+              f"this dt; a smaller dt_over_tau, down to the paper's {PAPER_DT_OVER_TAU:g}, allows more")
         self._check("kT", Bound(0.0, self.max_kT, closed=True,
                                 why=f"where one step's thermal displacement of a flagellum bead, sqrt(2 kT mu_f dt), "
-                                    f"reaches {MAX_THERMAL_STEP:g} R_f; a smaller dt_over_tau allows more"))
+                                    f"reaches {MAX_THERMAL_STEP:g} R_f at {at}"))
 
     def _check(self, name: str, bound: Bound) -> None:
         """ValueError naming the field, its value and its allowed range unless the bound admits it."""
@@ -124,12 +131,13 @@ class Params:
 
     @property
     def max_kT(self) -> float:
-        """The largest kT allowed: the one whose `thermal_step` is MAX_THERMAL_STEP R_f at this dt.
+        """The largest kT allowed: the one whose `thermal_step` is MAX_THERMAL_STEP R_f at this dt, or at the
+        paper's if this one is finer (see MAX_THERMAL_STEP).
 
         With tau = 12 pi eta R_f^2 / f_max, sqrt(2 kT f_max R_f mu_f dt) = 2 R_f sqrt(kT dt_over_tau),
         so the bound is MAX_THERMAL_STEP^2 / 4 / dt_over_tau (no product that could leave the float range).
         """
-        return MAX_THERMAL_STEP**2 / 4 / self.dt_over_tau
+        return MAX_THERMAL_STEP**2 / 4 / max(self.dt_over_tau, PAPER_DT_OVER_TAU)
 
     @property
     def v0(self) -> float:

@@ -14,6 +14,7 @@ import io
 import json
 import os
 import re
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -215,24 +216,56 @@ def genome_to_dict(genome: neat.DefaultGenome) -> dict[str, Any]:
     }
 
 
+#: Most nodes and connections a genome file may hold: ten times the largest genome trained (21 nodes and 31
+#: connections in 2000 generations). Compiling takes time and memory growing as the square of the nodes (the
+#: dense weight rows), so a larger record is refused before any of it is built.
+MAX_GENOME_NODES = 200
+MAX_GENOME_CONNECTIONS = 2000
+
+
+def _field(record: Any, key: str, kind: str) -> Any:
+    """record[key], if it is of kind 'integer', 'number' (finite, as a float), 'boolean', 'name' or 'list' as
+    JSON writes it (neither a boolean for a number nor a number for a boolean); ValueError naming the key otherwise."""
+    if not isinstance(record, dict):
+        raise ValueError(f"not a JSON object: {record!r:.60}")
+    if key not in record:
+        raise ValueError(f"no {key!r} in {record!r:.60}")
+    value = record[key]
+    if kind == "number" and type(value) in (int, float) and abs(value) <= sys.float_info.max:  # not NaN, not inf
+        return float(value)
+    if type(value) is not {"integer": int, "boolean": bool, "name": str, "list": list}.get(kind):
+        raise ValueError(f"{key} must be a JSON {kind}, got {value!r:.60}")
+    return value
+
+
 def genome_from_dict(data: dict[str, Any]) -> neat.DefaultGenome:
-    """Rebuild the neat-python genome written by genome_to_dict."""
+    """Rebuild the neat-python genome written by genome_to_dict; ValueError for any other record: a field of
+    another type (a boolean must be one, a key an integer), a node or connection twice, or more of them than
+    MAX_GENOME_NODES and MAX_GENOME_CONNECTIONS (checked before anything is built)."""
     try:
-        genome = neat.DefaultGenome(int(data["key"]))
-        genome.fitness = data.get("fitness")
-        for n in data["nodes"]:
-            node = neat.genes.DefaultNodeGene(int(n["key"]))
-            node.bias, node.response = float(n["bias"]), float(n["response"])
-            node.activation, node.aggregation = str(n["activation"]), str(n["aggregation"])
+        nodes, connections = _field(data, "nodes", "list"), _field(data, "connections", "list")
+        if len(nodes) > MAX_GENOME_NODES or len(connections) > MAX_GENOME_CONNECTIONS:
+            raise ValueError(f"{len(nodes)} nodes and {len(connections)} connections, more than a genome may have "
+                             f"({MAX_GENOME_NODES} nodes, {MAX_GENOME_CONNECTIONS} connections)")
+        genome = neat.DefaultGenome(_field(data, "key", "integer"))
+        genome.fitness = None if data.get("fitness") is None else _field(data, "fitness", "number")
+        for n in nodes:
+            node = neat.genes.DefaultNodeGene(_field(n, "key", "integer"))
+            node.bias, node.response = _field(n, "bias", "number"), _field(n, "response", "number")
+            node.activation, node.aggregation = _field(n, "activation", "name"), _field(n, "aggregation", "name")
             node.time_constant = 1.0  # unused by feed-forward networks; neat-python's default
+            if node.key in genome.nodes:
+                raise ValueError(f"node {node.key} twice")
             genome.nodes[node.key] = node
-        for c in data["connections"]:
-            key = (int(c["in"]), int(c["out"]))
-            conn = neat.genes.DefaultConnectionGene(key, innovation=int(c["innovation"]))
-            conn.weight, conn.enabled = float(c["weight"]), bool(c["enabled"])
+        for c in connections:
+            key = (_field(c, "in", "integer"), _field(c, "out", "integer"))
+            conn = neat.genes.DefaultConnectionGene(key, innovation=_field(c, "innovation", "integer"))
+            conn.weight, conn.enabled = _field(c, "weight", "number"), _field(c, "enabled", "boolean")
+            if key in genome.connections:
+                raise ValueError(f"connection {key} twice")
             genome.connections[key] = conn
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"not a genome record: {exc!r}") from exc
+    except ValueError as exc:
+        raise ValueError(f"not a genome record: {exc}") from exc
     return genome
 
 

@@ -121,9 +121,11 @@ sweep-noise-averaged: $(STAMP)
 	  wait $$first && exit $$second
 
 ## make study-noise: the noise study's long records (biflag/analysis/noise_levels.py): every best noise-free
-## policy at every level, 64 records of 10^5 steps (up to 256 where a bracket is undecided), into
-## data/noise_levels/ with its manifest; resumable (a rerun computes only what is missing). make paper reads it.
+## policy at every level, 64 records of 10^5 steps (up to 256 where a bracket is undecided), computed in
+## runs/noise_levels/ (resumable: a rerun computes only what is missing; pending/noise_levels/, committed while it
+## runs, is copied back first), then shipped into data/noise_levels/ with its manifest. make paper reads it.
 study-noise: $(STAMP)
+	if [ -d pending/noise_levels ]; then mkdir -p runs/noise_levels && cp -Rn pending/noise_levels/. runs/noise_levels/; fi
 	$(BIN)/python -m biflag.analysis.noise_levels
 
 ## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),

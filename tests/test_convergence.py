@@ -2,7 +2,7 @@
 
 import pytest
 
-from biflag.analysis.convergence import convergence, summary_table
+from biflag.analysis.convergence import per_pair, summary_table
 
 
 def _rows(rb, mode, finals):
@@ -12,7 +12,7 @@ def _rows(rb, mode, finals):
 def test_each_mode_is_measured_against_the_best_s_run_of_its_rb():
     rows = _rows(5, "N", [0.0100, 0.0096, 0.0095]) + _rows(5, "S", [0.0101, 0.0095, 0.0080, 0.0097])
     rows += _rows(6.5, "N", [0.02, 0.0189, 0.0191])  # no S run at 6.5: N's own best
-    table = {(c["rb"], c["mode"]): c for c in convergence(rows)}
+    table = {(c["rb"], c["mode"]): c for c in per_pair(rows)}
     assert list(table) == [(5.0, "N"), (5.0, "S"), (6.5, "N")]
     s, n, alone = table[5.0, "S"], table[5.0, "N"], table[6.5, "N"]
     assert (s["runs"], s["best_final"], s["median_final"]) == (4, 0.0101, pytest.approx(0.0096))

@@ -198,3 +198,25 @@ def test_the_running_mean_averages_exactly_its_window():
 def test_a_paired_difference_is_decided_at_two_standard_errors():
     assert [noise.verdict(g, 1.0) for g in (2.01, 1.99, -1.99, -2.01)] == ["faster", "same", "same", "slower"]
     assert noise.verdict(5.0, float("nan")) == "untested"  # one run: no spread, no decision
+
+
+def test_selection_noise_is_one_policy_s_spread_over_realizations_against_the_policies_spread_in_one(monkeypatch):
+    """Two policies whose fitness over three realizations is 1, 2, 3 and 11, 12, 13: each spreads by 1 over the
+    realizations, the two by sd(1, 11) = 7.07 in each one; the draws a mean needs: (1 / 7.07)^2."""
+    asked = []
+
+    def contest(policies, params, realizations, first):
+        asked.append((len(policies), params.kT, realizations, first))
+        return {seed: noise.Contest(np.array([1.0, 2.0, 3.0]) + 10 * i, np.zeros(3, bool))
+                for i, seed in enumerate(policies)}
+
+    kT = noise.trained_levels(NOISE_STUDY, 8.0, "S")[0]
+    monkeypatch.setattr(noise, "trained_levels", lambda data, rb, mode: [kT])
+    monkeypatch.setattr(noise, "head_to_head", contest)
+    monkeypatch.setattr(results, "runs", lambda rb, mode, data, kT: [type("R", (), {
+        "spec": type("S", (), {"seed": s})(), "policy": lambda self: None})() for s in (0, 1)])
+    row, = noise.selection_noise(NOISE_STUDY, [8.0], ["S"], realizations=3)
+    assert (row.between_realizations, row.between_policies) == pytest.approx((1.0, np.sqrt(50)))
+    assert row.draws_needed == pytest.approx(1 / 50)
+    assert asked == [(2, kT, 3, noise.SELECTION_REALIZATIONS)]
+

@@ -89,3 +89,13 @@ def test_each_level_swims_in_realizations_of_its_own():
     a = noise_levels.record(5.0, "S", 0.05, 0, 0, 20_000, results.DATA)
     b = noise_levels.record(5.0, "S", 0.05, 1, 0, 20_000, results.DATA)
     assert a["fitness"] != b["fitness"] and np.isfinite([a["fitness"], b["fitness"]]).all()
+
+
+def test_a_finished_study_is_shipped_whole_with_its_manifest(small_study, tmp_path):
+    work, args = small_study
+    shipped = tmp_path / "data" / "noise_levels"
+    noise_levels.ship(work, shipped)
+    assert sorted(p.relative_to(shipped) for p in shipped.rglob("*.json")) == sorted(
+        p.relative_to(work) for p in work.rglob("*.json"))
+    assert [v.realizations for v in noise_levels.levels(5.0, "S", shipped, args["kTs"], args["steps"])]
+    assert not list(tmp_path.glob("data/.*"))  # no staging left behind

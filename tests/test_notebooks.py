@@ -26,7 +26,8 @@ CASES = {
     "06_policies": ({"rbs": [RB]}, ["fig_policy"]),
     "07_circular_comparison": ({"rbs": [RB], "shown": RB}, ["figcmp_circular"]),
     "08_noise": ({"rbs": [RB], "sync_rb": RB, "trained_rbs": [NOISE_RB or RB]},
-                 ["fig_noise_speed", "fig_noise_synchrony", *(["fig_noise_training"] if NOISE_RB else [])]),
+                 ["fig_noise_speed", "fig_noise_synchrony",
+                  *(["fig_noise_training", "fig_noise_selection"] if NOISE_RB else [])]),
     "09_rewards": ({"rbs": [RB], "front_rbs": [RB]}, []),  # its figures need data/rewards/, which may be empty
 }
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from test_plotting import same_png
 
-from biflag.analysis import flows
+from biflag.analysis import flows, noise
 from biflag.figures import plotting, studies
 
 
@@ -101,6 +101,8 @@ def _study_inputs(rng):
             ("trained", 0.012), ("trained_se", 1e-4), ("quiet", 0.011), ("quiet_se", 1e-4), ("gain", 1e-3),
             ("gain_se", 1e-4), ("seeds_gain", 5e-4), ("seeds_gain_se", 1e-4))}}
     comparisons = [comparison(8.0, "N", kT) for kT in levels[1:4]]
+    selection = [noise.SelectionNoise(rb, mode, kT, 10, 32, 1e-3 * (1 + rng.random()), 3e-4 * (1 + rng.random()))
+                 for rb in (5.0, 8.0) for mode in ("S", "N") for kT in levels[1:4]]
 
     def stroke(rb, mode):
         keys = ("efficiency", "speed", "power_ratio", "frequency")
@@ -136,6 +138,7 @@ def _study_inputs(rng):
     return {studies.fig_noise_speed: ((robust,), ()),
             studies.fig_synchrony: ((robust,), (5.0, levels[1:4])),
             studies.fig_noise_training: ((comparisons,), ()),
+            studies.fig_selection_noise: ((selection,), ()),
             studies.fig_efficiency: ((rows, analytic), ()),
             studies.fig_window_means: ((series, dipoles, efficiencies), ()),
             studies.fig_orbits: ((gaits,), ()),

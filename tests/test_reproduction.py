@@ -134,29 +134,6 @@ def test_a_missing_data_folder_is_one_line_naming_it(tmp_path):
     assert not (tmp_path / "R.md").exists()
 
 
-def test_the_optimum_is_cached_by_its_inputs(tmp_path, fake_cma):
-    cache = tmp_path / "cache"
-    first = reproduction.cached_optimum(5.0, (-5.0, 8.0, 1.5), 48, cache)
-    assert reproduction.cached_optimum(5.0, (-5.0, 8.0, 1.5), 48, cache) == first and len(fake_cma) == 1  # a hit
-    reproduction.cached_optimum(5.0, (-5.0, 8.0, 1.5), 96, cache)  # other evaluations: a miss
-    reproduction.cached_optimum(5.0, (-5.0, 8.0, math.nextafter(1.5, 2)), 48, cache)  # another start: a miss
-    assert len(fake_cma) == 3 and len(list(cache.iterdir())) == 3
-
-
-@pytest.mark.parametrize("damage", ["not json", "no speed", "another key", "a string"])
-def test_a_damaged_cache_file_is_recomputed_not_trusted(tmp_path, fake_cma, damage):
-    cache = tmp_path / "cache"
-    reproduction.cached_optimum(5.0, (-5.0, 8.0, 1.5), 48, cache)
-    (path,) = cache.iterdir()
-    stored = path.read_text()
-    path.write_text({"not json": "{", "no speed": stored.replace('"speed"', '"sped"'),
-                     "another key": stored.replace('"rb": 5.0', '"rb": 6.0'),
-                     "a string": stored.replace('"l_a": -5.0', '"l_a": "-5.0"')}[damage])
-    assert path.read_text() != stored
-    assert reproduction.cached_optimum(5.0, (-5.0, 8.0, 1.5), 48, cache)["l_a"] == -5.0
-    assert len(fake_cma) == 2 and path.read_text() == stored  # recomputed and rewritten
-
-
 def test_cost_gives_each_version_and_scales_the_timed_sweep():
     index = [{"wall_time_s": "300", "biflag": "0.10.0"}] * 3 + [{"wall_time_s": "120", "biflag": "0.9.0"}] * 2
     text = reproduction.cost(index, None)

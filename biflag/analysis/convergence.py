@@ -1,7 +1,7 @@
 """How reliably training converges: per (R_b, mode), the final fitness of its runs (the sweep's tables).
 
 The paper: S converges more reliably than N. Read from index rows (`runfiles.INDEX_COLUMNS`,
-as `results.index` or a sweep returns them); `report.paper_comparison` turns `convergence`
+as `results.index` or a sweep returns them); `report.paper_comparison` turns `per_pair`
 into its claim, and `biflag sweep` prints `summary_table` when it ends.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 
-def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def per_pair(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (R_b, mode): runs, best and median final fitness (best of the last generation),
     and how many runs end within 5 % of the best S run of that R_b (of the mode's own best
     when there is no S run).
@@ -30,8 +30,8 @@ def convergence(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def summary_table(rows: list[dict[str, Any]]) -> str:
-    """`convergence`, as a text table."""
+    """`per_pair`, as a text table."""
     lines = [f"{'R_b':>5} {'mode':>4} {'runs':>4} {'best final':>11} {'median':>10} {'within 5% of best S':>20}"]
     lines += [f"{c['rb']:>5g} {c['mode']:>4} {c['runs']:>4} {c['best_final']:>11.6f} {c['median_final']:>10.6f} "
-              f"{c['within_5pc']:>20}" for c in convergence(rows)]
+              f"{c['within_5pc']:>20}" for c in per_pair(rows)]
     return "\n".join(lines)

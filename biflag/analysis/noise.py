@@ -25,7 +25,7 @@ their own, so that a policy is never evaluated in the noise it was trained in.
 from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple, TypeVar
 
@@ -34,7 +34,7 @@ import numpy as np
 from biflag.analysis.policy_maps import fit_analytic
 from biflag.data import results
 from biflag.data.results import DATA
-from biflag.model import rewards
+from biflag.model import metrics, rewards
 from biflag.model.hydro import overlap_depth
 from biflag.model.kernel import population_integrals, simulate
 from biflag.model.params import ANALYSIS_STEPS, ROOM_KT, TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
@@ -163,14 +163,13 @@ def robustness(
     rows = []
     for kT in kTs:
         noisy, n = replace(params, kT=kT), realizations if kT else 1
-        window = population_integrals([policy] * n, noisy, pos0, TRAINING_STEPS, kicks=kicks[:n] if kT else None,
-                                      realization=np.arange(n) if kT else None)
-        samples = {"speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
+        samples = {"fitness": [], "speed": [], "frequency": [], "locking": [], "slips_per_stroke": []}
         differences, depths = [np.zeros(0)], []
         for r in range(n):
             traj = simulate(policy, noisy, steps, pos0, kicks=kicks[r] if kT else None)
             s = synchrony(traj, period_steps, transient)
             x = traj.positions[:, 0, 0]
+            samples["fitness"].append(metrics.fitness(traj, TRAINING_STEPS))  # the window's, as the kernel sums it
             samples["speed"].append((x[-1] - x[transient]) / ((steps - transient) * params.dt))
             for key in ("frequency", "locking", "slips_per_stroke"):
                 samples[key].append(s[key])
@@ -180,7 +179,6 @@ def robustness(
                "overlap_fraction": float(np.mean([np.mean(d > 0) for d in depths])),
                "deepest_overlap": float(max(max(d.max() for d in depths), 0.0)),
                "differences": np.concatenate(differences)}
-        row["fitness"], row["fitness_se"] = _mean_se(list(rewards.fitness("speed", window)))
         for key, values in samples.items():
             row[key], row[f"{key}_se"] = _mean_se(values)
         if not kT:  # noise-free: one exact value, no spread
@@ -401,3 +399,53 @@ def noise_training(
                     row |= {f"{prefix}_{key}": getattr(fit, key) for key in FIT_KEYS}
                 out.append(row)
     return out
+
+
+@dataclass(frozen=True)
+class SelectionNoise:
+    """How much one generation's draw decides a selection under noise, at a (R_b, mode, kT) trained at.
+
+    Each of the runs' best policies swims in the same held-out realizations (`head_to_head`): between_realizations
+    is one policy's spread of fitness over the realizations (root mean square over the policies), between_policies
+    the policies' spread in one realization (root mean square over the realizations). Where the first is the
+    larger, a generation scored on one draw ranks its genomes mostly by the draw's luck.
+    """
+
+    rb: float
+    mode: str
+    kT: float
+    policies: int
+    realizations: int
+    between_realizations: float
+    between_policies: float
+
+    @property
+    def ratio(self) -> float:
+        return self.between_realizations / self.between_policies
+
+    @property
+    def draws_needed(self) -> float:
+        """Realizations per generation whose mean has the policies' spread as its own noise: ratio squared."""
+        return self.ratio ** 2
+
+
+#: First realization of `selection_noise`'s stream, apart from `noise_training`'s (0 .. 2 x its realizations).
+SELECTION_REALIZATIONS = 10_000
+
+
+def selection_noise(noise_data: Path, rbs: Sequence[float], modes: Sequence[str], realizations: int = 64,
+                    ) -> list[SelectionNoise]:
+    """`SelectionNoise` at every (R_b, mode, kT) that noise-trained runs (the one-draw protocol's) were trained at,
+    their best policies from the paper's start in `realizations` realizations of their own."""
+    rows = []
+    for rb in rbs:
+        for mode in modes:
+            for kT in trained_levels(noise_data, rb, mode):
+                policies = {r.spec.seed: r.policy() for r in results.runs(rb, mode, noise_data, kT=kT)}
+                contests = head_to_head(policies, Params(R_b=rb, kT=kT), realizations, first=SELECTION_REALIZATIONS)
+                fitness = np.array([c.fitness for c in contests.values()])  # (policies, realizations)
+                rows.append(SelectionNoise(
+                    rb=rb, mode=mode, kT=kT, policies=len(policies), realizations=realizations,
+                    between_realizations=float(np.sqrt(np.mean(fitness.var(axis=1, ddof=1)))),
+                    between_policies=float(np.sqrt(np.mean(fitness.var(axis=0, ddof=1))))))
+    return rows

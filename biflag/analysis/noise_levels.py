@@ -16,6 +16,7 @@ reads them (`levels`).
 from __future__ import annotations
 
 import functools
+import shutil
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
@@ -29,7 +30,7 @@ from biflag.data import results
 from biflag.model import metrics
 from biflag.model.kernel import simulate
 from biflag.model.params import TRAINING_STEPS, TRANSIENT, thermal_kicks
-from biflag.storage import read_json, write_json, write_manifest
+from biflag.storage import MANIFEST, read_json, write_json, write_manifest
 
 #: Entropy tag of this study's realizations ("levels" in hex-speak), apart from every other stream.
 LEVELS_STREAM = 0x1E7E15
@@ -41,8 +42,10 @@ RECORD_STEPS = 100_000
 REALIZATIONS = 64
 MAX_REALIZATIONS = 256
 
-#: Where the samples are shipped.
+#: Where the samples are shipped, and where the study computes them until it is done (a folder of data/ holds only
+#: what is shipped whole, with its manifest).
 FOLDER = results.DATA / "noise_levels"
+WORK = results.DATA.parent / "runs" / "noise_levels"
 
 #: Records per worker task.
 CHUNK = 8
@@ -187,10 +190,11 @@ def _read_samples(path: Path, steps: int) -> dict[str, list[float]]:
     return saved["samples"]
 
 
-def run(rbs: Sequence[float], modes: Sequence[str], folder: Path = FOLDER, data: Path = results.DATA,
+def run(rbs: Sequence[float], modes: Sequence[str], folder: Path = WORK, data: Path = results.DATA,
         kTs: Sequence[float] = noise.KT_LEVELS, realizations: int = REALIZATIONS,
         most: int = MAX_REALIZATIONS, steps: int = RECORD_STEPS, workers: int = 2) -> None:
-    """Compute (or finish) the study into folder, then write its manifest.
+    """Compute (or finish) the study into folder (a work folder: `ship` it into data/ when done), then write its
+    manifest.
 
     Resumable: each level's file holds its records so far, written whole after every task; a rerun computes
     only the records missing. A level undecided in some bracket gets four times its realizations, up to
@@ -250,17 +254,29 @@ def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = n
     return out
 
 
+def ship(work: Path = WORK, folder: Path = FOLDER) -> None:
+    """Copy a finished study from its work folder into data/ (replacing what was shipped there), with its manifest."""
+    staging = folder.with_name(f".{folder.name}.shipping")
+    shutil.rmtree(staging, ignore_errors=True)
+    shutil.copytree(work, staging, ignore=shutil.ignore_patterns(".*", MANIFEST))
+    write_manifest(staging)
+    shutil.rmtree(folder, ignore_errors=True)
+    staging.rename(folder)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m biflag.analysis.noise_levels [--rb ...] [--mode ...] [--workers N]`: run (or finish) the study."""
+    """`python -m biflag.analysis.noise_levels [--rb ...] [--mode ...] [--workers N]`: run (or finish) the study in
+    runs/noise_levels/, then ship it into data/noise_levels/."""
     import argparse
 
     parser = argparse.ArgumentParser(prog="python -m biflag.analysis.noise_levels", description=main.__doc__)
     parser.add_argument("--rb", type=float, nargs="+", default=[3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
     parser.add_argument("--mode", nargs="+", default=["S", "N"])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=FOLDER)
+    parser.add_argument("--work", type=Path, default=WORK)
     args = parser.parse_args(argv)
-    run(args.rb, args.mode, args.out, workers=args.workers)
+    run(args.rb, args.mode, args.work, workers=args.workers)
+    ship(args.work)
     return 0
 
 

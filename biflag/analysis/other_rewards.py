@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from biflag.analysis.policy_maps import optimise_analytic
+from biflag.analysis.strokes import speed_optimum
 from biflag.data import results
 from biflag.model import rewards
 from biflag.model.kernel import simulate
@@ -88,12 +89,6 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
             **m, "fitness": best.fitness}  # the reward's fitness, not stroke_metrics' (the speed's)
 
 
-def _speed_optimum(rb: float, evaluations: int) -> tuple[float, float, float]:
-    """The sign policy's (l_a, l_b, c_a) of maximum speed at R_b (CMA-ES from the paper's values)."""
-    fast = optimise_analytic(Params(R_b=rb), evaluations=evaluations)
-    return fast.l_a, fast.l_b, fast.c_a
-
-
 def _parameters(optimum: dict) -> tuple[float, float, float]:
     """(l_a, l_b, c_a) of an `analytic_optimum` row."""
     return optimum["l_a"], optimum["l_b"], optimum["c_a"]
@@ -106,7 +101,8 @@ def reward_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> 
     the higher fitness."""
     out, previous = [], None
     for rb in sorted(rbs):
-        starts = [_speed_optimum(rb, evaluations)] + ([_parameters(previous)] if previous else [])
+        fastest = _parameters(speed_optimum(rb, evaluations=evaluations))
+        starts = [fastest] + ([_parameters(previous)] if previous else [])
         found = [analytic_optimum(rb, reward, start=start, evaluations=evaluations) for start in starts]
         best = max(found, key=lambda a: ("efficiency" in a, a["fitness"]))
         out.append(best)
@@ -125,7 +121,7 @@ def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
     """
     groups = sorted((args for r_b, m, args in trained(data, reward) if (r_b, m) == (rb, mode)),
                     key=lambda args: -args["dipole_max"])
-    start, rows = _speed_optimum(rb, evaluations), []
+    start, rows = _parameters(speed_optimum(rb, evaluations=evaluations)), []
     for args in groups:
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
         analytic = analytic_optimum(rb, reward, args, start, evaluations)

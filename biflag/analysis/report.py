@@ -84,7 +84,7 @@ def paper_comparison(
 
     rows: dicts with rb, mode and the keys of metrics.stroke_metrics (and, for the
     symmetry claim, asymmetry: the largest of `gaits.Gait.symmetry`); circular:
-    R_b -> speed of the equivalent circular stroke; convergence: `analysis.convergence.convergence`
+    R_b -> speed of the equivalent circular stroke; convergence: `analysis.convergence.per_pair`
     of all runs. Claims whose data is absent are reported as such rather than dropped: "agrees" None.
     """
     u = Units()

@@ -10,29 +10,26 @@ the answers that notebooks 08 and 09 cache in figures/.
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from biflag._jit import source_digest
-from biflag.analysis import answers, circular, gaits, noise, policy_maps, report
+from biflag.analysis import answers, noise, report, strokes
 from biflag.analysis.answers import table
-from biflag.analysis.convergence import convergence
+from biflag.analysis.convergence import per_pair
 from biflag.data import results
-from biflag.model.metrics import stroke_metrics
 from biflag.model.params import ROOM_KT, Params, Units
-from biflag.storage import read_json, write_atomic, write_json
+from biflag.storage import read_json, write_atomic
 from biflag.training.runfiles import RunSpec
 
 TARGET = results.DATA.parent / "REPRODUCTION.md"
 #: Where `make paper`'s notebooks write the figures (ignored), and where their PNGs are published (committed).
 FIGURES = results.DATA.parent / "figures"
 PUBLISHED = results.DATA.parent / "docs" / "figures"
-#: Where `strokes` keeps its CMA-ES optima between calls (`cached_optimum`), in `make paper`'s output folder.
+#: Where `strokes.best_strokes` keeps its CMA-ES optima between calls (`strokes.speed_optimum`), in `make paper`'s
+#: output folder.
 CACHE = FIGURES / "cache"
 
 #: The paper's figures in its order: our file name, the paper's label, its caption (abridged), and the
@@ -76,6 +73,10 @@ STUDY_FIGURES = [
     ("fig_noise_synchrony", "Thermal noise: synchrony", "Phase locking |<exp(i dphi)>| of the two flagella and"
      " their phase slips per stroke against kT, and the distribution of the"
      " phase difference."),
+    ("fig_noise_selection", "Thermal noise: how much of a selection is luck", "At every kT runs were trained at:"
+     " one policy's spread of the training fitness over held-out realizations (solid) and the spread of the runs'"
+     " best policies in one realization (dotted); their ratio squared, the realizations per generation whose mean"
+     " would have the policies' spread as its noise, beside the 8 the averaging protocol uses."),
     ("fig_noise_training", "Thermal noise: trained under noise", "Against the kT of training and evaluation, in"
      " the same realizations: the fitness under noise of the best run trained at that kT and of the best of its"
      " noise-free twins. Error bars: standard errors over realizations, unpaired (the paired gains are free of the"
@@ -101,67 +102,10 @@ STUDY_FIGURES = [
 ]
 
 
-#: The numbers `cached_optimum` keeps of a `policy_maps.OptimisedAnalytic`.
-OPTIMUM = ("l_a", "l_b", "c_a", "speed")
-
-
-def cached_optimum(rb: float, start: tuple[float, float, float], evaluations: int,
-                   cache: Path | None = CACHE) -> dict[str, float]:
-    """`policy_maps.optimise_analytic` for speed at R_b from `start`: its OPTIMUM numbers, computed once per input.
-
-    Kept in `cache` (None: not kept) in a file named by a hash of the inputs and of biflag's sources (any change
-    to the package recomputes, as its compiled-code cache does). A file that does not hold exactly these inputs and a float for each number (unreadable, another version's, edited) is
-    recomputed and rewritten, never trusted.
-    """
-    key = {"function": "optimise_analytic", "sources": source_digest(), "rb": float(rb),
-           "start": [float(x) for x in start], "evaluations": int(evaluations)}
-    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
-    path = None if cache is None else Path(cache) / f"optimum_{digest}.json"
-    if path is not None and path.exists():
-        try:
-            stored = read_json(path)
-            if stored["key"] == key and all(isinstance(stored[k], float) for k in OPTIMUM):
-                return {k: stored[k] for k in OPTIMUM}
-        except (ValueError, KeyError, TypeError):
-            pass  # recomputed below
-    opt = policy_maps.optimise_analytic(Params(R_b=rb), start=start, evaluations=evaluations)
-    found = {k: float(getattr(opt, k)) for k in OPTIMUM}
-    if path is not None:
-        write_json(path, {"key": key, **found})
-    return found
-
-
-def strokes(data: Path, rbs: list[float] | None = None, evaluations: int = 480, cache: Path | None = CACHE
-            ) -> list[dict]:
-    """One row per (R_b, mode) in data/ (or of `rbs`): the best run's stroke and its analytic and circular
-    counterparts: the fit (l_a, l_b, c_a, agreements) and the CMA-ES optimum (opt_l_a, ... started from the
-    S fit, `evaluations` of them; `cached_optimum`, kept in `cache`)."""
-    rows, optimised = [], {}
-    keys = [k for k in results.available(data) if rbs is None or k[0] in rbs]
-    # S before N: the analytic optimum of each R_b starts from the fit to the S network
-    for rb, mode in sorted(keys, key=lambda key: (key[0], key[1] != "S")):
-        run = results.best_run(rb, mode, data)
-        traj = run.trajectory()
-        params = Params(R_b=rb)
-        fit = policy_maps.fit_analytic(run.policy(), params, pos0=run.initial_positions())
-        if rb not in optimised:
-            optimised[rb] = cached_optimum(rb, (fit.l_a, fit.l_b, fit.c_a), evaluations, cache)
-        opt = optimised[rb]
-        g = gaits.Gait.from_trajectory(traj)
-        rows.append({
-            "rb": rb, "mode": mode, "seed": run.spec.seed, **stroke_metrics(traj), **gaits.physical(g.metrics),
-            "l_a": fit.l_a, "l_b": fit.l_b, "c_a": fit.c_a, "agreement_f12": fit.agreement_f12,
-            "agreement_f23": fit.agreement_f23, "network_speed": fit.speed, "fitted_speed": fit.fitted_speed,
-            "opt_l_a": opt["l_a"], "opt_l_b": opt["l_b"], "opt_c_a": opt["c_a"], "optimised_speed": opt["speed"],
-            "circular_speed": circular.compare(traj)["circular"]["speed"], "asymmetry": max(g.symmetry.values()),
-        })
-    return rows
-
-
 def convergence_table(data: Path) -> list[list[str]]:
-    """`analysis.convergence.convergence` of the shipped index, as table rows."""
+    """`analysis.convergence.per_pair` of the shipped index, as table rows."""
     return [[f"{c['rb']:g}", c["mode"], str(c["runs"]), f"{c['best_final']:.5f}", f"{c['median_final']:.5f}",
-             f"{c['within_5pc']} / {c['runs']}"] for c in convergence(results.index(data))]
+             f"{c['within_5pc']} / {c['runs']}"] for c in per_pair(results.index(data))]
 
 
 #: The paper's point values (Sec. 4.1), for the relative deviations below.
@@ -306,9 +250,10 @@ def _study_figures(prefix: str, drawn: Path, shown: Sequence[str] = ()) -> list[
 
 
 def _noise_figures(study: answers.NoiseStudy | None) -> list[str]:
-    """The noise study's figures the report shows: the noise-training one only once noise-trained runs are in it."""
+    """The noise study's figures the report shows: the noise-training ones only once noise-trained runs are in it."""
     return [name for name, *_ in STUDY_FIGURES if name.startswith("fig_noise")
-            and (name != "fig_noise_training" or (study is not None and bool(study.training)))]
+            and (name not in ("fig_noise_training", "fig_noise_selection") or (study is not None
+                                                                               and bool(study.training)))]
 
 
 def shown_figures(tables: Path = FIGURES) -> list[str]:
@@ -338,8 +283,8 @@ def rewards_study(tables: Path = FIGURES) -> str:
 
 
 def render(data: Path = results.DATA, tables: Path = FIGURES, cache: Path | None = CACHE) -> str:
-    """REPRODUCTION.md's text from data/, the answers the studies cached in `tables`, and `strokes`' `cache`."""
-    rows = strokes(data, cache=cache)
+    """REPRODUCTION.md's text from data/, the answers the studies cached in `tables`, and the strokes' `cache`."""
+    rows = strokes.best_strokes(data, cache=cache)
     u = Units()
     index = results.index(data)
     timing_file = Path(data) / "sweep_timing.json"
@@ -352,7 +297,7 @@ def render(data: Path = results.DATA, tables: Path = FIGURES, cache: Path | None
         for r in rows
     ]
     claims = report.paper_comparison(rows, {r["rb"]: r["circular_speed"] for r in rows if r["mode"] == "S"},
-                                     convergence(index))
+                                     per_pair(index))
     noise_answers, _ = _study(tables, "noise")
     rewards_answers, _ = _study(tables, "rewards")
     return "\n".join([
@@ -416,7 +361,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m biflag.figures.reproduction", allow_abbrev=False,
         description="Write REPRODUCTION.md from the shipped runs in DATA and the answers the notebooks cached in"
-                    " --figures (`make paper`), and copy the notebooks' PNGs from there into docs/figures/ beside TARGET.")
+                    " --figures (`make paper`), and copy the notebooks' PNGs from there into docs/figures/ beside"
+                    " TARGET.")
     parser.add_argument("target", nargs="?", type=Path, default=TARGET, metavar="TARGET",
                         help=f"the report to write (default: {TARGET})")
     parser.add_argument("data", nargs="?", type=Path, default=results.DATA, metavar="DATA",
@@ -432,7 +378,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Write the report: exit status 0, or 1 with one line on stderr and nothing written."""
     args = _parser().parse_args(argv)
     if not args.data.is_dir():
-        print(f"biflag.figures.reproduction: error: {args.data}: no such folder (DATA: the shipped runs)", file=sys.stderr)
+        print(f"biflag.figures.reproduction: error: {args.data}: no such folder (DATA: the shipped runs)",
+              file=sys.stderr)
         return 1
     try:
         text = render(args.data, args.figures, args.cache or args.figures / "cache")

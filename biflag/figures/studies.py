@@ -109,6 +109,37 @@ def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Se
     return fig
 
 
+def fig_selection_noise(rows: Sequence) -> Figure:
+    """Selection under noise (`noise.SelectionNoise` rows): (a) one policy's spread of fitness over realizations
+    and the policies' spread in one realization, against kT; (b) their ratio squared, the realizations per
+    generation whose mean has the policies' spread as its noise, beside the most the protocol allows (8)."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for (rb, mode) in sorted({(r.rb, r.mode) for r in rows}):
+        mine = sorted((r for r in rows if (r.rb, r.mode) == (rb, mode)), key=lambda r: r.kT)
+        kT, style = [r.kT for r in mine], dict(color=MODE_COLOURS[mode], marker="o" if rb == min(r.rb for r in rows)
+                                               else "s", ms=4)
+        a.plot(kT, [r.between_realizations for r in mine], ls="-", label=f"$R_b = {rb:g}$, {mode}", **style)
+        a.plot(kT, [r.between_policies for r in mine], ls=":", mfc="none", **style)
+        b.plot(kT, [r.draws_needed for r in mine], ls="-", label=f"$R_b = {rb:g}$, {mode}", **style)
+    a.set_ylabel("spread of the training fitness")
+    a.annotate("solid: one policy over realizations\ndotted: the runs' best policies in one realization",
+               (0.02, 0.98), xycoords="axes fraction", va="top", fontsize=7, color="0.3")
+    b.axhline(1, color="k", lw=0.8)
+    b.axhline(8, color="tab:red", lw=0.8, ls="--")
+    b.annotate("K = 8, the most per generation", (0.02, 8), xycoords=("axes fraction", "data"), va="bottom",
+               fontsize=7, color="tab:red")
+    b.set_ylabel("realizations needed (spread ratio squared)")
+    for ax in (a, b):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("$k_BT / (f_{max} R_f)$")
+        _room(ax)
+    b.legend(fontsize=7)
+    fix_limits(fig)
+    fig.tight_layout()
+    return fig
+
+
 def fig_noise_training(comparisons: Rows) -> Figure:
     """The noise-trained against the noise-free policies under noise (same realizations), against the kT they
     were trained at, one column per (R_b, mode): the fitness of each side's best; the paired gains (of the best,

@@ -30,7 +30,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from biflag.analysis import flows, gaits, policy_maps
+from biflag.analysis import flows, gaits, policy_maps, strokes
 from biflag.data import results
 from biflag.figures import plotting
 from biflag.model.params import DEFAULT_JITTER, Params, Units
@@ -173,11 +173,8 @@ def analytic_optima(rbs: Sequence[float] = RB_STEPS, evaluations: int = 160) -> 
     The paper's l_a = -5, l_b = 8, c_a = 1.5 stroke only for R_b ~ 3.5-5; the optimum of each
     body size is a stroke to start exploring from.
     """
-    optima = {}
-    for rb in rbs:
-        o = policy_maps.optimise_analytic(Params(R_b=float(rb)), evaluations=evaluations)
-        optima[float(rb)] = (o.l_a, o.l_b, o.c_a)
-    return optima
+    optima = {float(rb): strokes.speed_optimum(float(rb), evaluations=evaluations) for rb in rbs}
+    return {rb: (o["l_a"], o["l_b"], o["c_a"]) for rb, o in optima.items()}
 
 
 def _body_frame_limits(ax, params: Params) -> None:

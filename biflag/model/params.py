@@ -13,6 +13,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from biflag.model.hydro import stokes_mobility
+
 #: The paper's Euler time step, in units of tau (`Params.dt_over_tau`'s default).
 PAPER_DT_OVER_TAU = 0.026
 
@@ -122,7 +124,7 @@ class Params:
     @property
     def mu_f(self) -> float:
         """Stokes mobility of a lone flagellum bead, 1/(6 pi eta R_f)."""
-        return 1 / (6 * math.pi * self.eta * self.R_f)
+        return stokes_mobility(self.R_f, self.eta)
 
     @property
     def thermal_step(self) -> float:
@@ -142,7 +144,7 @@ class Params:
     @property
     def v0(self) -> float:
         """Speed of a lone flagellum bead dragged with f_max."""
-        return self.f_max / (6 * math.pi * self.eta * self.R_f)
+        return self.f_max * self.mu_f
 
     # -- geometry ----------------------------------------------------------
     @property
@@ -181,7 +183,7 @@ class Params:
     @property
     def P0(self) -> float:
         """Power of three non-interacting beads each dragged with f_max."""
-        return self.f_max**2 / (6 * math.pi * self.eta) * float(np.sum(1 / self.radii))
+        return self.f_max**2 * sum(stokes_mobility(r, self.eta) for r in self.radii)
 
     def initial_positions(self, jitter: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
         """The paper's initial shape, plus Gaussian jitter of std `jitter` on every x, y coordinate.

@@ -16,7 +16,7 @@ import os
 import re
 import sys
 import tempfile
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import neat
@@ -38,6 +38,13 @@ def write_atomic(path: Path, data: str | bytes) -> None:
         if isinstance(exc, OSError) and exc.filename is None:
             exc.filename = str(path)  # so that a full disk names the file it could not write
         raise
+
+
+def write_changed(path: Path, data: str) -> None:
+    """`write_atomic` unless path already holds data: a write that changes nothing leaves the file as it is."""
+    path = Path(path)
+    if not (path.is_file() and not path.is_symlink() and path.read_bytes() == data.encode()):
+        write_atomic(path, data)
 
 
 def temp_files(folder: Path) -> list[Path]:
@@ -94,14 +101,15 @@ def refuse_link(path: Path) -> None:
 
 def own_manifest_folders(root: Path) -> list[Path]:
     """root's sub-folders shipped on their own (data/noise/, data/rewards/): those with a manifest of their own,
-    which root's manifest leaves out."""
+    of which root's manifest lists only that manifest."""
     return sorted(d for d in Path(root).iterdir() if d.is_dir() and not d.name.startswith(".")
                   and (d / MANIFEST).exists())
 
 
 def manifest_files(root: Path) -> list[Path]:
-    """The files a manifest of root covers: all under root but its manifest, hidden (temporary) files and the
-    sub-folders that have a manifest of their own (data/noise/, data/rewards/: shipped on their own).
+    """The files a manifest of root covers: all under root but its manifest and hidden (temporary) files; of a
+    sub-folder with a manifest of its own (data/noise/, data/rewards/: shipped on their own), that manifest only,
+    so that root's manifest pins each such folder's files through its manifest's checksum.
 
     ValueError naming the first symbolic link met on the way (`refuse_link`).
     """
@@ -112,16 +120,38 @@ def manifest_files(root: Path) -> list[Path]:
         for name in sorted(dirs + names):
             refuse_link(here / name)
         own = {d.name for d in own_manifest_folders(root)} if here == root else set()
+        for d in own:
+            refuse_link(here / d / MANIFEST)
+            found.append(here / d / MANIFEST)
         dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in own)
         found += [here / n for n in names if not n.startswith(".") and here / n != root / MANIFEST]
     return sorted(found)
 
 
-def write_manifest(root: Path) -> None:
-    """Write root/MANIFEST.sha256: the sha256 of every file under root, in `sha256sum -c` format."""
+def manifest_text(digests: dict[str, str]) -> str:
+    """A manifest of {relative path: sha256}, in `sha256sum -c` format, sorted by path."""
+    return "".join(f"{digests[name]}  {name}\n" for name in sorted(digests, key=PurePosixPath))
+
+
+def current_manifest(root: Path) -> str:
+    """The manifest of root's files as they are now (`manifest_files`)."""
     root = Path(root)
-    write_atomic(root / MANIFEST, "".join(f"{sha256(p)}  {p.relative_to(root).as_posix()}\n"
-                                          for p in manifest_files(root)))
+    return manifest_text({p.relative_to(root).as_posix(): sha256(p) for p in manifest_files(root)})
+
+
+def write_manifest(root: Path) -> None:
+    """Write root/MANIFEST.sha256 from root's files as they are (a file left as it is if already so).
+
+    A folder inside one with a manifest (data/noise in data/) is listed there by its manifest's checksum: that
+    entry is written first, so that a kill between the two writes leaves the outer manifest naming the one about
+    to be written, which the same command then writes (a reader sees TamperedData until it does).
+    """
+    root = Path(root)
+    text, here = current_manifest(root), Path(os.path.abspath(root))
+    if here.parent != here and os.path.lexists(here.parent / MANIFEST):
+        entries = {**read_manifest(here.parent), f"{here.name}/{MANIFEST}": hashlib.sha256(text.encode()).hexdigest()}
+        write_changed(here.parent / MANIFEST, manifest_text(entries))
+    write_changed(root / MANIFEST, text)
 
 
 def read_manifest(root: Path) -> dict[str, str]:

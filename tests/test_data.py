@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from biflag.data import results
-from biflag.storage import read_manifest, sha256
+from biflag.storage import MANIFEST, own_manifest_folders, read_manifest, sha256
 from biflag.training.protocol import generation_fitness
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
@@ -45,6 +45,16 @@ def test_index_lists_every_run():
         pytest.skip("no runs shipped yet")
     index = results.index()
     assert sorted(f"rb{float(r['rb']):g}_{r['mode']}_seed{r['seed']}" for r in index) == sorted(p.name for p in RUNS)
+
+
+def test_the_manifest_lists_every_study_folder_by_its_manifest_s_checksum():
+    """So that a study deleted or emptied is TamperedData, not a study with nothing shipped yet."""
+    listed, studies = read_manifest(results.DATA), own_manifest_folders(results.DATA)
+    assert {study.name for study in studies} >= {"noise", "rewards"}
+    assert {name for name in listed if "/" in name and not name.startswith("runs/")} == {
+        f"{study.name}/{MANIFEST}" for study in studies}
+    for study in studies:
+        assert listed[f"{study.name}/{MANIFEST}"] == sha256(study / MANIFEST)
 
 
 @pytest.mark.parametrize("study", STUDIES, ids=lambda p: p.name)

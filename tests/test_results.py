@@ -97,8 +97,9 @@ def test_the_index_is_checked_against_the_run_folders(copy):
     shutil.rmtree(copy / "runs" / "rb5_S_seed0")
     with pytest.raises(results.TamperedData, match="rb5_S_seed0/.*shipped, but missing"):
         results.available(copy)
-    shutil.copytree(copy / "runs" / "rb5_S_seed1", copy / "runs" / "rb5_S_seed0")
-    results.index(copy)
+    shutil.copytree(copy / "runs" / "rb5_S_seed1", copy / "runs" / "rb5_S_seed0")  # seed 1 passed off as seed 0
+    with pytest.raises(results.TamperedData, match="rb5_S_seed0/.*: changed since it was shipped"):
+        results.index(copy)
     shutil.copytree(copy / "runs" / "rb5_S_seed1", copy / "runs" / "rb5_S_seed7")
     with pytest.raises(results.TamperedData, match="rb5_S_seed7: not shipped"):
         results.runs(5.0, "S", copy)
@@ -172,15 +173,23 @@ def test_a_study_folder_that_is_itself_a_link_is_tampered(shipped, tmp_path):
 
 
 def test_verify_checks_the_folders_shipped_on_their_own_too(shipped, tmp_path):
-    """A sub-folder with a manifest of its own is left out of its parent's manifest, not out of `verify`."""
+    """A sub-folder with a manifest of its own is listed in its parent's manifest by that manifest's checksum
+    only, and `verify` checks its files against its own."""
     data = shutil.copytree(shipped, tmp_path / "data")
     study = shutil.copytree(shipped, data / "study")
+    with pytest.raises(results.TamperedData, match="data/study: not shipped"):  # copied in, not approved
+        results.verify(data)
+    results.approve(study)
     results.verify(data)
     (study / "runs" / "rb5_S_seed0" / "spec.json").write_text("{}")
     with pytest.raises(results.TamperedData, match="study/runs/rb5_S_seed0/spec.json: changed"):
         results.verify(data)
     shutil.rmtree(study)
+    with pytest.raises(results.TamperedData, match="study/MANIFEST.sha256: shipped, but missing"):
+        results.verify(data)
+    results.approve(data)  # the study removed on purpose
+    results.verify(data)
     (data / "forged").mkdir()
     (data / "forged" / MANIFEST).write_text("not a checksum line\n")
-    with pytest.raises(results.TamperedData, match="forged/MANIFEST.sha256, line 1"):
+    with pytest.raises(results.TamperedData, match="data/forged: not shipped"):
         results.verify(data)

@@ -111,17 +111,28 @@ def test_a_metadata_file_of_the_wrong_shape_is_refused_in_one_line_naming_it(fin
         train(SMALL, tmp_path, resume=True, progress=False)
 
 
-def test_resuming_a_run_whose_metadata_only_claims_it_finished_exits_2_naming_the_file(finished, tmp_path, capsys):
-    folder = shutil.copytree(finished, tmp_path / SMALL.name)
-    (folder / "metadata.json").write_text(json.dumps(BARE))
-    argv = ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "2", "--population", "20",
-            "--steps", "300", "--out", str(tmp_path), "--resume"]
+def train_command(out, generations, capsys, *more) -> tuple[int, str]:
+    """`biflag train` of SMALL's R_b, mode, seed, population and steps: its exit status and stderr."""
+    argv = ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", str(generations), "--population",
+            "20", "--steps", "300", "--out", str(out), *more]
     try:
         status = main(argv)
     except SystemExit as exc:
         status = exc.code
-    err = capsys.readouterr().err
+    return status, capsys.readouterr().err
+
+
+def test_resuming_a_run_whose_metadata_only_claims_it_finished_exits_2_naming_the_file(finished, tmp_path, capsys):
+    folder = shutil.copytree(finished, tmp_path / SMALL.name)
+    (folder / "metadata.json").write_text(json.dumps(BARE))
+    status, err = train_command(tmp_path, 2, capsys, "--resume")
     assert status == 2 and err.count("\n") == 1 and f"{folder / 'metadata.json'}: not a run's metadata" in err
+
+
+def test_too_many_generations_are_refused_before_anything_is_written(tmp_path, capsys):
+    status, err = train_command(tmp_path / "new" / "deep", 10**26, capsys)
+    assert status == 2 and err.count("\n") == 1 and "generations must be at most" in err
+    assert not (tmp_path / "new").exists()
 
 
 def test_metadata_as_training_writes_it_is_read(finished, tmp_path):

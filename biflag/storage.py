@@ -144,11 +144,12 @@ def write_manifest(root: Path) -> None:
 
     A folder inside one with a manifest (data/noise in data/) is listed there by its manifest's checksum: that
     entry is written first, so that a kill between the two writes leaves the outer manifest naming the one about
-    to be written, which the same command then writes (a reader sees TamperedData until it does).
+    to be written, which the same command then writes (a reader sees TamperedData until it does). A hidden
+    folder (one being staged, say) is not data, and is listed nowhere.
     """
     root = Path(root)
     text, here = current_manifest(root), Path(os.path.abspath(root))
-    if here.parent != here and os.path.lexists(here.parent / MANIFEST):
+    if not here.name.startswith(".") and here.parent != here and os.path.lexists(here.parent / MANIFEST):
         entries = {**read_manifest(here.parent), f"{here.name}/{MANIFEST}": hashlib.sha256(text.encode()).hexdigest()}
         write_changed(here.parent / MANIFEST, manifest_text(entries))
     write_changed(root / MANIFEST, text)

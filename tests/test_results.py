@@ -193,3 +193,18 @@ def test_verify_checks_the_folders_shipped_on_their_own_too(shipped, tmp_path):
     (data / "forged" / MANIFEST).write_text("not a checksum line\n")
     with pytest.raises(results.TamperedData, match="data/forged: not shipped"):
         results.verify(data)
+
+
+def test_a_study_s_manifest_keeps_its_entry_in_the_data_folder_s_true(shipped, tmp_path):
+    """Written by any writer of a manifest (a study computed elsewhere and staged in a hidden folder too): a
+    hidden folder is listed nowhere, the study once in place and approved is."""
+    data = shutil.copytree(shipped, tmp_path / "data")
+    staging = shutil.copytree(shipped, data / ".study.staging")
+    storage.write_manifest(staging)
+    assert read_manifest(data) == read_manifest(shipped)
+    staging.rename(data / "study")
+    with pytest.raises(results.TamperedData, match="data/study: not shipped"):
+        results.verify(data)
+    storage.write_manifest(data / "study")
+    assert read_manifest(data)[f"study/{MANIFEST}"] == storage.sha256(data / "study" / MANIFEST)
+    results.verify(data)

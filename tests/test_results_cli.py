@@ -14,6 +14,7 @@ import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -470,14 +471,16 @@ class Killed(BaseException):
 
 def kill_at(monkeypatch, point):
     """Make the write number `point` (from 0) of the next shipping the moment it is killed: a file written
-    atomically (`write_atomic`) or a folder renamed into place."""
+    atomically (`write_atomic`, which then leaves half its temporary file) or a folder renamed into place."""
     count, write, rename = itertools.count(), storage.write_atomic, os.rename
 
     def killed(function):
-        def at(*args):
+        def at(path, *args):
             if next(count) == point:
+                if function is write:
+                    Path(path).parent.joinpath(f".{Path(path).name}.killed.tmp").write_bytes(b"half")
                 raise Killed
-            return function(*args)
+            return function(path, *args)
         return at
 
     monkeypatch.setattr(storage, "write_atomic", killed(write))

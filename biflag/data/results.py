@@ -50,6 +50,7 @@ from biflag.storage import (
     read_manifest,
     refuse_link,
     sha256,
+    temp_files,
     write_atomic,
     write_changed,
     write_manifest,
@@ -556,8 +557,9 @@ def ship(runs: Path, data: Path = DATA) -> list[dict]:
     shipments = {folder: _shipment(folder) for folder in _finished(runs)}
     check_writable_folder(data, "DATA")
     _check_target(data, shipments)
-    for stale in (data / "runs").glob(".rb*_seed*.tmp"):  # what a shipping cut short was writing
-        shutil.rmtree(stale)
+    outer = _outer(data)
+    for stale in (*(data / "runs").glob(".rb*_seed*.tmp"), *temp_files(data), *(temp_files(outer) if outer else ())):
+        shutil.rmtree(stale) if stale.is_dir() else stale.unlink()  # what a shipping cut short was writing
     for source, files in shipments.items():
         if not os.path.lexists(data / "runs" / source.name):
             _place(data / "runs" / source.name, files)

@@ -1,4 +1,4 @@
-"""The run spec: validation, names, old spec files; the run summary's reward column."""
+"""The run spec: validation, names, old spec files; the run summary's reward column; metadata.json's shape."""
 
 import json
 import math
@@ -7,8 +7,8 @@ import shutil
 
 import pytest
 
-from biflag.model.params import MAX_JITTER
 from biflag.cli import main
+from biflag.model.params import MAX_JITTER
 from biflag.training.runfiles import MAX_GENERATIONS, RunSpec, is_finished, read_metadata, run_summary
 from biflag.training.trainer import train
 

@@ -39,7 +39,7 @@ def test_policy_explorer_redraws_in_place_and_says_when_there_is_no_stroke():
 
 def test_a_stuck_swimmer_is_no_stroke():
     g, why = widgets._stroke(sign_policy(-5.0, 8.0, 1.5), Params(R_b=6.0), 0.1)
-    assert g is None and "fixed shape" in why
+    assert g is None and "the swimmer stops" in why and "no stroke" in why
 
 
 def test_policy_explorer_starts_from_given_values():

@@ -25,7 +25,7 @@ from biflag.analysis.strokes import speed_optimum
 from biflag.data import results
 from biflag.model import rewards
 from biflag.model.kernel import simulate
-from biflag.model.metrics import force_dipole, stroke_metrics
+from biflag.model.metrics import NoStroke, force_dipole, stroke_metrics
 from biflag.model.params import ANALYSIS_STEPS, Params
 from biflag.model.rewards import Integrals, taper
 from biflag.model.trajectory import Trajectory
@@ -53,7 +53,7 @@ def _stroke_metrics(traj: Trajectory) -> dict:
     """`stroke_metrics`, or {} without a periodic stroke."""
     try:
         return stroke_metrics(traj)
-    except ValueError:
+    except NoStroke:
         return {}
 
 
@@ -83,7 +83,7 @@ def analytic_optimum(rb: float, reward: str, reward_args: dict[str, float] | Non
     best = optimise_analytic(params, start, evaluations, reward=reward, reward_args=reward_args)
     try:
         m = stroke_metrics(simulate(best.policy, params, ANALYSIS_STEPS))
-    except ValueError:
+    except NoStroke:
         m = {}
     return {"rb": rb, "reward": reward, **(reward_args or {}), "l_a": best.l_a, "l_b": best.l_b, "c_a": best.c_a,
             **m, "fitness": best.fitness}  # the reward's fitness, not stroke_metrics' (the speed's)

@@ -41,8 +41,9 @@ from biflag.storage import genome_from_dict
 #: Pixels per inch of the explorers' pictures: small PNGs travel and encode fast.
 DPI = 80
 
-#: An orbit whose arm lengths swing less than this (R_f) over its last period is a
-#: swimmer stuck in a fixed shape, whose numerical jitter `gaits` would read as a stroke.
+#: An orbit whose arm lengths swing less than this (R_f) over its last period is shown as no stroke: the
+#: metrics refuse a swimmer at rest (`metrics.NoStroke`), and this catches a policy chattering on its
+#: switching line, a real but tiny oscillation of the stepped model.
 MIN_SWING = 0.1
 
 #: The body sizes of the policy explorer's slider (the paper's, and the halves between).

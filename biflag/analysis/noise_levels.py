@@ -255,13 +255,15 @@ def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = n
 
 
 def ship(work: Path = WORK, folder: Path = FOLDER) -> None:
-    """Copy a finished study from its work folder into data/ (replacing what was shipped there), with its manifest."""
+    """Copy a finished study from its work folder into data/ (replacing what was shipped there), with its manifest
+    and its entry in the manifest above (`storage.write_manifest`). Copied into a hidden folder first, so that a kill
+    leaves no half-copied study; the same command then ships it again."""
     staging = folder.with_name(f".{folder.name}.shipping")
     shutil.rmtree(staging, ignore_errors=True)
     shutil.copytree(work, staging, ignore=shutil.ignore_patterns(".*", MANIFEST))
-    write_manifest(staging)
     shutil.rmtree(folder, ignore_errors=True)
     staging.rename(folder)
+    write_manifest(folder)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -49,23 +49,27 @@ def test_the_blocks_are_disjoint_and_cover_the_state():
 
 
 def test_every_named_row_is_its_own_and_in_the_state():
-    named = {k: v for k, v in vars(lanes).items() if k.isupper() and not k.startswith("_") and isinstance(v, int)}
+    named = {k: v for k, v in vars(lanes).items()
+             if k.isupper() and not k.startswith("_") and isinstance(v, int) and k != "INPUT_SLOTS"}  # a count
     assert len(set(named.values())) == len(named), "two row names share a row"
     assert all(0 <= row < lanes.NODES for name, row in named.items() if name != "NODES")
 
 
-def test_network_slots_are_the_arm_lengths_then_the_nodes():
-    assert [lanes.slot_row(s) for s in range(5)] == [lanes.L12, lanes.L13, lanes.L23, lanes.NODES, lanes.NODES + 1]
+def test_network_slots_are_the_arm_lengths_the_sensed_rows_then_the_nodes():
+    assert [lanes.slot_row(s) for s in range(7)] == [lanes.L12, lanes.L13, lanes.L23, lanes.SENSED, lanes.SENSED + 1,
+                                                      lanes.NODES, lanes.NODES + 1]
 
 
 @pytest.mark.parametrize("n_nodes", [0, 7])
 def test_a_new_state_has_the_blocks_and_the_nodes(n_nodes, rng):
     pos = rng.normal(size=(4, 3, 2))
+    light = rng.normal(size=(4, 2))
     members = np.array([2, 0])
-    S = lanes.new_state(pos, members, n_nodes)
+    S = lanes.new_state(pos, light, members, n_nodes)
     assert S.shape == (lanes.NODES + n_nodes, 2)
     out = np.zeros((2, 3, 2))
     for l in range(2):
         lanes.store_positions(S, l, out, l)
     np.testing.assert_array_equal(out, pos[members])
+    np.testing.assert_array_equal(S[[lanes.LIGHT_X, lanes.LIGHT_Y]].T, light[members])
     assert (S[lanes.FAILED] == -1).all() and (S[lanes.X1_BEFORE] == S[lanes.X1]).all()

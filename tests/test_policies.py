@@ -12,10 +12,12 @@ from biflag.model.policies import (
     compile_genome,
     compile_network,
     forces_at,
+    load_config,
     phenotype,
     sign_policy,
 )
-from biflag.storage import genome_from_dict, genome_to_dict
+from biflag.model.reference import evolved_genomes
+from biflag.storage import config_text, genome_from_dict, genome_to_dict
 
 F_MAX = 10.0
 
@@ -24,19 +26,43 @@ def _compiled_forces(policy, lengths):
     return forces_at(policy, F_MAX, np.asarray(lengths))
 
 
+@pytest.fixture(scope="module")
+def sensed_evolved() -> dict[str, tuple[list[neat.DefaultGenome], neat.Config]]:
+    """Per mode, randomly evolved genomes of 5 inputs: the arm lengths and a sensor's two."""
+    return {mode: evolved_genomes(mode, 40, seed=3, inputs=5) for mode in ("S", "N")}
+
+
 @pytest.mark.parametrize("mode", ["S", "N"])
-def test_compiled_network_equals_neat_python_activate(evolved, rng, mode):
-    genomes, config = evolved[mode]
+@pytest.mark.parametrize("sensed", [False, True])
+def test_compiled_network_equals_neat_python_activate(evolved, sensed_evolved, rng, mode, sensed):
+    genomes, config = (sensed_evolved if sensed else evolved)[mode]
+    inputs = config.genome_config.num_inputs
     hidden = [len(g.nodes) - OUTPUTS[mode] for g in genomes]
     disabled = sum(not c.enabled for g in genomes for c in g.connections.values())
     assert max(hidden) >= 2 and disabled > 0  # the sample really has structure to get wrong
+    assert inputs == (5 if sensed else 3)
     for genome in genomes:
         net = neat.nn.FeedForwardNetwork.create(genome, config)
         policy = compile_genome(genome, config, mode)
-        for lengths in rng.uniform(2, 25, size=(20, 3)):
-            out = net.activate(list(lengths))
+        assert policy.inputs == inputs
+        for x in np.hstack([rng.uniform(2, 25, size=(20, 3)), rng.uniform(-1, 1, size=(20, inputs - 3))]):
+            out = net.activate(list(x))
             expected = F_MAX * np.array(out if mode == "N" else [out[0], out[0], out[1]])
-            np.testing.assert_allclose(_compiled_forces(policy, lengths), expected, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(_compiled_forces(policy, x), expected, rtol=0, atol=1e-12)
+
+
+def test_a_sensed_config_says_its_inputs_so_that_neat_python_rebuilds_it(tmp_path):
+    (tmp_path / "config.ini").write_text(config_text(load_config("N", inputs=5)))
+    again = load_config("N", path=tmp_path / "config.ini")
+    assert "num_inputs                         = 5" in config_text(again)
+    assert again.genome_config.input_keys == [-1, -2, -3, -4, -5]
+
+
+def test_inputs_beyond_the_lanes_slots_are_refused():
+    with pytest.raises(ValueError, match="a network has 3 to 5 inputs"):
+        load_config("N", inputs=6)
+    with pytest.raises(ValueError, match="reads 3 inputs, got an array of shape"):
+        forces_at(sign_policy(-5.0, 8.0, 1.5), F_MAX, np.zeros((4, 5)))
 
 
 def test_dangling_nodes_and_unreachable_outputs(evolved):

@@ -188,3 +188,23 @@ def test_a_new_reward_is_one_registered_function():
         assert rewards.fitness("test-lazy", w, {"cost": 1.0})[0] < rewards.fitness("speed", w)[0]
     finally:
         del rewards.REWARDS["test-lazy"]
+
+
+def test_toward_is_the_bodys_displacement_along_the_light_over_the_window():
+    """toward with d = +x is the paper's speed bit for bit; with d = +y the lateral speed; any d, the projection,
+    the same from the kernel's sums and from a recorded trajectory."""
+    policy, pos0 = sign_policy(-5.0, 8.0, 1.5), P.initial_positions(0.3, np.random.default_rng(4))
+    angle = 2.0
+    light = np.array([[1.0, 0.0], [0.0, 1.0], [math.cos(angle), math.sin(angle)]])
+    w = population_integrals([policy] * 3, P, pos0, 3000, light=light)
+    toward = rewards.fitness("toward", w)
+    assert toward[0] == rewards.fitness("speed", w)[0]
+    assert toward[1] == w.lateral[1] / w.duration
+    traj = simulate(policy, P, 3000, pos0=pos0)
+    shift = traj.positions[-1, 0] - traj.positions[0, 0]
+    assert toward[2] == pytest.approx(shift @ light[2] / w.duration, rel=1e-14)
+    assert shift @ light[2] < -1.0  # a swimmer going along +x moves away from a light at 115 degrees
+    recorded = Integrals.of_trajectory(traj, 3000, light=light[2])
+    assert rewards.fitness("toward", recorded)[0] == pytest.approx(toward[2], rel=1e-14)
+    with pytest.raises(ValueError, match="needs its direction"):
+        rewards.fitness("toward", population_integrals([policy], P, pos0, 10))

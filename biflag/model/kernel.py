@@ -7,7 +7,7 @@ torque-free by construction. The restoring force -k (l - l_max) above l_max and
 -k (l - l_min) below l_min pushes the arm back into [l_min, l_max]; against a held
 |f^a| = f_max it settles at l_max + f_max/k or l_min - f_max/k (= +-1 R_f here).
 
-One step (`_advance`): arm lengths, active forces from the policy, bead forces
+One step (`_advance`): arm lengths, a sensor's inputs (`biflag.model.sensors`, if any), active forces from the policy, bead forces
 (`_bead_forces`: the place for a new force term), the in-plane mobility M (`_mobility`, its one
 assembly), velocities v = M F (`_velocities`), x += dt v, and under thermal noise the thermal
 displacement from the same M (`_thermal_displacement`). Beads are numbered as in the paper: 1 is
@@ -31,7 +31,7 @@ import numba
 import numpy as np
 
 from biflag._jit import jit, jit_inline, jit_parallel, prange, set_threads
-from biflag.model import lanes
+from biflag.model import lanes, sensors
 from biflag.model.hydro import (
     check_distinct,
     check_no_overlap,
@@ -41,7 +41,7 @@ from biflag.model.hydro import (
     stokes_mobility,
 )
 from biflag.model.params import Params, thermal_kicks
-from biflag.model.policies import LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
+from biflag.model.policies import NETWORK, LanePolicies, PackedPolicies, Policy, lane_forces, lane_policies, pack
 from biflag.model.rewards import Integrals, step_dipole, step_power, taper
 from biflag.model.trajectory import Trajectory
 
@@ -357,12 +357,13 @@ def _displace(S: np.ndarray, l: int, d: Vector, finite: bool, failed_now: float)
 
 @jit
 def _advance(
-    S: np.ndarray, net: LanePolicies, m: Mechanics, nsteps: int, kicks: np.ndarray, weights: np.ndarray,
+    S: np.ndarray, net: LanePolicies, m: Mechanics, sense: int, nsteps: int, kicks: np.ndarray, weights: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> None:
     """Advance the swimmer of every lane of S (policies net) nsteps Euler steps.
 
-    Per step: arm lengths, active forces from the policy, `_lane_mechanics`, the sums
+    Per step: arm lengths, the inputs of sensor `sense` (`sensors.lane_sense`; none: NO_SENSOR), active forces
+    from the policy, `_lane_mechanics`, the sums
     of the power sum_i F_i . v_i and of the force dipole p = F_1 . (r_1 - (r_2 + r_3)/2)
     (same definitions as `metrics`), then x += dt v; beside them the sums of p, the
     power and the body's x displacement weighted by weights[step] (the window's taper).
@@ -388,6 +389,7 @@ def _advance(
         failed_now = float(step)
         weight = weights[step]  # a scalar: read inside the lane loops, the array would need aliasing checks there
         _arm_lengths(S)
+        sensors.lane_sense(S, sense)
         lane_forces(S, net, m.f_max)
         if record:
             shape = _lane_shape(S, 0)
@@ -425,27 +427,30 @@ def _advance(
 
 @jit
 def _record_run(
-    pos: np.ndarray, packed: PackedPolicies, m: Mechanics, kicks: np.ndarray,
+    pos: np.ndarray, light: np.ndarray, packed: PackedPolicies, m: Mechanics, sense: int, kicks: np.ndarray,
     rec_pos: np.ndarray, rec_vel: np.ndarray, rec_force: np.ndarray, rec_active: np.ndarray,
 ) -> int:
-    """Integrate one swimmer pos (1, 3, 2) for len(rec_vel) steps in one lane, recording everything.
+    """Integrate one swimmer pos (1, 3, 2) in the light (1, 2) for len(rec_vel) steps in one lane, recording
+    everything.
 
     Returns the step at which it stopped (velocities not finite), -1 if never.
     """
     members = np.zeros(1, dtype=np.int64)
     net = lane_policies(packed, members)
-    S = lanes.new_state(pos, members, net.n)
+    S = lanes.new_state(pos, light, members, net.n)
     no_weights = np.zeros(rec_vel.shape[0])  # a record keeps no sums: `Integrals.of_trajectory` makes them
-    _advance(S, net, m, rec_vel.shape[0], kicks, no_weights, rec_pos, rec_vel, rec_force, rec_active)
+    _advance(S, net, m, sense, rec_vel.shape[0], kicks, no_weights, rec_pos, rec_vel, rec_force, rec_active)
     return int(S[lanes.FAILED, 0])
 
 
 @jit_parallel
 def _population_run(
-    pos: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray, realization: np.ndarray,
-    kicks: np.ndarray, weights: np.ndarray, m: Mechanics, nsteps: int, sums: np.ndarray, failed: np.ndarray,
+    pos: np.ndarray, light: np.ndarray, packed: PackedPolicies, order: np.ndarray, starts: np.ndarray,
+    realization: np.ndarray, kicks: np.ndarray, weights: np.ndarray, m: Mechanics, sense: int, nsteps: int,
+    sums: np.ndarray, failed: np.ndarray,
 ) -> None:
-    """Advance every swimmer p (pos[p], its own policy p) nsteps, in parallel over groups of lanes.
+    """Advance every swimmer p (pos[p], its own policy p, in the light light[p]) nsteps, in parallel over groups
+    of lanes, sensing with sensor `sense`.
 
     Group g advances swimmers order[starts[g]:starts[g + 1]] side by side, padded to a
     multiple of _SIMD lanes by repeating its last swimmer; they share the thermal
@@ -462,8 +467,9 @@ def _population_run(
         for l in range(width):
             members[l] = order[min(lo + l, hi - 1)]
         net = lane_policies(packed, members)
-        S = lanes.new_state(pos, members, net.n)
-        _advance(S, net, m, nsteps, kicks[realization[g]], weights, no_record, no_record, no_record, np.empty((0, 3)))
+        S = lanes.new_state(pos, light, members, net.n)
+        _advance(S, net, m, sense, nsteps, kicks[realization[g]], weights, no_record, no_record, no_record,
+                 np.empty((0, 3)))
         for l in range(hi - lo):
             p = members[l]
             lanes.store_positions(S, l, pos, p)
@@ -488,7 +494,7 @@ _MAX_LANES = 16
 
 @jit
 def _thermal_displacements(pos: np.ndarray, m: Mechanics, xi: np.ndarray, out: np.ndarray) -> None:
-    S = lanes.new_state(pos[None], np.zeros(1, dtype=np.int64), 0)
+    S = lanes.new_state(pos[None], np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0)
     _arm_lengths(S)
     shape = _lane_shape(S, 0)
     pairs = _grpy_pairs(shape, m)
@@ -586,9 +592,26 @@ def _check_steps(steps: int) -> None:
         raise ValueError(f"number of steps must be positive, got {steps}")
 
 
+def _sensing(policies: list[Policy], sensor: str | None, light: np.ndarray | None) -> tuple[int, np.ndarray]:
+    """`sensors.lane_sense`'s code of `sensor` and the light directions (swimmers, 2) (zeros: none).
+
+    ValueError if the sensor has no light to sense, or a network does not read exactly its inputs (an unsensed
+    network: the arm lengths).
+    """
+    s = sensors.sensor(sensor)
+    if s is not None and light is None:
+        raise ValueError(f"sensor {sensor!r} senses the light: give its direction (light)")
+    inputs = sensors.inputs(sensor)
+    for i, p in enumerate(policies):
+        if p.kind == NETWORK and p.inputs != inputs:
+            raise ValueError(f"policy {i} reads {p.inputs} inputs, sensor {sensor!r} gives it {inputs}")
+    d = np.zeros((len(policies), 2)) if light is None else sensors.unit_light(light, len(policies))
+    return (sensors.NO_SENSOR if s is None else s.code), d
+
+
 def simulate(
     policy: Policy, params: Params, steps: int, pos0: np.ndarray | None = None, jitter: float = 0.0, seed: int = 0,
-    kicks: np.ndarray | None = None,
+    kicks: np.ndarray | None = None, sensor: str | None = None, light: np.ndarray | None = None,
 ) -> Trajectory:
     """Simulate one swimmer and record its whole trajectory.
 
@@ -600,11 +623,15 @@ def simulate(
         jitter: std of Gaussian jitter added to pos0's default (ignored if pos0 is given).
         seed: seed of that jitter and, unless `kicks` is given, of the thermal noise.
         kicks: the thermal realization, standard normals (>= steps, 6) (default `thermal_kicks([seed], steps)`).
+        sensor: the name of the sensor whose inputs the network reads after the arm lengths (`biflag.model.sensors`).
+        light: the unit vector d (2,) toward the light, which the sensor senses.
     """
     _check_steps(steps)
     pos = _start(params, pos0, jitter, seed)[None]
+    sense, d = _sensing([policy], sensor, light)
     rec = np.empty((steps + 1, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3, 2)), np.empty((steps, 3))
-    failed = _record_run(pos, pack([policy]), mechanics(params), _kicks(params, kicks, steps, seed)[0], *rec)
+    failed = _record_run(pos, d, pack([policy]), mechanics(params), sense, _kicks(params, kicks, steps, seed)[0],
+                         *rec)
     if failed >= 0:
         raise _failure(rec[0][failed], params.radii, failed)
     return Trajectory(params, *rec)
@@ -612,7 +639,8 @@ def simulate(
 
 def population_integrals(
     policies: list[Policy], params: Params, pos0: np.ndarray, steps: int, threads: int | None = None,
-    kicks: np.ndarray | None = None, realization: np.ndarray | None = None,
+    kicks: np.ndarray | None = None, realization: np.ndarray | None = None, sensor: str | None = None,
+    light: np.ndarray | None = None,
 ) -> Integrals:
     """What every swimmer, each driven by its own policy, integrates over `steps` steps, in one parallel call.
 
@@ -626,6 +654,10 @@ def population_integrals(
             every swimmer, or (R, >= steps, 6) with `realization` (default all 0) picking each
             swimmer's (default: `thermal_kicks([0], steps)` for all).
         realization: per swimmer, the index of its realization in kicks.
+        sensor: the name of the sensor whose inputs every network reads after the arm lengths
+            (`biflag.model.sensors`; None: the arm lengths alone).
+        light: the unit vector d toward the light, (2,) shared or (len(policies), 2): what the sensor senses, and
+            what the Integrals carry (for the reward `toward`; also without a sensor).
     """
     _check_steps(steps)
     pos0 = np.asarray(pos0, dtype=float)
@@ -637,12 +669,13 @@ def population_integrals(
     if threads is not None:
         set_threads(threads)
     kicks = _kicks(params, kicks, steps, 0)
+    sense, d = _sensing(policies, sensor, light)
     realization = np.zeros(len(policies), dtype=np.int64) if realization is None else np.asarray(realization)
     if realization.shape != (len(policies),) or not np.all((0 <= realization) & (realization < len(kicks))):
         raise ValueError(f"realization must give each of the {len(policies)} swimmers one of {len(kicks)} kicks")
     order, starts, group_realization = _lane_groups(policies, realization, numba.get_num_threads())
-    _population_run(pos, pack(policies), order, starts, group_realization, kicks, taper(steps), mechanics(params),
-                    steps, sums, failed)
+    _population_run(pos, d, pack(policies), order, starts, group_realization, kicks, taper(steps), mechanics(params),
+                    sense, steps, sums, failed)
     if (bad := np.flatnonzero(failed >= 0)).size:
         raise _failure(pos[bad[0]], params.radii, failed[bad[0]], f"swimmer {bad[0]}: ")
     total = dict(zip(_SUMS, sums.T))
@@ -654,5 +687,5 @@ def population_integrals(
         tapered_work=total["tapered_power"] * params.dt, tapered_dipole=total["tapered_dipole"] * params.dt,
         tapered_displacement=total["tapered_shift"],
         overlap_steps=total["overlap_steps"].astype(np.int64) if thermal else None,
-        deepest_overlap=total["deepest_overlap"] if thermal else None,
+        deepest_overlap=total["deepest_overlap"] if thermal else None, light=None if light is None else d,
     )

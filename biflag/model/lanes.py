@@ -7,7 +7,9 @@ module alone knows which row holds what. The rows are laid out in the order of
 
     X1, Y1, X2, Y2, X3, Y3         bead positions (bead 1 is the body, as in the paper)
     FAILED                         step at which the lane stopped (velocities or thermal displacements not finite); -1
-    L12, L13, L23                  arm lengths: the policy's inputs
+    L12, L13, L23                  arm lengths: the policy's inputs 0..2
+    SENSED + 0..1                  a sensor's inputs (`biflag.model.sensors`): the policy's inputs 3..4
+    LIGHT_X, LIGHT_Y               the task's environment: the unit vector d toward the light (what a sensor reads)
     F12, F13, F23                  active arm forces: the policy's outputs
     ACC                            scratch row of the network's weighted sums
     POWER, DIPOLE                  running sums over the steps of sum_i F_i . v_i and of the force dipole p
@@ -32,7 +34,7 @@ from biflag._jit import jit_inline
 
 #: (first row's name, rows) of each block, in the state's order; NODES is last and as long as the networks need.
 BLOCKS = (
-    ("X1", 6), ("FAILED", 1), ("L12", 3), ("F12", 3), ("ACC", 1), ("POWER", 1), ("DIPOLE", 1),
+    ("X1", 6), ("FAILED", 1), ("L12", 3), ("SENSED", 2), ("LIGHT_X", 2), ("F12", 3), ("ACC", 1), ("POWER", 1), ("DIPOLE", 1),
     ("TAPERED_POWER", 1), ("TAPERED_DIPOLE", 1), ("TAPERED_SHIFT", 1), ("X1_BEFORE", 1),
     ("OVERLAP_STEPS", 1), ("DEEPEST_OVERLAP", 1), ("NODES", 0),
 )
@@ -45,6 +47,9 @@ Y1, X2, Y2, X3, Y3 = range(X1 + 1, X1 + 6)
 FAILED = FIRST_ROW["FAILED"]
 L12 = FIRST_ROW["L12"]
 L13, L23 = L12 + 1, L12 + 2
+SENSED = FIRST_ROW["SENSED"]
+LIGHT_X = FIRST_ROW["LIGHT_X"]
+LIGHT_Y = LIGHT_X + 1
 F12 = FIRST_ROW["F12"]
 F13, F23 = F12 + 1, F12 + 2
 ACC = FIRST_ROW["ACC"]
@@ -54,21 +59,25 @@ TAPERED_SHIFT, X1_BEFORE = FIRST_ROW["TAPERED_SHIFT"], FIRST_ROW["X1_BEFORE"]
 OVERLAP_STEPS, DEEPEST_OVERLAP = FIRST_ROW["OVERLAP_STEPS"], FIRST_ROW["DEEPEST_OVERLAP"]
 NODES = FIRST_ROW["NODES"]
 
-#: Network slots 0..2 are the inputs (l12, l13, l23), slot 3 + i is node i.
-_INPUT_SLOTS = 3
+#: A lane's network slots 0..INPUT_SLOTS - 1 are the inputs, the rows L12.. (the sensed rows follow the arm
+#: lengths'), slot INPUT_SLOTS + i is node i.
+INPUT_SLOTS = dict(BLOCKS)["L12"] + dict(BLOCKS)["SENSED"]
 
 
 @jit_inline
 def slot_row(slot: int) -> int:
-    """Row of a network slot: the inputs are the arm-length rows, node i is row NODES + i."""
-    return L12 + slot if slot < _INPUT_SLOTS else NODES + slot - _INPUT_SLOTS
+    """Row of a lane's network slot: the inputs are the arm-length and sensed rows, node i is row NODES + i."""
+    return L12 + slot if slot < INPUT_SLOTS else NODES + slot - INPUT_SLOTS
 
 
 @jit_inline
-def new_state(pos: np.ndarray, members: np.ndarray, n_nodes: int) -> np.ndarray:
-    """Lane state of the swimmers pos[members[l]] (pos: (swimmers, 3, 2)), alive, sums at zero."""
+def new_state(pos: np.ndarray, light: np.ndarray, members: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Lane state of the swimmers pos[members[l]] (pos: (swimmers, 3, 2)) in the light light[members[l]]
+    (light: (swimmers, 2)), alive, sums at zero."""
     S = np.zeros((NODES + n_nodes, members.shape[0]))
     for l in range(members.shape[0]):
+        S[LIGHT_X, l] = light[members[l], 0]
+        S[LIGHT_Y, l] = light[members[l], 1]
         for b in range(3):
             S[X1 + 2 * b, l] = pos[members[l], b, 0]
             S[Y1 + 2 * b, l] = pos[members[l], b, 1]

@@ -1,4 +1,4 @@
-"""Policies: maps from arm lengths (l12, l13, l23) to active arm forces (f12, f13, f23).
+"""Policies: maps from arm lengths (l12, l13, l23), and a sensor's inputs, to active arm forces (f12, f13, f23).
 
 A policy is flattened into one integer and one float array so that the jitted time
 loop, and the population call over many swimmers each with its own network, can
@@ -15,12 +15,15 @@ evaluate it without Python objects. Two kinds exist:
 Network outputs are multiplied by f_max. Mode S has two outputs (f_bf = f12 = f13,
 f23), mode N three (f12, f13, f23).
 
-Layout of a NETWORK with n evaluated nodes: slots 0..2 are the inputs (l12, l13,
-l23), slot 3 + i is node i in evaluation order, slot 3 + n stands for an output that
-no node computes (neat-python leaves it 0). ints = [n, slot of f12, slot of f13,
-slot of f23]; floats = [bias(n), response(n), then row i of a dense lower-triangular
-weight matrix: 3 + i weights, one per slot before node i]. Dense rows give every
-node of every lane the same layout, whatever its links.
+Layout of a NETWORK with k inputs and n evaluated nodes: slots 0..k-1 are the inputs
+(l12, l13, l23, then a sensor's, `biflag.model.sensors`: k = 3 unsensed), slot k + i
+is node i in evaluation order, slot k + n stands for an output that no node computes
+(neat-python leaves it 0). ints = [n, slot of f12, slot of f13, slot of f23, k];
+floats = [bias(n), response(n), then row i of a dense lower-triangular weight matrix:
+k + i weights, one per slot before node i]. Dense rows give every node of every lane
+the same layout, whatever its links. In the lanes every network has
+`lanes.INPUT_SLOTS` input slots (`lane_policies` moves its nodes' slots up): an
+unsensed network's weights on the sensed slots are zero, and are skipped.
 
 Evaluation is by *lanes* (`biflag.model.lanes`): w independent evaluations side by side,
 lane l in column l of the lane state, each lane with its own policy (the swimmers of
@@ -52,6 +55,7 @@ from biflag.model._exp import exp_nonpositive
 
 NETWORK = 0
 SIGN = 1
+#: The inputs of an unsensed network: l12, l13, l23.
 N_INPUTS = 3
 OUTPUTS = {"S": 2, "N": 3}
 
@@ -69,6 +73,11 @@ class Policy:
         """Evaluated network nodes (0 for the sign policy)."""
         return int(self.ints[0]) if self.kind == NETWORK else 0
 
+    @property
+    def inputs(self) -> int:
+        """The network's inputs: the arm lengths and a sensor's (the sign policy reads only the arm lengths)."""
+        return int(self.ints[4]) if self.kind == NETWORK else N_INPUTS
+
 
 def check_mode(mode: str) -> str:
     """mode itself if it is one of OUTPUTS' (S or N); ValueError naming it otherwise (a list, say)."""
@@ -77,14 +86,27 @@ def check_mode(mode: str) -> str:
     return mode
 
 
-def load_config(mode: str, population: int = 100, path: Path | None = None) -> neat.Config:
-    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set."""
+def load_config(mode: str, population: int = 100, path: Path | None = None, inputs: int | None = None) -> neat.Config:
+    """The NEAT config of mode S or N (the packaged one, or a run's own `path`), with the population size set.
+
+    inputs: the networks' inputs, if not the file's (3 + a sensor's; the saved config then says num_inputs).
+    """
     path = path or files("biflag") / "configs" / f"neat_{check_mode(mode)}.ini"
     config = neat.Config(
         neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(path)
     )
     config.pop_size = population
+    if inputs is not None:
+        _check_inputs(inputs)
+        gc = config.genome_config
+        gc.num_inputs, gc.input_keys = inputs, [-i - 1 for i in range(inputs)]  # as neat-python derives them
     return config
+
+
+def _check_inputs(inputs: int) -> None:
+    if not N_INPUTS <= inputs <= lanes.INPUT_SLOTS:
+        raise ValueError(f"a network has {N_INPUTS} to {lanes.INPUT_SLOTS} inputs (the arm lengths and a sensor's), "
+                         f"not {inputs}")
 
 
 def sign_policy(l_a: float, l_b: float, c_a: float) -> Policy:
@@ -95,20 +117,21 @@ def sign_policy(l_a: float, l_b: float, c_a: float) -> Policy:
     return Policy(SIGN, np.zeros(0, dtype=np.int64), values)
 
 
-def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
-    """Flatten a neat-python FeedForwardNetwork with 3 inputs and the outputs of `mode`."""
+def compile_network(net: neat.nn.FeedForwardNetwork, mode: str, inputs: int = N_INPUTS) -> Policy:
+    """Flatten a neat-python FeedForwardNetwork with `inputs` inputs and the outputs of `mode`."""
     check_mode(mode)
-    if len(net.input_nodes) != N_INPUTS or len(net.output_nodes) != OUTPUTS[mode]:
+    _check_inputs(inputs)
+    if len(net.input_nodes) != inputs or len(net.output_nodes) != OUTPUTS[mode]:
         raise ValueError(
-            f"mode {mode} needs {N_INPUTS} inputs and {OUTPUTS[mode]} outputs, "
+            f"mode {mode} needs {inputs} inputs and {OUTPUTS[mode]} outputs, "
             f"the network has {len(net.input_nodes)} and {len(net.output_nodes)}"
         )
     slot = {key: i for i, key in enumerate(net.input_nodes)}
     for i, (node, *_rest) in enumerate(net.node_evals):
-        slot[node] = N_INPUTS + i
+        slot[node] = inputs + i
     # An output that no evaluated node computes keeps neat-python's initial value 0.0:
     # it gets the slot past all nodes, which the evaluator reads as zero.
-    zero_slot = N_INPUTS + len(net.node_evals)
+    zero_slot = inputs + len(net.node_evals)
     outs = [slot.get(key, zero_slot) for key in net.output_nodes]
     arms = outs if mode == "N" else [outs[0], outs[0], outs[1]]
 
@@ -117,19 +140,19 @@ def compile_network(net: neat.nn.FeedForwardNetwork, mode: str) -> Policy:
     for i, (node, act, agg, b, r, links) in enumerate(net.node_evals):
         if act is not tanh_activation or agg is not sum_aggregation:
             raise ValueError(f"node {node}: only tanh activation with sum aggregation is compiled")
-        row = [0.0] * (N_INPUTS + i)  # node i reads the inputs and the nodes before it
+        row = [0.0] * (inputs + i)  # node i reads the inputs and the nodes before it
         for key, w in links:
             row[slot[key]] += w
         rows.extend(row)
         bias.append(b)
         response.append(r)
-    ints = np.array([n, *arms], dtype=np.int64)
+    ints = np.array([n, *arms, inputs], dtype=np.int64)
     return Policy(NETWORK, ints, np.array(bias + response + rows, dtype=float))
 
 
 def compile_genome(genome: neat.DefaultGenome, config: neat.Config, mode: str) -> Policy:
     """Compile a genome through neat-python's own phenotype construction."""
-    return compile_network(neat.nn.FeedForwardNetwork.create(genome, config), mode)
+    return compile_network(neat.nn.FeedForwardNetwork.create(genome, config), mode, config.genome_config.num_inputs)
 
 
 Layers = tuple[list[set[int]], set[int]]  # what neat-python's feed_forward_layers returns
@@ -185,13 +208,14 @@ class GenomeCompiler:
         known, self._policies = self._policies, {}
         for g in genomes:
             policy = known.get(g.key)
-            self._policies[g.key] = policy or compile_network(phenotype(g, self.config, self._layers), self.mode)
+            self._policies[g.key] = policy or compile_network(phenotype(g, self.config, self._layers), self.mode,
+                                                              self.config.genome_config.num_inputs)
         return [self._policies[g.key] for g in genomes]
 
 
 def passive() -> Policy:
     """No active force at all: a network without nodes, whose outputs keep neat-python's 0.0."""
-    return Policy(NETWORK, np.array([0, N_INPUTS, N_INPUTS, N_INPUTS], dtype=np.int64), np.zeros(0))
+    return Policy(NETWORK, np.array([0, N_INPUTS, N_INPUTS, N_INPUTS, N_INPUTS], dtype=np.int64), np.zeros(0))
 
 
 
@@ -224,8 +248,9 @@ class LanePolicies(NamedTuple):
     """The policies of a group of lanes, as `lane_forces` reads them (`lane_policies` builds it).
 
     n is the most nodes of any lane; bias and response are (n, w) and the dense weight
-    rows (sum of 3 + i, w), zero-padded for lanes with fewer nodes (a padded node
-    computes tanh(0) and feeds nothing); outputs (3 (3 + n), w) are the one-hot weights
+    rows (sum of I + i, w; I = lanes.INPUT_SLOTS, the lanes' slots), zero-padded for lanes
+    with fewer nodes or inputs (a padded node computes tanh(0) and feeds nothing); outputs
+    (3 (I + n), w) are the one-hot weights
     picking each force's slot. sign (4, w) holds, in rows IS_SIGN, L_A, L_B, C_A, 1 for a
     SIGN lane and its parameters (one array, not four: each array the lane loops read
     costs LLVM a run-time aliasing check). links row i < n lists (count first) the slots node i reads in
@@ -249,7 +274,8 @@ IS_SIGN, L_A, L_B, C_A = range(4)
 def lane_policies(packed: PackedPolicies, members: np.ndarray) -> LanePolicies:
     """Spread packed policies over lanes: lane l evaluates policy members[l].
 
-    Only the links some lane uses are added: for finite values a weight that is zero in
+    A policy's slot j of its k inputs and m nodes is the lanes' slot j if j < k (an input),
+    else j - k + I (a node). Only the links some lane uses are added: for finite values a weight that is zero in
     every lane adds exactly +-0 to a sum that starts at +0, changing no bit. (A NaN node
     read through a weight of exactly 0 is not propagated; a NaN bias, response or weight
     is.)
@@ -263,8 +289,9 @@ def lane_policies(packed: PackedPolicies, members: np.ndarray) -> LanePolicies:
             n = max(n, ints[int_off[p]])
     bias = np.zeros((max(n, 1), w))
     response = np.zeros((max(n, 1), w))
-    weights = np.zeros((max(n * N_INPUTS + n * (n - 1) // 2, 1), w))
-    outputs = np.zeros((3 * (N_INPUTS + n), w))
+    slots = lanes.INPUT_SLOTS
+    weights = np.zeros((max(n * slots + n * (n - 1) // 2, 1), w))
+    outputs = np.zeros((3 * (slots + n), w))
     sign = np.zeros((4, w))
     for l in range(w):
         p = members[l]
@@ -273,29 +300,33 @@ def lane_policies(packed: PackedPolicies, members: np.ndarray) -> LanePolicies:
             sign[IS_SIGN, l] = 1.0
             sign[L_A, l], sign[L_B, l], sign[C_A, l] = floats[f0], floats[f0 + 1], floats[f0 + 2]
             continue
-        m = ints[i0]
+        m, k = ints[i0], ints[i0 + 4]
         for i in range(m):
             bias[i, l] = floats[f0 + i]
             response[i, l] = floats[f0 + m + i]
-        for j in range(m * N_INPUTS + m * (m - 1) // 2):
-            weights[j, l] = floats[f0 + 2 * m + j]
+        src, dst = f0 + 2 * m, 0
+        for i in range(m):
+            for j in range(k + i):
+                weights[dst + (j if j < k else j - k + slots), l] = floats[src + j]
+            src += k + i
+            dst += slots + i
         for a in range(3):
             slot = ints[i0 + 1 + a]
-            if slot < N_INPUTS + m:  # else: an output no node computes, neat-python's 0.0
-                outputs[a * (N_INPUTS + n) + slot, l] = 1.0
-    links = np.zeros((n + 3, N_INPUTS + n + 1), dtype=np.int64)
+            if slot < k + m:  # else: an output no node computes, neat-python's 0.0
+                outputs[a * (slots + n) + (slot if slot < k else slot - k + slots), l] = 1.0
+    links = np.zeros((n + 3, slots + n + 1), dtype=np.int64)
     r = 0
     for i in range(n + 3):
         node = i < n
-        for j in range(N_INPUTS + i if node else N_INPUTS + n):
+        for j in range(slots + i if node else slots + n):
             used = False
             for l in range(w):
-                used |= (weights[r + j, l] if node else outputs[(i - n) * (N_INPUTS + n) + j, l]) != 0.0
+                used |= (weights[r + j, l] if node else outputs[(i - n) * (slots + n) + j, l]) != 0.0
             if used:
                 links[i, 0] += 1
                 links[i, links[i, 0]] = j
         if node:
-            r += N_INPUTS + i
+            r += slots + i
     return LanePolicies(n, bias, response, weights, outputs, sign, links)
 
 
@@ -342,7 +373,7 @@ def _weighted_sum(S: np.ndarray, links: np.ndarray, row: int, weights: np.ndarra
 
 @jit_inline
 def lane_forces(S: np.ndarray, net: LanePolicies, f_max: float) -> None:
-    """Active forces of every lane at the arm lengths in rows L12..L23 of S, into rows F12..F23.
+    """Active forces of every lane at the inputs in rows L12.. (arm lengths, sensed) of S, into rows F12..F23.
 
     net is what `lane_policies` returns; S has NODES + net.n rows or more.
     """
@@ -352,7 +383,7 @@ def lane_forces(S: np.ndarray, net: LanePolicies, f_max: float) -> None:
     for i in range(n):
         _weighted_sum(S, links, i, net.weights, first)
         _neat_node_lanes(S, net.bias, net.response, i)
-        first += N_INPUTS + i
+        first += lanes.INPUT_SLOTS + i
     for a in range(3):  # force = f_max * (the lane's output slot), picked by selects
         for l in range(w):
             S[lanes.ACC, l] = 0.0
@@ -360,7 +391,7 @@ def lane_forces(S: np.ndarray, net: LanePolicies, f_max: float) -> None:
             j = links[n + a, 1 + k]
             src = lanes.slot_row(j)
             for l in range(w):
-                picked = outputs[a * (N_INPUTS + n) + j, l] != 0.0
+                picked = outputs[a * (lanes.INPUT_SLOTS + n) + j, l] != 0.0
                 S[lanes.ACC, l] = S[src, l] if picked else S[lanes.ACC, l]
         for l in range(w):
             S[lanes.F12 + a, l] = f_max * S[lanes.ACC, l]
@@ -374,19 +405,22 @@ def lane_forces(S: np.ndarray, net: LanePolicies, f_max: float) -> None:
 
 
 @jit
-def _forces_kernel(packed: PackedPolicies, f_max: float, lengths: np.ndarray, out: np.ndarray) -> None:
-    w = lengths.shape[0]
+def _forces_kernel(packed: PackedPolicies, f_max: float, inputs: np.ndarray, out: np.ndarray) -> None:
+    w = inputs.shape[0]
     net = lane_policies(packed, np.zeros(w, dtype=np.int64))
     S = np.zeros((lanes.NODES + net.n, w))
-    S[lanes.L12 : lanes.L23 + 1] = lengths.T
+    S[lanes.L12 : lanes.L12 + inputs.shape[1]] = inputs.T
     lane_forces(S, net, f_max)
     out[:] = S[lanes.F12 : lanes.F23 + 1].T
 
 
-def forces_at(policy: Policy, f_max: float, lengths: np.ndarray) -> np.ndarray:
-    """Active forces (f12, f13, f23) of a policy at arm lengths (..., 3): exactly what the time loop uses."""
-    lengths = np.asarray(lengths, dtype=float)
-    flat = np.ascontiguousarray(lengths.reshape(-1, 3))
-    out = np.empty_like(flat)
+def forces_at(policy: Policy, f_max: float, inputs: np.ndarray) -> np.ndarray:
+    """Active forces (..., 3) (f12, f13, f23) of a policy at its inputs (..., policy.inputs): the arm lengths, then
+    a sensor's. Exactly what the time loop uses."""
+    inputs = np.asarray(inputs, dtype=float)
+    if inputs.shape[-1:] != (policy.inputs,):
+        raise ValueError(f"the policy reads {policy.inputs} inputs, got an array of shape {inputs.shape}")
+    flat = np.ascontiguousarray(inputs.reshape(-1, policy.inputs))
+    out = np.empty((len(flat), 3))
     _forces_kernel(pack([policy]), f_max, flat, out)
-    return out.reshape(lengths.shape)
+    return out.reshape(inputs.shape[:-1] + (3,))

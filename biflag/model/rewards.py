@@ -46,6 +46,7 @@ class Integrals:
     tapered_displacement: np.ndarray  # sum over the steps of taper(t) (x1(t + dt) - x1(t))
     overlap_steps: np.ndarray | None = None  # under thermal noise: the steps that began with two beads overlapping
     deepest_overlap: np.ndarray | None = None  # under thermal noise: the deepest overlap R_i + R_j - r_ij met (in R_f)
+    light: np.ndarray | None = None  # (swimmers, 2): the unit vector d toward the light, of a task with a light
 
     @property
     def duration(self) -> float:
@@ -56,6 +57,13 @@ class Integrals:
     def speed(self) -> np.ndarray:
         """(x1(T_T) - x1(0)) / T_T, the paper's training fitness."""
         return self.displacement / self.duration
+
+    @property
+    def speed_toward(self) -> np.ndarray:
+        """The body's displacement (x1, y1)(T_T) - (x1, y1)(0) along d, over T_T."""
+        if self.light is None:
+            raise ValueError("the speed toward the light needs its direction: population_integrals(..., light=d)")
+        return (self.displacement * self.light[:, 0] + self.lateral * self.light[:, 1]) / self.duration
 
     @property
     def mean_power(self) -> np.ndarray:
@@ -81,8 +89,8 @@ class Integrals:
         return self.tapered_dipole / self.duration
 
     @classmethod
-    def of_trajectory(cls, traj: Trajectory, steps: int) -> Integrals:
-        """The same integrals from a recorded trajectory's first `steps` steps (one swimmer)."""
+    def of_trajectory(cls, traj: Trajectory, steps: int, light: np.ndarray | None = None) -> Integrals:
+        """The same integrals from a recorded trajectory's first `steps` steps (one swimmer; light: its d, (2,))."""
         r = traj.positions
         F, v, start = (by_coordinate(a[:steps]) for a in (traj.forces, traj.velocities, r))
         power, dipole = step_power(F, v), step_dipole(F, start)
@@ -93,6 +101,7 @@ class Integrals:
             dipole=np.array([dipole.sum() * dt]), tapered_work=np.array([(w * power).sum() * dt]),
             tapered_dipole=np.array([(w * dipole).sum() * dt]),
             tapered_displacement=np.array([(w * np.diff(r[: steps + 1, 0, 0])).sum()]),
+            light=None if light is None else np.array([light], dtype=float),
         )
 
 
@@ -158,6 +167,12 @@ def reward(name: str) -> Callable[[Reward], Reward]:
 def speed(w: Integrals) -> np.ndarray:
     """The paper's fitness: the body's mean speed along x over the window."""
     return w.speed
+
+
+@reward("toward")
+def toward(w: Integrals) -> np.ndarray:
+    """The body's displacement along d, the unit vector toward the light, over the window, divided by T_T."""
+    return w.speed_toward
 
 
 @reward("efficiency")

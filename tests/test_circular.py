@@ -77,6 +77,16 @@ def test_a_stroke_too_slow_for_a_float_is_refused() -> None:
         circular_stroke(5, RADIUS, CENTER, 1e308)
 
 
+def test_a_stroke_so_fast_that_it_would_outrun_v0_is_refused() -> None:
+    """The same displacement per period: below the period displacement / v0 the speed would reach v0 (a lone
+    flagellum bead dragged with f_max), which no swimmer outruns. The refusal names that period."""
+    shortest = circular_stroke(5, RADIUS, CENTER, PERIOD)["speed"] * PERIOD / PARAMS.v0
+    assert 0.99 * PARAMS.v0 < circular_stroke(5, RADIUS, CENTER, shortest * 1.001)["speed"] < PARAMS.v0
+    for period in (shortest * 0.999, 1e-300):
+        with pytest.raises(ValueError, match=f"not below v0 = {PARAMS.v0:.4g} .* longer than {shortest:.4g}$"):
+            circular_stroke(5, RADIUS, CENTER, period)
+
+
 def test_back_and_forth_stroke_encloses_no_area_and_has_no_circle() -> None:
     """A synthetic stroke: body at rest, bead 2 sliding to and fro along a line, bead 3 its mirror image."""
     steps, period = 4000, 300 * PARAMS.dt

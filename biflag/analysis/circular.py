@@ -135,10 +135,14 @@ def _circular(
         if x1[-1, 0] >= 0:
             break
     d_power, d_recov = forward_backward(x1[:, 0])
-    speed = float(x1[-1, 0]) / period
+    speed = float(x1[-1, 0]) / period  # the displacement per period does not depend on the period
     if not abs(speed) >= sys.float_info.min:
         raise ValueError(f"this stroke does not move the body at a speed a float can hold (speed {speed!r}): "
                          "give a shorter period")
+    if not abs(speed) < params.v0:
+        raise ValueError(f"this stroke would swim at {speed:.4g}, not below v0 = {params.v0:.4g} (a lone flagellum "
+                         "bead dragged with f_max, which no swimmer outruns): give a period longer than "
+                         f"{abs(float(x1[-1, 0])) / params.v0:.4g}")
     return {
         "rb": float(params.R_b),
         "radius": float(radius),
@@ -170,8 +174,8 @@ def circular_stroke(
     Returns plain floats in simulation units: speed (v_c = <v_1x>), d_power, d_recov,
     and the stroke's radius, center, period, frequency, sense (+1: bead 2 counter-clockwise),
     signed area of bead 2's circle, mean_l23 and min_l12. Raises ValueError naming the
-    problem for a radius below MIN_RADIUS R_f, a non-positive period, overlapping beads or
-    a stroke too slow for a float.
+    problem for a radius below MIN_RADIUS R_f, a non-positive period, overlapping beads, a
+    stroke too slow for a float, or one so fast that it would outrun v0 (`Params.v0`).
     """
     return _circular(Params(R_b=rb), float(radius), tuple(float(c) for c in center), float(period), samples)[0]
 

@@ -14,6 +14,7 @@ from importlib.resources import files
 from pathlib import Path
 
 import neat
+import numba
 import pytest
 
 from biflag.model import metrics
@@ -361,6 +362,44 @@ def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, m
     monkeypatch.undo()
     reference = _files(train(spec, tmp_path / "ref", progress=False))
     assert _files(train(spec, tmp_path, resume=True, progress=False)) == reference
+
+
+def test_a_failed_start_removes_the_folders_it_made_for_out_and_no_other(tmp_path, monkeypatch):
+    """--out new/deep: a start that fails leaves neither new/ nor new/deep/; a folder that was there stays."""
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+
+    def failing(*args):
+        raise FloatingPointError("bead positions contain NaN or infinity")
+
+    monkeypatch.setattr(trainer, "evaluate", failing)
+    for out in (tmp_path / "new" / "deep", tmp_path):
+        with pytest.raises(RunError, match="generation 0: bead positions"):
+            train(spec, out, progress=False)
+        assert tmp_path.is_dir() and not list(tmp_path.iterdir())
+
+
+def test_threads_are_refused_before_anything_is_written(tmp_path):
+    spec = RunSpec(mode="S", seed=0, **SMALL)
+    for threads in (0, -1, numba.config.NUMBA_NUM_THREADS + 1):
+        with pytest.raises(RunError, match=f"threads must be from 1 to {numba.config.NUMBA_NUM_THREADS}"):
+            train(spec, tmp_path / "new", threads=threads, progress=False)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_parent_removed_by_another_runs_failed_start_is_made_again(tmp_path, monkeypatch):
+    """Two runs start into a new --out; the other's start fails and removes the folder just before this one
+    opens its lock file there: this one makes it again and trains."""
+    out, real, calls = tmp_path / "new", open, []
+
+    def open_after_removal(path, *args, **kwargs):
+        if not calls:
+            calls.append(path)
+            out.rmdir()  # the other run's failed start, between this one's mkdir and open
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(trainer, "open", open_after_removal, raising=False)
+    folder = train(RunSpec(mode="S", seed=0, **SMALL), out, progress=False)
+    assert calls and (folder / "metadata.json").exists()
 
 
 def test_check_resumable_names_the_run_of_the_same_rb_mode_and_seed(tmp_path):

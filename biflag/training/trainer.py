@@ -23,8 +23,10 @@ import pickle
 import platform
 import random
 import shutil
+import signal
 import socket
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Iterator
@@ -33,7 +35,9 @@ from pathlib import Path
 from typing import Any
 
 import neat
+import numba
 import numpy as np
+from numba.core.compiler_lock import global_compiler_lock
 from tqdm.auto import tqdm
 
 import biflag
@@ -144,6 +148,37 @@ def _belongs(state: _State, spec: RunSpec, folder: Path) -> bool:
     return bool(on_disk) and on_disk == ours
 
 
+# -- Ctrl-C ----------------------------------------------------------------------
+
+@contextlib.contextmanager
+def interrupts_between_compiles() -> Iterator[None]:
+    """Within: a Ctrl-C that comes while numba compiles is raised once the compile is done (polled every 0.1 s).
+
+    numba's compiler calls Python back from C (llvmlite's object cache), and a KeyboardInterrupt
+    raised there is lost ("Exception ignored on calling ctypes callback function"): the run would
+    go on. Only where Ctrl-C raises KeyboardInterrupt (the main thread, SIGINT not ignored).
+    """
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        if global_compiler_lock.is_locked():
+            signal.setitimer(signal.ITIMER_REAL, 0.1)  # SIGALRM: this handler again
+            return
+        raise KeyboardInterrupt
+
+    alarm = signal.signal(signal.SIGALRM, interrupt)
+    signal.signal(signal.SIGINT, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, alarm)
+
+
 # -- the run -------------------------------------------------------------------
 
 def _metadata(spec: RunSpec, state: _State, finished: bool, ended_early: str | None) -> dict[str, Any]:
@@ -229,16 +264,16 @@ def train(
     """Train one run into out/<spec.name>/ and return that folder.
 
     A new run that fails (RunError naming the generation, an OSError) before its first
-    checkpoint removes its folder, so that the same command starts it afresh; after one,
-    its files stay to be resumed. A run that neat-python cannot carry on (it finds no way to share
-    the next generation out among the species) ends there, finished, with the generations it
-    evaluated: its metadata says so (`ended_early`).
+    checkpoint removes its folder and the folders it made for out, so that the same command
+    starts it afresh; after one, its files stay to be resumed. A run that neat-python cannot
+    carry on (it finds no way to share the next generation out among the species) ends there,
+    finished, with the generations it evaluated: its metadata says so (`ended_early`).
 
     Args:
         spec: the run.
         out: parent folder of run folders.
         resume: continue from the folder's checkpoint (or start it if there is none).
-        threads: numba threads for the evaluation (None: leave as is).
+        threads: numba threads for the evaluation, 1 to numba's NUMBA_NUM_THREADS (None: leave as is).
         progress: tqdm bar; None shows it only on a terminal.
         checkpoint_every: generations between checkpoints (a kill loses at most these).
         fast: speciate through `biflag.training.speciation` and compile through a `GenomeCompiler`;
@@ -246,12 +281,21 @@ def train(
             genome every generation: the same run, byte for byte (the tests and `make bench`
             compare the two).
     """
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and not 1 <= threads <= most:
+        raise RunError(f"threads must be from 1 to {most} (the cores numba sees), got {threads}")
     folder = Path(out) / spec.name
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    with _run_lock(folder):
-        for tmp in temp_files(folder) + temp_files(folder / "genomes"):  # left by a kill mid-write; nobody else writes
-            tmp.unlink()
-        return _train_locked(spec, folder, resume, threads, progress, checkpoint_every, fast)
+    made = [p for p in (folder.parent, *folder.parent.parents) if not p.exists()]  # deepest first
+    try:
+        with _run_lock(folder):
+            for tmp in temp_files(folder) + temp_files(folder / "genomes"):  # left by a kill mid-write
+                tmp.unlink()
+            return _train_locked(spec, folder, resume, threads, progress, checkpoint_every, fast)
+    finally:
+        if not folder.exists():  # a start that failed leaves none of the folders it made either
+            for parent in made:
+                with contextlib.suppress(OSError):  # one that another run writes into now stays
+                    parent.rmdir()
 
 
 @contextlib.contextmanager
@@ -265,7 +309,11 @@ def _run_lock(folder: Path) -> Iterator[None]:
     """
     path = folder.parent / f".{folder.name}.lock"
     while True:
-        f = open(path, "a+")
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            f = open(path, "a+")
+        except FileNotFoundError:  # the failed start of another run removed the parent it had made: make it again
+            continue
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -15,7 +15,8 @@ import time
 import warnings
 from pathlib import Path
 
-from biflag.model.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS, Params, Units
+# Only the standard library at import time: what else loads (numpy, numba, Dask) loads inside main's try, so
+# that a Ctrl-C while it loads is one line too.
 
 KT_HELP = "thermal energy kT / (f_max R_f) (default 0: no thermal noise; 300 K is about 4.1e-4)"
 
@@ -23,6 +24,16 @@ KT_HELP = "thermal energy kT / (f_max R_f) (default 0: no thermal noise; 300 K i
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, status 2, like every other bad input
         self.exit(2, f"biflag: error: {message}\n")
+
+
+def number(text: str) -> float:
+    """A number given on the command line; -0 is 0 (so that it prints, and is written to spec.json, as 0)."""
+    return float(text) + 0.0
+
+
+def _plain_zeros(values: dict) -> dict:
+    """values with every float -0 made 0 (a stroke without backward motion has d_recov -0, say)."""
+    return {k: v + 0.0 if isinstance(v, float) else v for k, v in values.items()}
 
 
 def _policy_from_args(args: argparse.Namespace):
@@ -58,6 +69,7 @@ def _policy_from_args(args: argparse.Namespace):
 def _simulate(args: argparse.Namespace) -> None:
     from biflag.model.kernel import simulate
     from biflag.model.metrics import stroke_metrics
+    from biflag.model.params import Params, Units
     from biflag.training.runfiles import MAX_STEPS
 
     if not (math.isfinite(args.jitter) and args.jitter >= 0):
@@ -69,7 +81,7 @@ def _simulate(args: argparse.Namespace) -> None:
     policy = _policy_from_args(args)
     params = Params(R_b=5.0 if args.rb is None else args.rb, kT=args.kT)
     traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
-    m = stroke_metrics(traj)
+    m = _plain_zeros(stroke_metrics(traj))
     if args.json:
         print(json.dumps({**m, "kT": params.kT, "seed": args.seed}))
         return
@@ -96,10 +108,11 @@ def _circular(args: argparse.Namespace) -> None:
     import numpy as np
 
     from biflag.analysis.circular import circular_stroke
+    from biflag.model.params import Units
 
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         try:
-            result = circular_stroke(args.rb, args.radius, tuple(args.center), args.period)
+            result = _plain_zeros(circular_stroke(args.rb, args.radius, tuple(args.center), args.period))
         except FloatingPointError as exc:
             raise ValueError(f"this stroke leaves the floating-point range ({exc}): give a circle near the body "
                              "and a moderate period") from exc
@@ -121,7 +134,7 @@ def _reward_args(args: argparse.Namespace) -> dict[str, float]:
         if not sep:
             raise ValueError(f"--reward-arg {item!r}: write NAME=VALUE")
         try:
-            given.append((key, f"--reward-arg {item}", float(value)))
+            given.append((key, f"--reward-arg {item}", number(value)))
         except ValueError:
             raise ValueError(f"--reward-arg {item!r}: VALUE must be a number") from None
     if args.dipole_max is not None:
@@ -197,32 +210,34 @@ def _bench(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from biflag.model.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS
+
     parser = _Parser(prog="biflag", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     sim = sub.add_parser("simulate", help="simulate one swimmer and print its stroke metrics")
-    sim.add_argument("--rb", type=float, default=None,
+    sim.add_argument("--rb", type=number, default=None,
                      help="body radius in units of R_f (default 5, or the genome's own)")
     sim.add_argument("--policy", choices=["sign", "genome"], default="sign")
-    sim.add_argument("--la", type=float, default=-5.0, help="sign policy: l_a")
-    sim.add_argument("--lb", type=float, default=8.0, help="sign policy: l_b")
-    sim.add_argument("--ca", type=float, default=1.5, help="sign policy: c_a")
+    sim.add_argument("--la", type=number, default=-5.0, help="sign policy: l_a")
+    sim.add_argument("--lb", type=number, default=8.0, help="sign policy: l_b")
+    sim.add_argument("--ca", type=number, default=1.5, help="sign policy: c_a")
     sim.add_argument("--genome", type=Path, help="genome JSON written by biflag train")
     sim.add_argument("--mode", choices=["S", "N"], help="genome's scheme (default: read from the file)")
     sim.add_argument("--any-rb", action="store_true", help="allow --rb to differ from the genome's own R_b")
     sim.add_argument("--steps", type=int, default=ANALYSIS_STEPS)
-    sim.add_argument("--jitter", type=float, default=0.0, help="std of start-position jitter, units of R_f")
+    sim.add_argument("--jitter", type=number, default=0.0, help="std of start-position jitter, units of R_f")
     sim.add_argument("--seed", type=int, default=0, help="seed of the start jitter and of the thermal noise")
-    sim.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
+    sim.add_argument("--kT", type=number, default=0.0, help=KT_HELP)
     sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
     sim.set_defaults(run=_simulate)
 
     circ = sub.add_parser("circular", help="speed of a prescribed circular flagella stroke (paper Sec. 4.5)")
-    circ.add_argument("--rb", type=float, default=5.0)
-    circ.add_argument("--radius", type=float, required=True, help="circle radius R_c")
-    circ.add_argument("--center", type=float, nargs=2, required=True, metavar=("CX", "CY"),
+    circ.add_argument("--rb", type=number, default=5.0)
+    circ.add_argument("--radius", type=number, required=True, help="circle radius R_c")
+    circ.add_argument("--center", type=number, nargs=2, required=True, metavar=("CX", "CY"),
                       help="centre of the upper flagellum's circle relative to the body (lower one mirrored)")
-    circ.add_argument("--period", type=float, required=True, help="stroke period T")
+    circ.add_argument("--period", type=number, required=True, help="stroke period T")
     circ.add_argument("--json", action="store_true")
     circ.set_defaults(run=_circular)
 
@@ -230,22 +245,22 @@ def build_parser() -> argparse.ArgumentParser:
     run_args.add_argument("--generations", type=int, default=2000)
     run_args.add_argument("--population", type=int, default=100)
     run_args.add_argument("--steps", type=int, default=TRAINING_STEPS, help="Euler steps per fitness evaluation")
-    run_args.add_argument("--jitter", type=float, default=DEFAULT_JITTER,
+    run_args.add_argument("--jitter", type=number, default=DEFAULT_JITTER,
                           help="std of each generation's start-position jitter, units of R_f")
     run_args.add_argument("--reward", default="speed", help="training reward, a name in biflag.model.rewards (default speed)")
     run_args.add_argument("--reward-arg", action="append", default=[], metavar="NAME=VALUE",
                           help="a parameter of the reward (repeatable)")
-    run_args.add_argument("--dipole-max", type=float, default=None,
+    run_args.add_argument("--dipole-max", type=number, default=None,
                           help="speed-dipole and speed-stroke-dipole rewards: the largest mean force dipole "
                                "without penalty")
-    run_args.add_argument("--kT", type=float, default=0.0, help=KT_HELP)
+    run_args.add_argument("--kT", type=number, default=0.0, help=KT_HELP)
     run_args.add_argument("--realizations", type=int, default=1, metavar="K",
                           help="with --kT: thermal realizations per generation, shared by the population; the "
                                "fitness is their mean (default 1)")
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 
     tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")
-    tr.add_argument("--rb", type=float, required=True)
+    tr.add_argument("--rb", type=number, required=True)
     tr.add_argument("--mode", required=True, help="S (symmetric) or N (non-symmetric)")
     tr.add_argument("--seed", type=int, required=True)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -253,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.set_defaults(run=_train)
 
     sw = sub.add_parser("sweep", parents=[run_args], help="many runs through Dask distributed")
-    sw.add_argument("--rb", type=float, nargs="+", required=True)
+    sw.add_argument("--rb", type=number, nargs="+", required=True)
     sw.add_argument("--mode", nargs="+", default=["S", "N"])
     sw.add_argument("--seeds", type=int, default=20, help="seeds 0..SEEDS-1 for each (R_b, mode)")
     sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
@@ -269,13 +284,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    args = argparse.Namespace(command=argv[0] if argv else None)  # until parsed: what a Ctrl-C's line needs
+    try:
+        args = build_parser().parse_args(argv)
+        return _run(args)
+    except KeyboardInterrupt:  # at any moment, while the libraries load too
+        return _fail(f"interrupted{_continue(args, argv)}", 130)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Run the command; a refusal or failure is one line and exit status 2."""
     from biflag.storage import describe_os_error
-    from biflag.training.trainer import RunError
+    from biflag.training.trainer import RunError, interrupts_between_compiles
 
     try:
-        with warnings.catch_warnings():  # a numerical warning (overflow, invalid value) goes into the one line
-            warnings.filterwarnings("error", category=RuntimeWarning, module=r"(biflag|numpy)\b")
+        with warnings.catch_warnings(), interrupts_between_compiles():
+            warnings.filterwarnings("error", category=RuntimeWarning, module=r"(biflag|numpy)\b")  # into the line
             args.run(args)
     except RuntimeWarning as exc:
         return _fail(f"a number out of floating-point range ({exc}): give sensible values")
@@ -287,8 +311,6 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(describe_os_error(exc))
     except MemoryError:
         return _fail("out of memory: ask for fewer steps or a smaller population")
-    except KeyboardInterrupt:
-        return _fail(f"interrupted{_continue(args, argv)}", 130)
     return 0
 
 

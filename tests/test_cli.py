@@ -1,11 +1,18 @@
+import contextlib
+import ctypes
 import errno
+import fcntl
 import json
+import math
 import os
 import shlex
+import signal
 import subprocess
 import sys
 
 import pytest
+from conftest import wait_until
+from numba.core.compiler_lock import global_compiler_lock
 
 from biflag import storage
 from biflag.cli import main
@@ -121,6 +128,8 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["circular", "--rb", "5", "--radius", "0", "--center", "9", "3.5", "--period", "55"],
         ["circular", "--rb", "5", "--radius", "5e-324", "--center", "9", "3.5", "--period", "55"],
         ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e308"],
+        ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e-300"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--threads", "0"],
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, tmp_path):
@@ -149,6 +158,9 @@ def test_bad_input_exits_2_with_one_line(argv, tmp_path):
         (["circular", "--rb", "5", "--radius", "5e-324", "--center", "9", "3.5", "--period", "55"],
          "circle radius must be a finite number of at least 0.001 R_f"),
         (["simulate", "--rb", "2.5"], "R_b must exceed 2.667"),
+        (["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e-300"],
+         "would swim at 2.598e+299, not below v0 = 0.5305"),
+        (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--threads", "0"], "threads must be from 1 to"),
     ],
 )
 def test_a_refusal_names_its_cause(argv, message, tmp_path, capsys):
@@ -296,3 +308,113 @@ def test_a_non_finite_step_inside_the_kT_bound_is_one_line_naming_the_step(monke
     assert main(["simulate", "--kT", top, "--steps", "4000"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("biflag: error:") and "at step 123" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["--threads", "0"], ["--threads", "1000000"], ["--threads=-1"], ["--rb", "1e308"],
+    ["--reward", "speed-dipole", "--dipole-max=-1e300"],
+])
+def test_a_refused_run_leaves_no_folder_at_any_depth_of_out(argv, tmp_path, capsys):
+    """Refused before anything is written, or failed at generation 0: no run folder, and none of --out's."""
+    assert main([*TRAIN, *argv, "--out", str(tmp_path / "new" / "deep")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("biflag: error:") and err.count("\n") == 1, err
+    assert "--threads" not in argv[0] or "threads must be from 1 to" in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_minus_zero_prints_and_is_written_as_zero(tmp_path, capsys):
+    def plain(x: float) -> bool:
+        return x == 0 and math.copysign(1, x) == 1
+
+    assert main(["simulate", "--kT", "-0", "--steps", "8000"]) == 0
+    table = capsys.readouterr().out
+    assert next(line for line in table.splitlines() if line.startswith("kT")).endswith(" 0  (0 K), seed 0"), table
+    assert main(["simulate", "--kT", "-0", "--steps", "8000", "--json"]) == 0
+    assert plain(json.loads(capsys.readouterr().out)["kT"])
+    assert main([*TRAIN, "--kT=-0", "--reward", "efficiency", "--reward-arg", "penalty=-0", "--out",
+                 str(tmp_path)]) == 0
+    spec = json.loads((tmp_path / "rb5_S_efficiency_penalty0_seed0" / "spec.json").read_text())
+    assert plain(spec["kT"]) and plain(spec["reward_args"]["penalty"])
+    capsys.readouterr()
+    assert main(["circular", "--radius", "2.5", "--center", "-0", "9", "--period", "55", "--json"]) == 0
+    assert plain(json.loads(capsys.readouterr().out)["center"][0])
+
+
+STARTUP = """import sys
+class Interrupt:  # a Ctrl-C as {module} loads
+    def find_spec(self, name, path=None, target=None):
+        if name == {module!r}:
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, Interrupt())
+from biflag.cli import main  # what the biflag command runs
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+#: `import biflag` loads Params (biflag/__init__.py), whose module imports hydro and so numba, before the command's
+#: main can catch anything: a Ctrl-C there is Python's traceback until biflag/__init__.py loads Params lazily.
+_BEFORE_MAIN = pytest.mark.xfail(reason="import biflag loads numba before main", strict=True)
+
+
+@pytest.mark.parametrize("command, module", [
+    pytest.param("train", "numba", marks=_BEFORE_MAIN), ("train", "neat"), ("train", "biflag.training.trainer"),
+    ("sweep", "distributed"), pytest.param("sweep", "numba", marks=_BEFORE_MAIN),
+])
+def test_ctrl_c_during_start_up_is_one_line(command, module, tmp_path):
+    """While the libraries load, before the command has parsed its options even: one line, nothing written."""
+    argv = [command, "--rb", "5", "--mode", "S", "--seed" if command == "train" else "--seeds", "1", "--out", "runs"]
+    proc = subprocess.run([sys.executable, "-c", STARTUP.format(module=module), *argv], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=600)
+    assert proc.returncode == 130, proc.stderr
+    assert _typed(proc.stderr) == argv
+    assert not list(tmp_path.iterdir())
+
+
+def test_ctrl_c_while_numba_compiles_is_not_lost(monkeypatch, capsys):
+    """numba's compiler calls Python back from C (llvmlite's object cache), where a KeyboardInterrupt is lost
+    ("Exception ignored") and the run would go on: the Ctrl-C ends the command once the compile is done."""
+    callback = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signal.SIGINT))
+
+    def compile_then_run(args):
+        with global_compiler_lock:
+            callback()  # Ctrl-C, as the compiler calls back
+        wait_until(lambda: False, "the Ctrl-C ending the command", timeout=60)
+
+    monkeypatch.setattr("biflag.cli._simulate", compile_then_run)
+    assert main(["simulate"]) == 130
+    assert capsys.readouterr().err == "biflag: error: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # as it was
+
+
+@pytest.mark.parametrize("group", [True, False], ids=["ctrl-c", "sigint-to-the-command"])
+def test_ctrl_c_mid_sweep_is_one_line(group, tmp_path):
+    """Ctrl-C signals the terminal's whole process group (the command, Dask, the runs); kill -INT the command
+    alone. Either way one line, no warning of Dask's as it shuts down; a Ctrl-C ends the runs too."""
+    argv = ["sweep", "--rb", "5", "--mode", "S", "--seeds", "2", "--generations", "300", "--population", "30",
+            "--steps", "3000", "--out", str(tmp_path)]
+    sweep = subprocess.Popen([sys.executable, "-m", "biflag.cli", *argv], stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    try:
+        wait_until(lambda: list(tmp_path.glob("rb5_S_seed*/spec.json")), "the sweep starting a run")
+        (os.killpg if group else os.kill)(sweep.pid, signal.SIGINT)
+        err = sweep.communicate(timeout=600)[1]  # against a hang only
+        for path in tmp_path.glob(".*.lock") if group else []:
+            with open(path) as lock:
+                wait_until(lambda: _unlocked(lock), f"the run of {path.name} ending")
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(sweep.pid, signal.SIGKILL)  # what is left of it: the runs of a signal to the command alone
+        sweep.wait()
+    assert sweep.returncode == 130
+    assert _typed(err) == argv
+
+
+def _unlocked(file) -> bool:
+    """Whether no process holds the lock on file (taking it and letting it go at once)."""
+    try:
+        fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    fcntl.flock(file, fcntl.LOCK_UN)
+    return True

@@ -10,14 +10,16 @@ worker's own threads also use (retry jitter, heartbeats), so only a process of i
 own keeps a run bit-reproducible. A child orphaned by a killed worker finishes its
 run; the retried task waits on the run's lock (see `training.train`) and then finds
 it finished. Default cluster: an embedded LocalCluster with one worker
-process per core and one numba thread per worker; `scheduler` (or the environment
-variable DASK_SCHEDULER_ADDRESS) sends the same tasks to an existing cluster.
+thread per core, each waiting on its run's child process (one numba thread); `scheduler`
+(or the environment variable DASK_SCHEDULER_ADDRESS) sends the same tasks to an existing
+cluster.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import platform
 import subprocess
@@ -33,7 +35,7 @@ from tqdm.auto import tqdm
 import biflag
 from biflag.storage import describe_os_error, write_json
 from biflag.training.runfiles import RunSpec, run_summary
-from biflag.training.trainer import RunError, train
+from biflag.training.trainer import RunError, interrupts_between_compiles, train
 
 
 class SweepError(RuntimeError):
@@ -96,7 +98,9 @@ def submit(client: Client, specs: list[RunSpec], out: Path) -> list[Future]:
 def connect(scheduler: str | None = None, timeout: float = 10) -> Client:
     """A client for the given scheduler, DASK_SCHEDULER_ADDRESS, or an embedded LocalCluster.
 
-    SweepError if the scheduler does not answer within `timeout` seconds.
+    SweepError if the scheduler does not answer within `timeout` seconds. The embedded
+    cluster's workers are threads, not processes: a Ctrl-C reaches only this process and the
+    runs' own, and Dask's warnings as it shuts down (tasks cancelled) are not printed.
     """
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
     if address:
@@ -104,7 +108,8 @@ def connect(scheduler: str | None = None, timeout: float = 10) -> Client:
             return Client(address, timeout=timeout)
         except (OSError, ValueError, TypeError) as exc:
             raise SweepError(f"cannot reach the Dask scheduler at {address} ({exc}); is it running?") from exc
-    cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=":0")
+    cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=False,
+                           dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster)
 
 
@@ -147,7 +152,8 @@ def record_timing(path: Path, specs: list[RunSpec], rows: list[dict[str, Any]], 
 if __name__ == "__main__":  # the child process of run_task: one run, one numba thread, its summary printed last
     try:
         spec = RunSpec.from_dict(json.loads(sys.argv[1]))
-        train(spec, Path(sys.argv[2]), resume=True, threads=1, progress=False)
+        with interrupts_between_compiles():  # Ctrl-C ends this process too, even as it compiles
+            train(spec, Path(sys.argv[2]), resume=True, threads=1, progress=False)
         print(json.dumps(run_summary(Path(sys.argv[2]) / spec.name)))
     except (RunError, ValueError) as exc:
         sys.exit(f"biflag: error: {exc}")

@@ -1,6 +1,12 @@
-"""biflag: the three-bead biflagellate microswimmer of Bulusu & Zoettl, trained with NEAT."""
+"""biflag: the three-bead biflagellate microswimmer of Bulusu & Zoettl, trained with NEAT.
 
-from biflag.model.params import Params, Units
+`biflag.Params` and `biflag.Units` load the model's parameters on first use, so that importing the package (the
+`biflag` command does, before it can catch a Ctrl-C) loads no numba.
+"""
+
+from __future__ import annotations
+
+from typing import Any
 
 #: Recorded in every run's metadata. 0.2: the time loop runs swimmers side by side
 #: (SIMD lanes), with the same results as 0.1's scalar loop, about twice as fast.
@@ -11,3 +17,11 @@ from biflag.model.params import Params, Units
 __version__ = "0.6.0"
 
 __all__ = ["Params", "Units", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("Params", "Units"):
+        from biflag.model import params
+
+        return getattr(params, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

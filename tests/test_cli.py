@@ -352,14 +352,9 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-#: `import biflag` loads Params (biflag/__init__.py), whose module imports hydro and so numba, before the command's
-#: main can catch anything: a Ctrl-C there is Python's traceback until biflag/__init__.py loads Params lazily.
-_BEFORE_MAIN = pytest.mark.xfail(reason="import biflag loads numba before main", strict=True)
-
-
 @pytest.mark.parametrize("command, module", [
-    pytest.param("train", "numba", marks=_BEFORE_MAIN), ("train", "neat"), ("train", "biflag.training.trainer"),
-    ("sweep", "distributed"), pytest.param("sweep", "numba", marks=_BEFORE_MAIN),
+    ("train", "numba"), ("train", "neat"), ("train", "biflag.training.trainer"), ("sweep", "distributed"),
+    ("sweep", "numba"),
 ])
 def test_ctrl_c_during_start_up_is_one_line(command, module, tmp_path):
     """While the libraries load, before the command has parsed its options even: one line, nothing written."""

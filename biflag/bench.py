@@ -2,7 +2,9 @@
 
 `run_bench`, the kernel: the population call on one thread, ns per swimmer-step, without
 and with thermal noise (at room temperature; its cost does not depend on kT) and their
-ratio (issue 23's goal: at most THERMAL_RATIO_GOAL); neat-python's
+ratio (issue 23's goal: at most THERMAL_RATIO_GOAL); the same networks given the `direction`
+sensor (each output also linked to its two inputs), each swimmer in its own light, and the
+ratio to the unsensed step (issue 36's goal: at most SENSED_RATIO_GOAL); neat-python's
 FeedForwardNetwork.activate driving the numpy Euler loop (`reference.reference_simulate`)
 on the same genomes and initial shape; one generation's evaluation (population 100, 10^4
 steps) on all cores; a 200 x 200 policy map (what the policy explorer redraws on every
@@ -28,6 +30,7 @@ fitness keeps weights unsaturated, the harder case (saturated tanh is skipped).
 from __future__ import annotations
 
 import argparse
+import copy
 import cProfile
 import json
 import pstats
@@ -44,14 +47,21 @@ import numba
 import numpy as np
 
 from biflag._jit import set_threads
+from biflag.model import sensors
 from biflag.model.kernel import population_integrals
 from biflag.model.params import ROOM_KT, TRAINING_STEPS, Params, thermal_kicks
-from biflag.model.policies import compile_genome, load_config, sign_policy
+from biflag.model.policies import N_INPUTS, Policy, compile_genome, load_config, sign_policy
 from biflag.model.reference import evolved_genomes, network_forces, reference_simulate
 from biflag.training.runfiles import RunSpec
 
 #: Issue 23's goal for the cost of thermal noise: the noisy step at most this many times the noise-free one.
 THERMAL_RATIO_GOAL = 2.5
+
+#: Issue 36's goal for the cost of sensing: the sensed step at most this many times the unsensed one.
+SENSED_RATIO_GOAL = 1.3
+
+#: The sensor the bench times.
+SENSOR = "direction"
 
 
 def _best_of(fn: Callable[[], object], repeats: int) -> float:
@@ -63,12 +73,33 @@ def _best_of(fn: Callable[[], object], repeats: int) -> float:
     return min(times)
 
 
-def _ns_per_step(policies: list, params: Params, pos0: np.ndarray, steps: int, repeats: int) -> float:
-    """Single-thread population-call time per swimmer-step (with params.kT > 0: one shared thermal realization)."""
+def _ns_per_step(
+    policies: list, params: Params, pos0: np.ndarray, steps: int, repeats: int, sensor: str | None = None
+) -> float:
+    """Single-thread population-call time per swimmer-step (with params.kT > 0: one shared thermal realization;
+    with a sensor, the swimmers' lights evenly spaced over the circle)."""
     kicks = thermal_kicks([0], steps) if params.kT else None
-    population_integrals(policies[:2], params, pos0, 10, threads=1, kicks=kicks)  # compile outside the timing
-    seconds = _best_of(lambda: population_integrals(policies, params, pos0, steps, threads=1, kicks=kicks), repeats)
+    angles = 2 * np.pi * np.arange(len(policies)) / len(policies)
+    light = np.column_stack([np.cos(angles), np.sin(angles)]) if sensor else None
+
+    def call(n: int, steps: int) -> None:
+        population_integrals(policies[:n], params, pos0, steps, threads=1, kicks=kicks, sensor=sensor,
+                             light=None if light is None else light[:n])
+
+    call(2, 10)  # compile outside the timing
+    seconds = _best_of(lambda: call(len(policies), steps), repeats)
     return seconds / (len(policies) * steps) * 1e9
+
+
+def sensed_policy(genome: neat.DefaultGenome, mode: str, weight: float = 0.5) -> Policy:
+    """The genome's network given the bench's sensor: a copy with each output also linked to the sensor's inputs."""
+    config = load_config(mode, inputs=sensors.inputs(SENSOR))
+    gc = config.genome_config
+    sensed = copy.deepcopy(genome)
+    for key in gc.input_keys[N_INPUTS:]:
+        for out in gc.output_keys:
+            sensed.add_connection(gc, key, out, weight, True, innovation=0)  # an innovation no run reads
+    return compile_genome(sensed, config, mode)
 
 
 def trained_genomes(max_hidden: int = 4) -> list[tuple[neat.DefaultGenome, neat.Config, str, float]]:
@@ -105,12 +136,15 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
     if trained:
         sample = [(g, c, m) for g, c, m, rb in trained if rb == 5.0] or [(g, c, m) for g, c, m, _ in trained]
         headline = [compile_genome(g, c, m) for g, c, m in sample] * 4
+        sensed = [sensed_policy(g, m) for g, _, m in sample] * 4
         ref = sample[:5]
     else:
         headline = policies
+        sensed = [sensed_policy(g, "N") for g in genomes]
         ref = [(g, config, "N") for g in genomes[:5]]
     kernel_ns = _ns_per_step(headline, params, pos0, kernel_steps, repeats)
     thermal_ns = _ns_per_step(headline, replace(params, kT=ROOM_KT), pos0, kernel_steps, repeats)
+    sensed_ns = _ns_per_step(sensed, params, pos0, kernel_steps, repeats, sensor=SENSOR)
     nets = [(neat.nn.FeedForwardNetwork.create(g, c), m) for g, c, m in ref]
     reference = _best_of(
         lambda: [reference_simulate(network_forces(net, m, params.f_max), params, pos0, reference_steps)
@@ -136,6 +170,9 @@ def run_bench(kernel_steps: int = 5000, reference_steps: int = 100, repeats: int
         "thermal_ns_per_step": thermal_ns,
         "thermal_ratio": thermal_ns / kernel_ns,
         "thermal_ratio_goal": THERMAL_RATIO_GOAL,
+        "sensed_ns_per_step": sensed_ns,
+        "sensed_ratio": sensed_ns / kernel_ns,
+        "sensed_ratio_goal": SENSED_RATIO_GOAL,
         "random_network_ns_per_step": random_ns,
         "sign_policy_ns_per_step": sign_ns,
         "reference_ns_per_step": reference_ns,
@@ -206,6 +243,7 @@ def training_costs(generations: int = RunSpec.generations, seed: int = 11, kT: f
 def format_report(r: dict[str, Any]) -> str:
     """`run_bench`'s figures, one per line."""
     met = "met" if r["thermal_ratio"] <= r["thermal_ratio_goal"] else "NOT met"
+    sensed_met = "met" if r["sensed_ratio"] <= r["sensed_ratio_goal"] else "NOT met"
     return "\n".join(
         [
             f"compiled kernel, 1 thread : {r['kernel_ns_per_step']:8.1f} ns per swimmer-step "
@@ -213,6 +251,10 @@ def format_report(r: dict[str, Any]) -> str:
             f"  with thermal noise      : {r['thermal_ns_per_step']:8.1f} ns per swimmer-step "
             f"(same networks, kT = room temperature)",
             f"  noisy / noise-free      : {r['thermal_ratio']:8.2f} (goal: at most {r['thermal_ratio_goal']:g}, {met})",
+            f"  sensing the light       : {r['sensed_ns_per_step']:8.1f} ns per swimmer-step "
+            f"(same networks, each output also reading the {SENSOR} sensor's two inputs)",
+            f"  sensed / unsensed       : {r['sensed_ratio']:8.2f} (goal: at most {r['sensed_ratio_goal']:g}, "
+            f"{sensed_met})",
             f"  randomly evolved nets   : {r['random_network_ns_per_step']:8.1f} ns per swimmer-step "
             f"(mean {r['mean_hidden_nodes_random']:.2f} hidden nodes, unsaturated)",
             f"  analytic sign policy    : {r['sign_policy_ns_per_step']:8.1f} ns per swimmer-step",

@@ -3,6 +3,7 @@
 import cProfile
 import json
 
+import numpy as np
 import pytest
 
 from biflag import bench
@@ -14,24 +15,53 @@ from biflag.model.policies import sign_policy
 def test_run_bench_reports_every_figure():
     report = bench.run_bench(kernel_steps=200, reference_steps=5, repeats=1)
     for key in ("kernel_ns_per_step", "thermal_ns_per_step", "reference_ns_per_step", "generation_seconds",
-                "policy_map_seconds", "random_network_ns_per_step", "sign_policy_ns_per_step"):
+                "policy_map_seconds", "random_network_ns_per_step", "sign_policy_ns_per_step", "sensed_ns_per_step"):
         assert report[key] > 0, key
     assert report["ratio"] == report["reference_ns_per_step"] / report["kernel_ns_per_step"]
     assert report["thermal_ratio"] == report["thermal_ns_per_step"] / report["kernel_ns_per_step"]
+    assert report["sensed_ratio"] == report["sensed_ns_per_step"] / report["kernel_ns_per_step"]
     assert report["kernel_networks"] == "trained (data/)"
     text = bench.format_report(report)
     assert f"{report['kernel_ns_per_step']:8.1f} ns per swimmer-step" in text
     assert f"{report['thermal_ratio']:8.2f} (goal: at most 2.5" in text
+    assert f"{report['sensed_ratio']:8.2f} (goal: at most 1.3" in text
+
+
+def test_the_sensed_networks_are_the_same_networks_reading_the_sensor(evolved, rng):
+    """Their forces at sensed inputs (0, 0) are the unsensed network's; at others most differ."""
+    from biflag.model.policies import compile_genome, forces_at
+
+    genomes, config = evolved["N"]
+    seen = []
+    for genome in genomes[:10]:
+        plain, sensed = compile_genome(genome, config, "N"), bench.sensed_policy(genome, "N")
+        lengths = rng.uniform(4, 20, size=(5, 3))
+        unseen = forces_at(sensed, 10.0, np.hstack([lengths, np.zeros((5, 2))]))
+        np.testing.assert_allclose(unseen, forces_at(plain, 10.0, lengths), rtol=0, atol=1e-12)
+        seen.append(np.any(forces_at(sensed, 10.0, np.hstack([lengths, np.ones((5, 2))])) != unseen))
+    assert sum(seen) >= 5  # (an output saturated at every sample stays put)
 
 
 @pytest.mark.parametrize("ratio, verdict", [(2.49, ", met)"), (2.51, ", NOT met)")])
 def test_the_noise_ratio_goal_is_reported_not_asserted(ratio, verdict):
-    report = {"kernel_ns_per_step": 30.0, "kernel_networks": "trained (data/)", "thermal_ns_per_step": 30.0 * ratio,
-              "thermal_ratio": ratio, "thermal_ratio_goal": bench.THERMAL_RATIO_GOAL,
+    report = {**_report(), "thermal_ns_per_step": 30.0 * ratio, "thermal_ratio": ratio}
+    assert f"noisy / noise-free      :     {ratio:.2f} (goal: at most 2.5{verdict}" in bench.format_report(report)
+
+
+@pytest.mark.parametrize("ratio, verdict", [(1.29, ", met)"), (1.31, ", NOT met)")])
+def test_the_sensing_ratio_goal_is_reported_not_asserted(ratio, verdict):
+    report = {**_report(), "sensed_ns_per_step": 30.0 * ratio, "sensed_ratio": ratio}
+    assert f"sensed / unsensed       :     {ratio:.2f} (goal: at most 1.3{verdict}" in bench.format_report(report)
+
+
+def _report() -> dict:
+    """A report of made-up figures, to format."""
+    return {"kernel_ns_per_step": 30.0, "kernel_networks": "trained (data/)", "thermal_ns_per_step": 60.0,
+            "thermal_ratio": 2.0, "thermal_ratio_goal": bench.THERMAL_RATIO_GOAL, "sensed_ns_per_step": 33.0,
+            "sensed_ratio": 1.1, "sensed_ratio_goal": bench.SENSED_RATIO_GOAL,
               "random_network_ns_per_step": 40.0, "mean_hidden_nodes_random": 1.5, "sign_policy_ns_per_step": 20.0,
               "reference_ns_per_step": 1e5, "ratio": 1e5 / 30, "generation_threads": 2, "generation_seconds": 0.02,
               "policy_map_seconds": 0.01}
-    assert f"noisy / noise-free      :     {ratio:.2f} (goal: at most 2.5{verdict}" in bench.format_report(report)
 
 
 def test_the_evaluation_is_read_from_the_profile():

@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/*/*.py)
 
-.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged study-noise pending-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged study-noise study-representatives pending-noise lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -127,6 +127,12 @@ sweep-noise-averaged: $(STAMP)
 study-noise: $(STAMP)
 	if [ -d pending/noise_levels ]; then mkdir -p runs/noise_levels && cp -Rn pending/noise_levels/. runs/noise_levels/; fi
 	$(BIN)/python -m biflag.analysis.noise_levels
+
+## make study-representatives: every noise-trained run and its twin represented by its best candidate in 64
+## held-out realizations, then compared in 256 more (biflag/analysis/representatives.py), computed in
+## runs/noise_representatives/ (resumable per group) and shipped into data/noise_representatives/ with its manifest.
+study-representatives: $(STAMP)
+	$(BIN)/python -m biflag.analysis.representatives
 
 ## make pending-noise: ship the finished runs of a noise sweep still in progress into pending/noise/ (committed),
 ## so that a new machine resumes it: make sweep-noise copies them back into runs/noise first, and training leaves

@@ -14,6 +14,7 @@ import io
 import json
 import os
 import re
+import shutil
 import sys
 import tempfile
 from pathlib import Path, PurePosixPath
@@ -153,6 +154,19 @@ def write_manifest(root: Path) -> None:
         entries = {**read_manifest(here.parent), f"{here.name}/{MANIFEST}": hashlib.sha256(text.encode()).hexdigest()}
         write_changed(here.parent / MANIFEST, manifest_text(entries))
     write_changed(root / MANIFEST, text)
+
+
+def ship_study(work: Path, folder: Path) -> None:
+    """Copy a finished study's files from its work folder into its data folder (replacing what was shipped there),
+    with its manifest and its entry in the manifest above (`write_manifest`). Copied into a hidden folder first,
+    so that a kill leaves no half-copied study; the same command then ships it again."""
+    folder = Path(folder)
+    staging = folder.with_name(f".{folder.name}.shipping")
+    shutil.rmtree(staging, ignore_errors=True)
+    shutil.copytree(work, staging, ignore=shutil.ignore_patterns(".*", MANIFEST))
+    shutil.rmtree(folder, ignore_errors=True)
+    staging.rename(folder)
+    write_manifest(folder)
 
 
 def read_manifest(root: Path) -> dict[str, str]:

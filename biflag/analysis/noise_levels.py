@@ -16,7 +16,6 @@ reads them (`levels`).
 from __future__ import annotations
 
 import functools
-import shutil
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
@@ -30,7 +29,7 @@ from biflag.data import results
 from biflag.model import metrics
 from biflag.model.kernel import simulate
 from biflag.model.params import TRAINING_STEPS, TRANSIENT, thermal_kicks
-from biflag.storage import MANIFEST, read_json, write_json, write_manifest
+from biflag.storage import read_json, ship_study, write_json, write_manifest
 
 #: Entropy tag of this study's realizations ("levels" in hex-speak), apart from every other stream.
 LEVELS_STREAM = 0x1E7E15
@@ -255,15 +254,8 @@ def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = n
 
 
 def ship(work: Path = WORK, folder: Path = FOLDER) -> None:
-    """Copy a finished study from its work folder into data/ (replacing what was shipped there), with its manifest
-    and its entry in the manifest above (`storage.write_manifest`). Copied into a hidden folder first, so that a kill
-    leaves no half-copied study; the same command then ships it again."""
-    staging = folder.with_name(f".{folder.name}.shipping")
-    shutil.rmtree(staging, ignore_errors=True)
-    shutil.copytree(work, staging, ignore=shutil.ignore_patterns(".*", MANIFEST))
-    shutil.rmtree(folder, ignore_errors=True)
-    staging.rename(folder)
-    write_manifest(folder)
+    """Copy a finished study from its work folder into data/ (`storage.ship_study`)."""
+    ship_study(work, folder)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

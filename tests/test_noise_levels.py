@@ -4,9 +4,10 @@ an undecided level, and reads back checked against its manifest."""
 import numpy as np
 import pytest
 
-from biflag.analysis import noise_levels
+from biflag.analysis import noise, noise_levels
 from biflag.analysis.noise_levels import CRITERIA, Level, bracket
 from biflag.data import results
+from biflag.storage import read_json
 
 SLIPS = next(c for c in CRITERIA if c.name == "slips begin")
 HALVES = next(c for c in CRITERIA if c.name == "speed halves")
@@ -53,9 +54,19 @@ def small_study(tmp_path_factory):
         pytest.skip("no runs shipped")
     folder = tmp_path_factory.mktemp("levels")
     args = dict(rbs=[5.0], modes=["S"], folder=folder, kTs=(0.01, 0.3), realizations=4, most=8, steps=20_000,
-                workers=1)
+                workers=1, check_realizations=2, check_steps=10_000)
     noise_levels.run(**args)
     return folder, args
+
+
+def test_the_time_step_check_runs_at_the_brackets_ends_and_the_top_and_reads_back_checked(small_study):
+    folder, args = small_study
+    found = noise_levels.levels(5.0, "S", folder, args["kTs"], args["steps"])
+    checked = noise_levels.time_steps(5.0, "S", folder, args["kTs"], args["steps"], args["check_steps"])
+    assert [c.kT for c in checked] == noise_levels.checked_levels(found) and checked[-1].kT == 0.3
+    assert all([v.realizations for v in c.refinements] == [2, 2, 2] for c in checked)
+    assert all([v.realizations for v in c.quiet] == [1, 1, 1] and c.quiet[0].kT == 0 for c in checked)
+    assert set(checked[0].agrees) == set(noise_levels.AGREEING)
 
 
 def test_a_small_study_is_written_with_its_manifest_and_read_back(small_study):
@@ -77,6 +88,58 @@ def test_a_rerun_computes_nothing_and_a_lost_file_is_remade_to_the_same_bytes(sm
     (copy / "rb5_S" / "kT0.3.json").unlink()
     noise_levels.run(**{**args, "folder": copy})
     assert {p.relative_to(copy): p.read_bytes() for p in copy.rglob("*.json")} == before
+
+
+def test_checked_levels_are_the_noisy_ends_of_every_bracket_and_the_top():
+    levels = [QUIET, _level(0.001), _level(0.002, (2e-4, 1e-4)), _level(0.004, (5e-3, 1e-3)), _level(0.008)]
+    ends = {kT for c in CRITERIA for kT in (bracket(c, QUIET, levels[1:]).below, bracket(c, QUIET, levels[1:]).above)}
+    assert noise_levels.checked_levels(levels) == sorted({kT for kT in ends if kT} | {0.008}) == [0.002, 0.004, 0.008]
+
+
+def test_a_finer_step_agrees_within_two_combined_standard_errors_and_not_beyond():
+    base = _level(0.01, fitness=(1.0, 0.01))
+    near = _level(0.01, fitness=(1.0 + 1.9 * np.hypot(0.01, 0.01), 0.01))
+    far = _level(0.01, fitness=(1.0 + 2.1 * np.hypot(0.01, 0.01), 0.01))
+    quiet = (_level(0.0, fitness=(2.0, 0.0)),) * 3
+    assert noise_levels.TimeStep(0.01, (base, near, near), quiet).agrees["fitness"]
+    agrees = noise_levels.TimeStep(0.01, (base, near, far), quiet).agrees
+    assert not agrees["fitness"] and agrees["locking"] and agrees["slip_rate"]
+
+
+def test_the_fitness_is_compared_as_the_noises_change_of_it():
+    """A finer step that moves the noise-free fitness as much as the noisy one agrees; one that moves only the
+    noisy fitness by the same amount does not."""
+    shift = 3 * np.hypot(0.01, 0.01)
+    base, moved = _level(0.01, fitness=(1.0, 0.01)), _level(0.01, fitness=(1.0 + shift, 0.01))
+    quiet, quiet_moved = _level(0.0, fitness=(2.0, 0.0)), _level(0.0, fitness=(2.0 + shift, 0.0))
+    assert noise_levels.TimeStep(0.01, (base, moved), (quiet, quiet_moved)).agrees["fitness"]
+    assert not noise_levels.TimeStep(0.01, (base, moved), (quiet, quiet)).agrees["fitness"]
+
+
+def test_a_refined_record_spans_the_same_time_in_realizations_of_its_own():
+    """At dt / 2 and dt / 4 over the same time the stroke count is the same (within one at the ends), and without
+    noise the fitness converges: each halving of dt changes it less than the one before, the first by under 2 %
+    (measured at R_b 5 S: -1.0 %, then -0.7 %; the sign policy's switching makes the Euler error first order with
+    an irregular constant); with noise every refinement, and the check at dt itself, meets other kicks than the
+    study's record."""
+    quiet = [noise_levels.record(5.0, "S", 0.0, -1, 0, 20_000, results.DATA, n) for n in (1, 2, 4)]
+    assert all(abs(q["strokes"] - quiet[0]["strokes"]) <= 1 for q in quiet) and quiet[0]["strokes"] > 20
+    first, second = (quiet[0]["fitness"] - quiet[1]["fitness"]), (quiet[1]["fitness"] - quiet[2]["fitness"])
+    assert abs(second) < abs(first) < 0.02 * quiet[0]["fitness"]
+    noisy = [noise_levels.record(5.0, "S", 0.05, 0, 0, 20_000, results.DATA, n) for n in (None, 1, 2)]
+    assert len({r["fitness"] for r in noisy}) == 3
+
+
+def test_the_study_record_at_dt_is_the_one_the_study_wrote():
+    """A record (refinement None) recomputes a shipped (or pending) sample bit for bit."""
+    shipped = next((p for p in (noise_levels.FOLDER, results.DATA.parent / "pending" / "noise_levels")
+                    if (p / "rb5_S").is_dir()), None)
+    if shipped is None:
+        pytest.skip("no records shipped")
+    kT = noise.KT_LEVELS[4]
+    saved = read_json(shipped / "rb5_S" / f"kT{kT:.3g}.json")
+    again = noise_levels.record(5.0, "S", kT, 4, 0, saved["steps"], results.DATA)
+    assert again == {k: v[0] for k, v in saved["samples"].items()}
 
 
 def test_records_of_other_lengths_are_refused_naming_the_file(small_study):

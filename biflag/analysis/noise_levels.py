@@ -8,7 +8,9 @@ the training fitness (its first window), the strokes, slips (total and net), mir
 and locking from the arms' phases (`synchrony`), its own diffusion coefficient of the phase
 difference, and, as a second opinion, the slips of the body-frame loop phase
 (`noise.flagellum_phases`). A level inside a bracket that is not resolved gets more
-realizations, up to MAX_REALIZATIONS. The samples are written once, by `make study-noise`,
+realizations, up to MAX_REALIZATIONS. Then the time-step check (`time_steps`): at each bracket's
+noisy ends and the top level, shorter records at dt, dt / 2 and dt / 4 over the same time must
+agree. The samples are written once, by `make study-noise`,
 into data/noise_levels/ (one JSON per (R_b, mode, level), and a manifest); `make paper` only
 reads them (`levels`).
 """
@@ -49,6 +51,16 @@ WORK = results.DATA.parent / "runs" / "noise_levels"
 #: Records per worker task.
 CHUNK = 8
 
+#: The time-step check at the brackets' levels and the top one: records at dt / n for each n, of CHECK_STEPS
+#: steps at dt (n times as many at dt / n: the same time, 36 strokes at R_b = 5), CHECK_REALIZATIONS each, from
+#: realizations of their own (tag TIME_STEP_STREAM, then n), with the noise-free record at each dt / n, and the
+#: per-record numbers that must agree (the fitness as the noise's change of it: `TimeStep`).
+REFINEMENTS = (1, 2, 4)
+CHECK_STEPS = 20_000
+CHECK_REALIZATIONS = 64
+TIME_STEP_STREAM = 0xD7
+AGREEING = ("fitness", "locking", "slip_rate", "flip_rate")
+
 #: The per-record numbers a level's file holds, each a list over its realizations.
 SAMPLES = ("fitness", "strokes", "slips", "net_slips", "flips", "locking", "D", "loop_slips")
 
@@ -64,24 +76,29 @@ def _swimmer(rb: float, mode: str, data: Path) -> tuple:
     return run.folder.name, policy, params, start, period
 
 
-def record(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path) -> dict[str, float]:
+def record(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path,
+           refinement: int | None = None) -> dict[str, float]:
     """One record's samples: realization r of level index `level`, its kicks from (LEVELS_STREAM, level, r); at
-    kT = 0 the one noise-free record."""
+    kT = 0 the one noise-free record. With a refinement n, the time-step check's record instead: the time step
+    dt / n over the same time (n x steps), its kicks from (LEVELS_STREAM, TIME_STEP_STREAM, n, level, r)."""
     _, policy, params, start, period = _swimmer(rb, mode, data)
-    params = replace(params, kT=kT)
-    kicks = thermal_kicks([LEVELS_STREAM, level, r], steps) if kT else None
-    traj = simulate(policy, params, steps, start, kicks=kicks)
-    s = synchrony.synchrony(traj, period, TRANSIENT)
-    loop2, loop3 = noise.flagellum_phases(traj, period, TRANSIENT)
-    return {"fitness": metrics.fitness(traj, TRAINING_STEPS), "strokes": s.strokes, "slips": s.slips,
+    n = refinement or 1
+    params = replace(params, kT=kT, dt_over_tau=params.dt_over_tau / n)
+    key = [LEVELS_STREAM, level, r] if refinement is None else [LEVELS_STREAM, TIME_STEP_STREAM, n, level, r]
+    kicks = thermal_kicks(key, n * steps) if kT else None
+    traj = simulate(policy, params, n * steps, start, kicks=kicks)
+    period, transient = n * period, n * TRANSIENT
+    s = synchrony.synchrony(traj, period, transient)
+    loop2, loop3 = noise.flagellum_phases(traj, period, transient)
+    return {"fitness": metrics.fitness(traj, n * TRAINING_STEPS), "strokes": s.strokes, "slips": s.slips,
             "net_slips": s.net_slips, "flips": s.flips, "locking": s.locking,
             "D": synchrony.record_diffusion(s.difference, params.dt, period),
             "loop_slips": noise.count_slips(loop2 - loop3, period)}
 
 
-def _records(rb: float, mode: str, kT: float, level: int, first: int, n: int, steps: int,
+def _records(rb: float, mode: str, kT: float, refinement: int | None, level: int, first: int, n: int, steps: int,
              data: Path) -> list[dict[str, float]]:
-    return [record(rb, mode, kT, level, r, steps, data) for r in range(first, first + n)]
+    return [record(rb, mode, kT, level, r, steps, data, refinement) for r in range(first, first + n)]
 
 
 # --- a level's statistics, and the brackets -------------------------------------------------------------------
@@ -175,8 +192,10 @@ def bracket(criterion: Criterion, quiet: Level, levels: Sequence[Level]) -> Brac
 
 # --- running, shipping, reading -------------------------------------------------------------------------------
 
-def _level_file(folder: Path, rb: float, mode: str, kT: float) -> Path:
-    return Path(folder) / f"rb{rb:g}_{mode}" / f"kT{kT:.3g}.json"
+def _level_file(folder: Path, rb: float, mode: str, kT: float, refinement: int | None = None) -> Path:
+    """A level's file; the time-step check's at dt / n in the folder dt_over_n/ beside the level files."""
+    pair = Path(folder) / f"rb{rb:g}_{mode}"
+    return (pair if refinement is None else pair / f"dt_over_{refinement}") / f"kT{kT:.3g}.json"
 
 
 def _read_samples(path: Path, steps: int) -> dict[str, list[float]]:
@@ -191,16 +210,17 @@ def _read_samples(path: Path, steps: int) -> dict[str, list[float]]:
 
 def run(rbs: Sequence[float], modes: Sequence[str], folder: Path = WORK, data: Path = results.DATA,
         kTs: Sequence[float] = noise.KT_LEVELS, realizations: int = REALIZATIONS,
-        most: int = MAX_REALIZATIONS, steps: int = RECORD_STEPS, workers: int = 2) -> None:
-    """Compute (or finish) the study into folder (a work folder: `ship` it into data/ when done), then write its
-    manifest.
+        most: int = MAX_REALIZATIONS, steps: int = RECORD_STEPS, workers: int = 2,
+        check_realizations: int = CHECK_REALIZATIONS, check_steps: int = CHECK_STEPS) -> None:
+    """Compute (or finish) the study into folder (a work folder: `ship` it into data/ when done), then the time-step
+    check at the levels `checked_levels` names, then write its manifest.
 
     Resumable: each level's file holds its records so far, written whole after every task; a rerun computes
     only the records missing. A level undecided in some bracket gets four times its realizations, up to
     `most`, until every bracket is resolved or its undecided levels have `most`.
     """
     folder = Path(folder)
-    target = {(rb, m, kT): realizations if kT else 1 for rb in rbs for m in modes for kT in (0.0, *kTs)}
+    target = {(rb, m, kT, None): realizations if kT else 1 for rb in rbs for m in modes for kT in (0.0, *kTs)}
     with ProcessPoolExecutor(workers) as pool:
         while True:
             _compute(pool, target, folder, data, kTs, steps)
@@ -210,11 +230,15 @@ def run(rbs: Sequence[float], modes: Sequence[str], folder: Path = WORK, data: P
                     found = levels(rb, mode, folder, kTs, steps, check=False)
                     for b in (bracket(c, found[0], found[1:]) for c in CRITERIA):
                         for kT in b.undecided:
-                            if target[(rb, mode, kT)] < most:
-                                more[(rb, mode, kT)] = min(4 * target[(rb, mode, kT)], most)
+                            if target[(rb, mode, kT, None)] < most:
+                                more[(rb, mode, kT, None)] = min(4 * target[(rb, mode, kT, None)], most)
             if not more:
                 break
             target.update(more)
+        check = {(rb, m, kT, n): check_realizations if kT else 1 for rb in rbs for m in modes
+                 for kT in (0.0, *checked_levels(levels(rb, m, folder, kTs, steps, check=False)))
+                 for n in REFINEMENTS}
+        _compute(pool, check, folder, data, kTs, check_steps)
     write_manifest(folder)
 
 
@@ -224,22 +248,23 @@ def _compute(pool: ProcessPoolExecutor, target: dict, folder: Path, data: Path, 
     follow on from the ones it holds (a chunk that arrives early waits in memory for the one before it)."""
     index = {kT: i for i, kT in enumerate(kTs)}
     futures, early = {}, {}
-    for (rb, mode, kT), n in target.items():
-        have = len(_read_samples(_level_file(folder, rb, mode, kT), steps)["fitness"])
+    for (rb, mode, kT, refinement), n in target.items():
+        have = len(_read_samples(_level_file(folder, rb, mode, kT, refinement), steps)["fitness"])
         for first in range(have, n, CHUNK):
-            job = (_records, rb, mode, kT, index.get(kT, -1), first, min(CHUNK, n - first), steps, data)
-            futures[pool.submit(*job)] = (rb, mode, kT, first)
+            job = (_records, rb, mode, kT, refinement, index.get(kT, -1), first, min(CHUNK, n - first), steps, data)
+            futures[pool.submit(*job)] = (rb, mode, kT, refinement, first)
     for future in tqdm(as_completed(futures), total=len(futures), desc="noise levels", unit="chunk"):
-        rb, mode, kT, first = futures[future]
-        early[(rb, mode, kT, first)] = future.result()
-        path = _level_file(folder, rb, mode, kT)
+        rb, mode, kT, refinement, first = futures[future]
+        early[(rb, mode, kT, refinement, first)] = future.result()
+        path = _level_file(folder, rb, mode, kT, refinement)
         samples = _read_samples(path, steps)
-        while (chunk := early.pop((rb, mode, kT, len(samples["fitness"])), None)) is not None:
+        while (chunk := early.pop((rb, mode, kT, refinement, len(samples["fitness"])), None)) is not None:
             for rec in chunk:
                 for k in SAMPLES:
                     samples[k].append(rec[k])
         name, *_, period = _swimmer(rb, mode, data)
-        write_json(path, {"run": name, "kT": kT, "steps": steps, "period_steps": period, "samples": samples})
+        write_json(path, {"run": name, "kT": kT, "steps": steps, "period_steps": period, "samples": samples,
+                          **({"refinement": refinement} if refinement else {})})
 
 
 def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = noise.KT_LEVELS,
@@ -251,6 +276,54 @@ def levels(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = n
         path = _level_file(folder, rb, mode, kT)
         out.append(Level.of(kT, _read_samples(results.checked(path, folder) if check else path, steps)))
     return out
+
+
+def checked_levels(found: Sequence[Level]) -> list[float]:
+    """The levels the time-step check runs at, from a pair's levels (the noise-free one first): each bracket's ends
+    where they are noisy levels, and the top level."""
+    ends = {kT for b in (bracket(c, found[0], found[1:]) for c in CRITERIA) for kT in (b.below, b.above) if kT}
+    return sorted(ends | {max(v.kT for v in found)})
+
+
+@dataclass(frozen=True)
+class TimeStep:
+    """The time-step check at one level: its `Level` at dt / n for each of REFINEMENTS, the noise-free one at each
+    (`quiet`), and whether each of the AGREEING numbers at every finer step is within 2 combined standard errors
+    of dt's.
+
+    The fitness is compared as the noise's change of it, level minus noise-free at the same dt: the Euler step
+    itself moves the noise-free fitness by about 1 % from dt to dt / 2 (R_b 5 S), which 64 realizations at a low
+    level would resolve; what the check asks is whether the noise's effect depends on dt.
+    """
+
+    kT: float
+    refinements: tuple[Level, ...]
+    quiet: tuple[Level, ...]
+
+    def value(self, name: str, k: int) -> tuple[float, float]:
+        """Refinement k's AGREEING number `name` (mean, standard error); the fitness less the noise-free one's."""
+        x, se = getattr(self.refinements[k], name)
+        return (x - self.quiet[k].fitness[0], se) if name == "fitness" else (x, se)
+
+    @property
+    def agrees(self) -> dict[str, bool]:
+        def close(name: str, k: int) -> bool:
+            (x, se), (x0, se0) = self.value(name, k), self.value(name, 0)
+            return abs(x - x0) <= 2 * np.hypot(se, se0)
+
+        return {name: all(close(name, k) for k in range(1, len(self.refinements))) for name in AGREEING}
+
+
+def time_steps(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = noise.KT_LEVELS,
+               steps: int = RECORD_STEPS, check_steps: int = CHECK_STEPS, check: bool = True) -> list[TimeStep]:
+    """The time-step check of (R_b, mode) at each of its `checked_levels`, from the shipped samples."""
+    def read(path: Path) -> dict[str, list[float]]:
+        return _read_samples(results.checked(path, folder) if check else path, check_steps)
+
+    def at(kT: float) -> tuple[Level, ...]:
+        return tuple(Level.of(kT, read(_level_file(folder, rb, mode, kT, n))) for n in REFINEMENTS)
+
+    return [TimeStep(kT, at(kT), at(0.0)) for kT in checked_levels(levels(rb, mode, folder, kTs, steps, check))]
 
 
 def ship(work: Path = WORK, folder: Path = FOLDER) -> None:

@@ -11,7 +11,8 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
 @pytest.mark.parametrize("given, words", [
-    ({"rb": 1e308}, "parameter rb must be at most 20"),
+    ({"rb": 1e308}, "parameter rb: R_b must exceed 2.667 and be at most 20 "),
+    ({"rb": 20.5}, "parameter rb: R_b must exceed 2.667 and be at most 20 "),
     ({"rb": 1.0}, "parameter rb: R_b must exceed 2.667"),
     ({"rb": float("nan")}, "parameter rb: R_b must be a finite number"),
     ({"network_rb": "6"}, "parameter network_rb must be a body radius"),
@@ -36,7 +37,7 @@ def test_the_defaults_pass():
 
 
 @pytest.mark.parametrize("notebook, given, words", [
-    ("01_model", {"rb": 1e308}, "parameter rb must be at most"),
+    ("01_model", {"rb": 1e308}, "parameter rb: R_b must exceed 2.667 and be at most 20"),
     ("02_training", {"rbs": []}, "parameter rbs must be a non-empty list"),
 ])
 def test_a_notebook_refuses_a_bad_parameter_in_its_first_cell(tmp_path, notebook, given, words):

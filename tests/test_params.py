@@ -4,7 +4,7 @@ import re
 import numpy as np
 import pytest
 
-from biflag.model.params import MAX_THERMAL_STEP, PAPER_DT_OVER_TAU, ROOM_KT, Params, Units
+from biflag.model.params import MAX_RB, MAX_THERMAL_STEP, PAPER_DT_OVER_TAU, ROOM_KT, Params, Units
 
 
 def test_derived_lengths_follow_the_paper():
@@ -45,6 +45,20 @@ def test_the_smallest_body_leaves_the_arms_a_range():
         assert 0 < p.l_bf_max - p.l_bf_min < 1e-8 and np.all(p.arm_limits[:, 0] < p.arm_limits[:, 1])
         with pytest.raises(ValueError, match="R_b must exceed"):
             Params(R_b=bound * (1 - 1e-9), R_f=R_f)
+
+
+def test_the_largest_body_is_max_rb_radii_and_the_refusal_names_the_bound():
+    """R_b up to MAX_RB R_f (at any R_f); beyond it, one message with both of R_b's bounds and why (issue 34.10: an
+    R_b of 1e308 was accepted by the model, and train failed only after making its folder)."""
+    for R_f in (1.0, 0.5):
+        Params(R_b=MAX_RB * R_f, R_f=R_f)
+        for rb in (math.nextafter(MAX_RB * R_f, math.inf), 1e308):
+            with pytest.raises(ValueError) as refusal:
+                Params(R_b=rb, R_f=R_f)
+            found = re.fullmatch(r"parameter R_b must exceed (\S+) and be at most (\S+) \(8/3 R_f: .*; "
+                                 rf"{MAX_RB:g} R_f: the largest .*\), got {re.escape(repr(rb))}", str(refusal.value))
+            assert found, refusal.value
+            assert float(found[1]) == pytest.approx(8 / 3 * R_f, rel=1e-3) and float(found[2]) == MAX_RB * R_f
 
 
 def test_the_kT_bound_is_a_thermal_step_of_0_3_R_f_above_the_noise_studys_levels():

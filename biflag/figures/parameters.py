@@ -11,10 +11,6 @@ from pathlib import Path
 
 from biflag.model.params import Params
 
-#: The largest body radius a notebook draws: the paper studies 3 to 8 R_f; past 20 R_f the pictures' grids and
-#: windows (sized for the paper's swimmers) no longer hold the swimmer.
-MAX_RB = 20.0
-
 _RADII = {"rb", "network_rb", "rb_gait", "rb_forces", "sync_rb", "shown"}
 _RADIUS_LISTS = {"rbs", "fit_rbs", "trained_rbs", "front_rbs"}
 _COUNTS = {"realizations": 2, "evaluations": 1}  # the smallest allowed
@@ -26,10 +22,8 @@ def _radius(name: str, value: object) -> float:
         raise ValueError(f"parameter {name} must be a body radius (a number), got {value!r}")
     try:
         Params(R_b=float(value))
-    except ValueError as exc:  # R_b's own bound, said of this parameter
+    except ValueError as exc:  # R_b's own bounds (params.MAX_RB: also the largest the pictures hold), said of it
         raise ValueError(f"parameter {name}: {str(exc).removeprefix('parameter ')}") from None
-    if not value <= MAX_RB:
-        raise ValueError(f"parameter {name} must be at most {MAX_RB:g} R_f (the notebooks' pictures), got {value!r}")
     return float(value)
 
 

@@ -29,6 +29,14 @@ PAPER_DT_OVER_TAU = 0.026
 #: checked at any dt.
 MAX_THERMAL_STEP = 0.3
 
+#: The largest body radius, in units of R_f. The paper studies R_b = 3..8, and a stroke's period grows with the
+#: arms, whose lengths grow as R_b: the learned strokes last about 100 R_b steps (230 to 270 at R_b 3, 790 to 860
+#: at 8). At 20 R_f that is some 2000 steps: five strokes in the training window (TRAINING_STEPS), one and a half in
+#: the analysis' transient; past about 33 R_f the steps after the transient may no longer hold the three crossings
+#: of two whole periods that the metrics need. The notebooks' pictures (grids and windows sized for the paper's
+#: swimmers) hold the swimmer up to 20 R_f too.
+MAX_RB = 20.0
+
 
 @dataclass(frozen=True)
 class Bound:
@@ -47,7 +55,8 @@ class Bound:
             low = "be non-negative" if self.closed else "be positive"
         else:
             low = f"{'be at least' if self.closed else 'exceed'} {_shown(self.low, up=True)}"
-        high = f" and at most {_shown(self.high, up=False)}" if self.high < math.inf else ""
+        high = f" and {'' if low.startswith('be') else 'be '}at most {_shown(self.high, up=False)}" \
+            if self.high < math.inf else ""
         return low + high + (f" ({self.why})" if self.why else "")
 
 
@@ -65,8 +74,8 @@ class Params:
     """Primary parameters of the three-bead biflagellate swimmer.
 
     Attributes:
-        R_b: body bead radius (the paper uses 3..8; any R_b above 8/3 R_f is accepted: below it the
-            body-flagellum arm's range [l_bf_min, l_bf_max] is empty).
+        R_b: body bead radius (the paper uses 3..8; any R_b above 8/3 R_f is accepted, up to MAX_RB R_f: below
+            8/3 the body-flagellum arm's range [l_bf_min, l_bf_max] is empty).
         R_f: flagellum bead radius.
         eta: fluid viscosity.
         f_max: bound on every active arm force, |f^a| <= f_max.
@@ -92,8 +101,9 @@ class Params:
                 raise ValueError(f"parameter {f.name} must be a finite number, got {value!r}")
         for name in ("R_f", "eta", "f_max", "k", "dt_over_tau"):  # first those the others' bounds depend on
             self._check(name, Bound(0.0))
-        self._check("R_b", Bound(8 / 3 * self.R_f, why="8/3 R_f: below it the body-flagellum arm's range "
-                                                        "[R_b + 3 R_f, 5/2 R_b - R_f] is empty"))
+        self._check("R_b", Bound(8 / 3 * self.R_f, MAX_RB * self.R_f,
+                                 why="8/3 R_f: below it the body-flagellum arm's range [R_b + 3 R_f, 5/2 R_b - R_f] "
+                                     f"is empty; {MAX_RB:g} R_f: the largest whose strokes the windows hold"))
         at = (f"the paper's dt_over_tau {PAPER_DT_OVER_TAU:g}; a finer step allows no more: nothing hotter has been "
               "checked" if self.dt_over_tau <= PAPER_DT_OVER_TAU else
               f"this dt; a smaller dt_over_tau, down to the paper's {PAPER_DT_OVER_TAU:g}, allows more")

@@ -1,6 +1,7 @@
 """Rewards from the kernel's integrals: the paper's speed bit for bit, efficiency and the dipole penalty."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from biflag.model.params import TRANSIENT, Params
 from biflag.model.policies import sign_policy
 from biflag.model.rewards import Integrals
 from biflag.model.trajectory import Trajectory
+from biflag.training.runfiles import RunSpec
 
 P = Params(R_b=5.0)
 
@@ -208,3 +210,54 @@ def test_toward_is_the_bodys_displacement_along_the_light_over_the_window():
     assert rewards.fitness("toward", recorded)[0] == pytest.approx(toward[2], rel=1e-14)
     with pytest.raises(ValueError, match="needs its direction"):
         rewards.fitness("toward", population_integrals([policy], P, pos0, 10))
+
+
+@pytest.mark.parametrize("name, args, key, words", [
+    ("speed-dipole", {"dipole_max": -1e300}, "dipole_max", r"at least -1e\+06 and at most 1e\+06 \(far beyond"),
+    ("speed-dipole", {"dipole_max": math.nextafter(rewards.MAX_REWARD_ARGUMENT, math.inf)}, "dipole_max",
+     r"at least -1e\+06 and at most 1e\+06"),
+    ("speed-stroke-dipole", {"dipole_max": 0.0, "penalty": -0.01}, "penalty",
+     r"non-negative and at most 1e\+06 \(a negative penalty rewards what it penalises\)"),
+    ("efficiency", {"penalty": 1e7}, "penalty", r"non-negative and at most 1e\+06"),
+    ("stroke-efficiency", {"min_speed": -1e-9}, "min_speed", r"non-negative and at most 0\.5305 \(a speed"),
+    ("efficiency", {"min_speed": math.nextafter(P.v0, math.inf)}, "min_speed", r"non-negative and at most 0\.5305"),
+])
+def test_a_reward_parameter_beyond_its_bound_is_refused_naming_the_bound(name, args, key, words):
+    """Issue 34.10: --dipole-max=-1e300 made a fitness of 1e298, whose square (a generation's std) overflowed at
+    generation 0, after the run's folder was made. Refused when the run is specified, with the bound."""
+    message = rf"^reward parameter {key} must be {words}.*, got {re.escape(repr(args[key]))}$"
+    with pytest.raises(ValueError, match=message):
+        rewards.check_reward(name, args)
+    with pytest.raises(ValueError, match=message):
+        RunSpec(rb=5.0, mode="S", seed=0, reward=name, reward_args=args)
+
+
+def test_every_reward_parameter_at_its_bounds_is_admitted_and_its_fitness_and_square_are_finite():
+    """The bounds themselves are admitted (typing back the message's limit works), and at them every fitness of a
+    stroke-sized integral, and its square, is a float: a generation's mean and std stay finite."""
+    w = _integrals(displacement=[20.0, -20.0], work=[3.0, 3.0], dipole=[5e3, -5e3], lateral=[0.0, 0.0])
+    top = rewards.MAX_REWARD_ARGUMENT
+    for name, args in [("speed-dipole", {"dipole_max": -top, "penalty": top}),
+                       ("speed-stroke-dipole", {"dipole_max": top, "penalty": 0.0}),
+                       ("efficiency", {"min_speed": P.v0, "penalty": top}),
+                       ("stroke-efficiency", {"min_speed": 0.0, "penalty": top}),
+                       ("stroke-efficiency", {"min_speed": 0.5305, "penalty": 0.0})]:
+        rewards.check_reward(name, args)
+        f = rewards.fitness(name, w, args)
+        assert np.all(np.isfinite(f)) and np.all(np.isfinite(f**2)) and np.isfinite(np.std(f)), (name, args, f)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--reward", "speed-dipole", "--dipole-max=-1e300"], "dipole_max must be at least -1e+06 and at most 1e+06"),
+    (["--reward", "efficiency", "--reward-arg", "penalty=-1"], "penalty must be non-negative and at most 1e+06"),
+    (["--reward", "stroke-efficiency", "--reward-arg", "min_speed=1"], "min_speed must be non-negative and at most"),
+])
+def test_train_refuses_a_reward_parameter_beyond_its_bound_in_one_line_writing_nothing(tmp_path, capsys, argv, words):
+    from biflag.cli import main
+
+    out = tmp_path / "new" / "deep"
+    assert main(["train", "--rb", "5", "--mode", "S", "--seed", "0", "--generations", "2", "--population", "20",
+                 "--steps", "300", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"biflag: error: reward parameter {words}") and err.count("\n") == 1, err
+    assert not list(tmp_path.iterdir())

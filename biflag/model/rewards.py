@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from biflag.model.params import Params
+from biflag.model.params import Bound, Params
 from biflag.model.trajectory import Trajectory
 
 
@@ -251,6 +251,20 @@ def speed_stroke_dipole(w: Integrals, dipole_max: float, penalty: float = 0.01) 
     return w.speed - penalty * np.maximum(w.tapered_mean_dipole - dipole_max, 0.0)
 
 
+#: The largest magnitude of any reward parameter. They are speeds (below v0 = 0.53), mean force dipoles (|p| <
+#: 2 f_max l_bf_max, about 10^3 at the largest R_b) and penalties that weigh those against a speed (0.01 to 100);
+#: 10^6 is far beyond every one of them, and it keeps every fitness and its square (a generation's std) in the
+#: float range: at --dipole-max=-1e300 the fitness was 1e298 and its square overflowed at generation 0.
+MAX_REWARD_ARGUMENT = 1e6
+
+#: The values each reward parameter may take, by name (any other: ARGUMENT's), checked when the run is specified.
+ARGUMENT = Bound(-MAX_REWARD_ARGUMENT, MAX_REWARD_ARGUMENT, closed=True, why="far beyond any speed, dipole or penalty")
+ARGUMENTS = {
+    "min_speed": Bound(0.0, Params().v0, closed=True, why="a speed: no swimmer is faster than v0 = f_max mu_f"),
+    "penalty": Bound(0.0, MAX_REWARD_ARGUMENT, closed=True, why="a negative penalty rewards what it penalises"),
+}
+
+
 def reward_defaults(name: str) -> dict[str, float]:
     """The parameters of reward `name` that have defaults, with them."""
     return {p.name: p.default for p in list(inspect.signature(REWARDS[name]).parameters.values())[1:]
@@ -264,7 +278,8 @@ def reward_arguments(name: str, args: dict[str, float]) -> dict[str, float]:
 
 
 def check_reward(name: str, args: dict[str, float]) -> None:
-    """Raise ValueError unless `name` is a reward and `args` are its (finite) parameters, the required ones included."""
+    """Raise ValueError unless `name` is a reward and `args` are its parameters, the required ones included, each
+    finite and within its bound (`ARGUMENTS`)."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}: choose from {', '.join(sorted(REWARDS))}")
     params = list(inspect.signature(REWARDS[name]).parameters.values())[1:]
@@ -277,6 +292,8 @@ def check_reward(name: str, args: dict[str, float]) -> None:
     for key, value in args.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ValueError(f"reward parameter {key} must be a finite number, got {value!r}")
+        if not ARGUMENTS.get(key, ARGUMENT).admits(value):
+            raise ValueError(f"reward parameter {key} must {ARGUMENTS.get(key, ARGUMENT)}, got {value!r}")
 
 
 def fitness(name: str, integrals: Integrals, args: dict[str, float] | None = None) -> np.ndarray:

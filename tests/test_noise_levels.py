@@ -1,10 +1,12 @@
 """The heavy noise study: brackets from synthetic levels; a small study runs, resumes to the same bytes, refines
 an undecided level, and reads back checked against its manifest."""
 
+import shutil
+
 import numpy as np
 import pytest
 
-from biflag.analysis import noise, noise_levels
+from biflag.analysis import noise, noise_levels, synchrony
 from biflag.analysis.noise_levels import CRITERIA, Level, bracket
 from biflag.data import results
 from biflag.storage import read_json
@@ -69,15 +71,16 @@ def test_the_time_step_check_runs_at_the_brackets_ends_and_the_top_and_reads_bac
     assert set(checked[0].agrees) == set(noise_levels.AGREEING)
 
 
-def test_a_small_study_is_written_with_its_manifest_and_read_back(small_study):
+def test_a_small_study_is_written_with_its_manifest_and_read_back(small_study, tmp_path):
     folder, args = small_study
     found = noise_levels.levels(5.0, "S", folder, args["kTs"], args["steps"])
     assert [v.kT for v in found] == [0.0, 0.01, 0.3]
     assert found[0].realizations == 1 and all(v.realizations in (4, 8) for v in found[1:])
     assert found[0].fitness[0] > 0 and found[0].slip_rate == (0.0, 0.0) and found[0].flip_rate == (0.0, 0.0)
-    (folder / "rb5_S" / "kT0.01.json").write_text((folder / "rb5_S" / "kT0.01.json").read_text() + " ")
+    tampered = shutil.copytree(folder, tmp_path / "tampered")  # the module's study stays as written
+    (tampered / "rb5_S" / "kT0.01.json").write_text((tampered / "rb5_S" / "kT0.01.json").read_text() + " ")
     with pytest.raises(results.TamperedData):
-        noise_levels.levels(5.0, "S", folder, args["kTs"], args["steps"])
+        noise_levels.levels(5.0, "S", tampered, args["kTs"], args["steps"])
 
 
 def test_a_rerun_computes_nothing_and_a_lost_file_is_remade_to_the_same_bytes(small_study, tmp_path):
@@ -94,6 +97,40 @@ def test_checked_levels_are_the_noisy_ends_of_every_bracket_and_the_top():
     levels = [QUIET, _level(0.001), _level(0.002, (2e-4, 1e-4)), _level(0.004, (5e-3, 1e-3)), _level(0.008)]
     ends = {kT for c in CRITERIA for kT in (bracket(c, QUIET, levels[1:]).below, bracket(c, QUIET, levels[1:]).above)}
     assert noise_levels.checked_levels(levels) == sorted({kT for kT in ends if kT} | {0.008}) == [0.002, 0.004, 0.008]
+
+
+def test_a_pair_is_read_whole_from_the_study(small_study):
+    folder, args = small_study
+    p = noise_levels.pair(5.0, "S", folder, args["kTs"], args["steps"], args["check_steps"])
+    assert p.run == results.best_run(5.0, "S").folder.name and 30 < p.stroke < 80  # a stroke at R_b 5: ~50
+    assert [v.kT for v in p.levels] == [0.0, *args["kTs"]] and [b.name for b in p.brackets] == [
+        c.name for c in CRITERIA]
+    assert [t.kT for t in p.time_steps] == noise_levels.checked_levels(p.levels)
+
+
+def test_the_slips_own_diffusion_is_that_of_a_random_walk_of_whole_turns():
+    """Phase differences that move only by slips (whole turns, either way, at random, at r per stroke) give the
+    estimator's D = 2 pi^2 r / T; 64 records of 2000 strokes, each D_r from ~2000 x r = 40 slips: the mean's
+    relative error is about sqrt(2 / 40) / 8 = 2.8 %, and the check allows 4 of its standard errors."""
+    rng = np.random.default_rng(35)
+    period, dt, rate = 50, 0.1, 0.02  # samples per stroke, time per sample, slips per stroke
+    steps = 2000 * period
+    jumps = rng.random((64, steps)) < rate / period
+    differences = np.cumsum(np.where(jumps, rng.choice([-2 * np.pi, 2 * np.pi], (64, steps)), 0.0), axis=1)
+    D, se = synchrony.diffusion(differences, dt, period)
+    p = noise_levels.Pair(5.0, "S", "synthetic", period * dt, (QUIET,), (), ())
+    expected, _ = p.slip_diffusion(_level(0.01, slip_rate=(rate, 0.0)))
+    assert abs(D - expected) < 4 * se and se < 0.05 * expected
+
+
+def test_the_loop_phase_disagrees_where_its_slips_differ_beyond_two_standard_errors():
+    zero = (0.0, 0.0)
+    def level(kT, loop):
+        return Level(kT=kT, realizations=64, fitness=(1.0, 0.01), locking=(1.0, 0.0), slip_rate=(0.01, 0.001),
+                     net_slip_rate=zero, flip_rate=zero, loop_slip_rate=loop, D=zero)
+    p = noise_levels.Pair(5.0, "S", "synthetic", 50.0, (QUIET, level(0.01, (0.012, 0.001)),
+                                                      level(0.02, (0.0135, 0.001))), (), ())
+    assert p.disagreements == (0.02,) and [v.kT for v in p.slipping] == [0.01, 0.02]
 
 
 def test_a_finer_step_agrees_within_two_combined_standard_errors_and_not_beyond():

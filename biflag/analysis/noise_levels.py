@@ -30,7 +30,7 @@ from biflag.analysis import noise, synchrony
 from biflag.data import results
 from biflag.model import metrics
 from biflag.model.kernel import simulate
-from biflag.model.params import TRAINING_STEPS, TRANSIENT, thermal_kicks
+from biflag.model.params import TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
 from biflag.storage import read_json, ship_study, write_json, write_manifest
 
 #: Entropy tag of this study's realizations ("levels" in hex-speak), apart from every other stream.
@@ -155,8 +155,9 @@ class Criterion:
 #: A rate of slips or flips shows above one per thousand strokes.
 RATE_FLOOR = 1e-3
 
+SLIPS_BEGIN = Criterion("slips begin", lambda v: v.slip_rate, lambda q: RATE_FLOOR, upwards=True)
 CRITERIA = (
-    Criterion("slips begin", lambda v: v.slip_rate, lambda q: RATE_FLOOR, upwards=True),
+    SLIPS_BEGIN,
     Criterion("flips begin", lambda v: v.flip_rate, lambda q: RATE_FLOOR, upwards=True),
     Criterion("synchrony lost", lambda v: v.locking, lambda q: 0.5, upwards=False),
     Criterion("speed halves", lambda v: v.fitness, lambda q: 0.5 * q.fitness[0], upwards=False),
@@ -324,6 +325,48 @@ def time_steps(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float]
         return tuple(Level.of(kT, read(_level_file(folder, rb, mode, kT, n))) for n in REFINEMENTS)
 
     return [TimeStep(kT, at(kT), at(0.0)) for kT in checked_levels(levels(rb, mode, folder, kTs, steps, check))]
+
+
+@dataclass(frozen=True)
+class Pair:
+    """What the study says of one (R_b, mode): its levels (the noise-free one first), each criterion's bracket, the
+    time-step check, and the two checks of the phases, D against the slips' own diffusion and the body-frame loop
+    phase's slips against the arms'."""
+
+    rb: float
+    mode: str
+    run: str  # the best noise-free run the study swims
+    stroke: float  # the noise-free stroke's period, in simulation time
+    levels: tuple[Level, ...]
+    brackets: tuple[Bracket, ...]
+    time_steps: tuple[TimeStep, ...]
+
+    def slip_diffusion(self, level: Level) -> tuple[float, float]:
+        """2 pi^2 x the slips per unit time (mean, standard error): the phase difference's D if its slips, whole
+        turns either way at random, were all its motion (a jump of 2 pi at rate r spreads as (2 pi)^2 r t)."""
+        rate, se = level.slip_rate
+        return 2 * np.pi**2 * rate / self.stroke, 2 * np.pi**2 * se / self.stroke
+
+    @property
+    def slipping(self) -> tuple[Level, ...]:
+        """The noisy levels where slips show (the criterion "slips begin"), where D is compared with the slips'."""
+        return tuple(v for v in self.levels[1:] if SLIPS_BEGIN.shows(v, self.levels[0]))
+
+    @property
+    def disagreements(self) -> tuple[float, ...]:
+        """The levels where the loop phase's slip rate differs from the arms' by more than 2 combined s.e."""
+        return tuple(v.kT for v in self.levels[1:]
+                     if abs(v.loop_slip_rate[0] - v.slip_rate[0]) > 2 * np.hypot(v.loop_slip_rate[1], v.slip_rate[1]))
+
+
+def pair(rb: float, mode: str, folder: Path = FOLDER, kTs: Sequence[float] = noise.KT_LEVELS,
+         steps: int = RECORD_STEPS, check_steps: int = CHECK_STEPS, check: bool = True) -> Pair:
+    """The study's `Pair` for (R_b, mode), from the shipped samples (checked against the manifest)."""
+    found = levels(rb, mode, folder, kTs, steps, check)
+    quiet = read_json(_level_file(folder, rb, mode, 0.0))
+    return Pair(rb, mode, quiet["run"], quiet["period_steps"] * Params(R_b=rb).dt, tuple(found),
+                tuple(bracket(c, found[0], found[1:]) for c in CRITERIA),
+                tuple(time_steps(rb, mode, folder, kTs, steps, check_steps, check)))
 
 
 def ship(work: Path = WORK, folder: Path = FOLDER) -> None:

@@ -65,12 +65,12 @@ def test_a_wander_of_half_a_turn_and_back_is_no_slip_and_a_turn_with_jitter_is_o
 def test_robustness_rows_at_zero_and_tiny_noise_agree():
     rows = noise.robustness(SIGN, P, P.initial_positions(), kTs=(0.0, 1e-9), realizations=4)
     quiet, tiny = rows
-    assert quiet["realizations"] == 1 and quiet["fitness_se"] == 0.0
-    assert tiny["realizations"] == 4 and tiny["overlapping"] == 0 and tiny["deepest_overlap"] == 0.0
+    assert quiet.realizations == 1 and quiet.fitness_se == 0.0
+    assert tiny.realizations == 4 and tiny.overlapping == 0 and tiny.deepest_overlap == 0.0
     # the sign policy's switching amplifies a 1e-9 perturbation to ~1e-3 of the speed (a shifted phase), no more
-    assert tiny["fitness"] == pytest.approx(quiet["fitness"], rel=5e-3)
-    assert tiny["speed"] == pytest.approx(quiet["speed"], rel=5e-3)
-    assert quiet["locking"] == pytest.approx(1.0, abs=1e-3)  # the sign policy beats mirror-symmetrically
+    assert tiny.fitness == pytest.approx(quiet.fitness, rel=5e-3)
+    assert tiny.speed == pytest.approx(quiet.speed, rel=5e-3)
+    assert quiet.locking == pytest.approx(1.0, abs=1e-3)  # the sign policy beats mirror-symmetrically
 
 
 def test_head_to_head_pairs_realizations():
@@ -101,19 +101,20 @@ def test_noise_training_picks_both_bests_alike_in_realizations_held_out_from_the
     held_out = {side: {s: c.fitness.mean() for s, c in noise.head_to_head(group, params, n, first=n).items()}
                 for side, group in sides.items()}
     compared = {side: {s: c for s, c in noise.head_to_head(group, params, n).items()} for side, group in sides.items()}
-    assert row["kT"] == kT and row["runs"] == len(runs) and row["realizations"] == n
-    for side, seed in (("trained", row["seed"]), ("quiet", row["quiet_seed"])):
+    assert row.kT == kT and row.runs == len(runs) and row.realizations == n
+    for side, seed in (("trained", row.seed), ("quiet", row.quiet_seed)):
         assert seed == max(held_out[side], key=held_out[side].get)
-        assert row[side] == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)
-        assert row[f"{side}_overlapped"] == compared[side][seed].overlapped.sum()
+        assert getattr(row, side) == pytest.approx(compared[side][seed].fitness.mean(), rel=1e-12)
+        assert getattr(row, f"{side}_overlapped") == compared[side][seed].overlapped.sum()
     gains = [compared["trained"][s].fitness.mean() - compared["quiet"][s].fitness.mean() for s in runs]
-    assert row["seeds_gain"] == pytest.approx(np.mean(gains), rel=1e-9)
-    assert row["seeds_gain_se"] == pytest.approx(np.std(gains, ddof=1) / np.sqrt(len(gains)), rel=1e-9)
+    assert row.seeds_gain == pytest.approx(np.mean(gains), rel=1e-9)
+    assert row.seeds_gain_se == pytest.approx(np.std(gains, ddof=1) / np.sqrt(len(gains)), rel=1e-9)
     paired = [noise.paired_difference(compared["trained"][s].fitness, compared["quiet"][s].fitness) for s in runs]
-    assert (row["seeds_faster"], row["seeds_slower"]) == (sum(g > 2 * e for g, e in paired),
-                                                          sum(g < -2 * e for g, e in paired))
-    assert row["fit_l23_at_l_b"] == pytest.approx(row["fit_l_a"] + row["fit_c_a"] * row["fit_l_b"])
-    assert 0.5 < row["quiet_fit_agreement_f12"] <= 1
+    assert (row.seeds_faster, row.seeds_slower) == (sum(g > 2 * e for g, e in paired),
+                                                    sum(g < -2 * e for g, e in paired))
+    fit = dict(zip(noise.FIT_KEYS, row.fit))
+    assert fit["l23_at_l_b"] == pytest.approx(fit["l_a"] + fit["c_a"] * fit["l_b"])
+    assert 0.5 < row.quiet_fit[noise.FIT_KEYS.index("agreement_f12")] <= 1
 
 
 @pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
@@ -125,7 +126,7 @@ def test_noise_training_counts_the_runs_that_ended_early(tmp_path):
     meta.write_text(json.dumps({**json.loads(meta.read_text()), "ended_early": "neat-python could not breed"}))
     results.write_index(tmp_path)
     results.write_manifest(tmp_path)
-    assert [row["ended_early"] for row in noise.noise_training(tmp_path, [8.0], ["S"], realizations=2)] == [1]
+    assert [row.ended_early for row in noise.noise_training(tmp_path, [8.0], ["S"], realizations=2)] == [1]
 
 
 @pytest.mark.skipif(not noise.trained_levels(NOISE_STUDY, 8.0, "S"), reason="data/noise holds no R_b 8 S runs")
@@ -144,8 +145,8 @@ def test_one_value_has_no_standard_error():
 
 
 def _level(kT, fitness, locking=1.0, slips=0.0, slips_se=0.0, frequency=0.03):
-    return {"kT": kT, "realizations": 4, "fitness": fitness, "locking": locking, "slips_per_stroke": slips,
-            "slips_per_stroke_se": slips_se, "frequency": frequency, "frequency_se": 1e-4}
+    return noise.Level(kT, 4, fitness, 0.0, fitness, 0.0, frequency, 1e-4, locking, 0.0, slips, slips_se, 0, 0.0, 0.0,
+                       np.zeros(0))
 
 
 def test_the_levels_where_slips_begin_synchrony_is_lost_the_speed_halves_and_the_stroke_is_gone():
@@ -162,16 +163,16 @@ def test_the_levels_where_slips_begin_synchrony_is_lost_the_speed_halves_and_the
 
 
 def test_time_steps_agree_within_two_combined_standard_errors():
-    rows = [{"fitness": 1.0, "fitness_se": 0.03}, {"fitness": 1.08, "fitness_se": 0.03},
-            {"fitness": 0.95, "fitness_se": 0.04}]
-    assert noise.time_step_agrees(rows)  # 0.08 < 2 * 0.042
-    assert not noise.time_step_agrees(rows[:1] + [{"fitness": 1.09, "fitness_se": 0.01}])  # 0.09 > 2 * 0.032
+    def check(fitness, se):
+        return noise.TimeStep(5.0, "S", 0.01, (1, 2, 4)[:len(fitness)], fitness, se).verdict
+    assert check((1.0, 1.08, 0.95), (0.03, 0.03, 0.04)) is noise.Verdict.AGREES  # 0.08 < 2 * 0.042
+    assert check((1.0, 1.09), (0.03, 0.01)) is noise.Verdict.DEPENDS_ON_DT  # 0.09 > 2 * 0.032
 
 
 def test_time_step_check_refines_over_the_same_window():
-    rows = noise.time_step_check(SIGN, P, 1e-9, realizations=3, refinements=(1, 2))
-    assert [r["refinement"] for r in rows] == [1, 2]
-    assert rows[1]["fitness"] == pytest.approx(rows[0]["fitness"], rel=0.02)  # Euler's error at dt: ~1 %
+    row = noise.time_step_check(SIGN, P, 1e-9, realizations=3, refinements=(1, 2), mode="S")
+    assert (row.rb, row.mode, row.refinements) == (P.R_b, "S", (1, 2))
+    assert row.fitness[1] == pytest.approx(row.fitness[0], rel=0.02)  # Euler's error at dt: ~1 %
 
 
 def test_the_phase_difference_diffuses_under_noise_and_not_without():
@@ -179,8 +180,8 @@ def test_the_phase_difference_diffuses_under_noise_and_not_without():
     (kT = 0.1, where the strokes slip) the phase difference wanders: D > 0 by more than 2 s.e. over 8
     realizations."""
     quiet, noisy = noise.phase_diffusion(SIGN, P, P.initial_positions(), (0.0, 0.1), realizations=8, steps=20_000)
-    assert quiet["D"] == pytest.approx(0.0, abs=1e-15)
-    assert noisy["D"] > 2 * noisy["D_se"] > 0
+    assert quiet.D == pytest.approx(0.0, abs=1e-15)
+    assert noisy.D > 2 * noisy.D_se > 0 and noisy.verdict is noise.Verdict.DIFFUSES
 
 
 def test_the_stop_rules_tables_are_shipped_and_checked():
@@ -196,8 +197,8 @@ def test_the_running_mean_averages_exactly_its_window():
 
 
 def test_a_paired_difference_is_decided_at_two_standard_errors():
-    assert [noise.verdict(g, 1.0) for g in (2.01, 1.99, -1.99, -2.01)] == ["faster", "same", "same", "slower"]
-    assert noise.verdict(5.0, float("nan")) == "untested"  # one run: no spread, no decision
+    assert [noise.verdict(g, 1.0).value for g in (2.01, 1.99, -1.99, -2.01)] == ["faster", "same", "same", "slower"]
+    assert noise.verdict(5.0, float("nan")) is noise.Verdict.UNTESTED  # one run: no spread, no decision
 
 
 def test_selection_noise_is_one_policy_s_spread_over_realizations_against_the_policies_spread_in_one(monkeypatch):

@@ -43,13 +43,13 @@ def test_the_tapered_window_dipole_is_the_strokes_the_plain_one_is_not():
     after the transient (within 0.1: the taper's leakage, about 1e-3 of p's swing of ~50, and the slow drift of a
     few strokes between the window and the later steps), while the plain mean, which the speed-dipole runs were
     trained to bound, misses it by more than 1 at R_b = 8, where it met the bound X without the strokes meeting it."""
-    rows = [r for r in other_rewards.windows(STUDY, "speed-dipole") if r["stroke_dipole"] is not None]
+    rows = [r for r in other_rewards.windows(STUDY, "speed-dipole") if r.stroke_dipole is not None]
     assert len(rows) >= 10
     for r in rows:
-        assert abs(r["tapered_dipole"] - r["stroke_dipole"]) < 0.1, r
-    at_8 = [r for r in rows if r["rb"] == 8.0]
-    assert max(r["stroke_dipole"] - r["window_dipole"] for r in at_8) > 1.0
-    assert all(r["stroke_dipole"] > r["dipole_max"] for r in at_8 if r["dipole_max"] <= 1.5)
+        assert abs(r.tapered_dipole - r.stroke_dipole) < 0.1, r
+    at_8 = [r for r in rows if r.rb == 8.0]
+    assert max(r.stroke_dipole - r.window_dipole for r in at_8) > 1.0
+    assert all(r.stroke_dipole > r.dipole_max for r in at_8 if r.dipole_max <= 1.5)
 
 
 @pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")
@@ -59,13 +59,13 @@ def test_the_tapered_window_efficiency_is_the_strokes_the_plain_one_is_not():
     the first 40 runs), the plain one, inflated by the start's transient, exceeds it by more than 20 % in the slow
     strokes NEAT found at R_b = 3 and 4; and each run's training fitness is its plain window efficiency (the same
     sums in another order)."""
-    rows = [r for r in other_rewards.windows(STUDY, "efficiency") if r["stroke_efficiency"] is not None]
+    rows = [r for r in other_rewards.windows(STUDY, "efficiency") if r.stroke_efficiency is not None]
     assert len(rows) >= 10
     for r in rows:
-        assert r["tapered_efficiency"] == pytest.approx(r["stroke_efficiency"], rel=0.01)
-        assert r["fitness"] == pytest.approx(r["window_efficiency"], rel=1e-10)  # its speed stayed above the floor
-    slow = [r for r in rows if r["rb"] in (3.0, 4.0)]
-    assert slow and all(r["window_efficiency"] > 1.2 * r["stroke_efficiency"] for r in slow)
+        assert r.tapered_efficiency == pytest.approx(r.stroke_efficiency, rel=0.01)
+        assert r.fitness == pytest.approx(r.window_efficiency, rel=1e-10)  # its speed stayed above the floor
+    slow = [r for r in rows if r.rb in (3.0, 4.0)]
+    assert slow and all(r.window_efficiency > 1.2 * r.stroke_efficiency for r in slow)
 
 
 @pytest.mark.skipif(not (other_rewards.trained(STUDY, "speed-dipole") and other_rewards.trained(STUDY, DIPOLE)),
@@ -90,10 +90,10 @@ def test_dipole_front_reads_the_named_reward_at_each_of_its_bounds():
     bounds = sorted({args["dipole_max"] for rb, mode, args in other_rewards.trained(STUDY, "speed-dipole")
                      if (rb, mode) == (8.0, "S")}, reverse=True)
     front = other_rewards.dipole_front(STUDY, 8.0, evaluations=8, reward="speed-dipole")
-    assert [r["dipole_max"] for r in front] == bounds and {r["reward"] for r in front} == {"speed-dipole"}
+    assert [r.dipole_max for r in front] == bounds and {r.reward for r in front} == {"speed-dipole"}
     for r in front:
-        best = results.best_run(8.0, "S", STUDY, reward="speed-dipole", reward_args={"dipole_max": r["dipole_max"]})
-        assert r["seed"] == best.spec.seed
+        best = results.best_run(8.0, "S", STUDY, reward="speed-dipole", reward_args={"dipole_max": r.dipole_max})
+        assert r.seed == best.spec.seed
 
 
 @pytest.mark.skipif(not other_rewards.trained(STUDY, DIPOLE), reason="data/rewards holds no speed-stroke-dipole runs")
@@ -103,11 +103,11 @@ def test_the_analytic_front_continued_down_the_bounds_meets_each_and_reaches_pul
     tapered mean the reward bounds is within 0.044 of the strokes' p_bar in the shipped runs; 0.1 leaves room for the
     penalty's soft edge), and the tightest is a puller swimming forward."""
     front = other_rewards.dipole_front(STUDY, 5.0)
-    assert [r["dipole_max"] for r in front] == sorted((r["dipole_max"] for r in front), reverse=True)
+    assert [r.dipole_max for r in front] == sorted((r.dipole_max for r in front), reverse=True)
     for r in front:
-        assert r["analytic_speed"] and r["analytic_speed"] > 0, r
-        assert r["analytic_dipole_mean"] <= r["dipole_max"] + 0.1, r
-    assert front[-1]["dipole_max"] < 0 and front[-1]["analytic_dipole_mean"] < 0
+        assert r.analytic_speed and r.analytic_speed > 0, r
+        assert r.analytic_dipole_mean <= r.dipole_max + 0.1, r
+    assert front[-1].dipole_max < 0 and front[-1].analytic_dipole_mean < 0
 
 
 def test_reward_optima_keep_the_better_start():

@@ -7,7 +7,35 @@ import pytest
 from test_plotting import same_png
 
 from biflag.analysis import flows, noise
+from biflag.analysis.noise import FIT_KEYS, Level, NoiseTraining
+from biflag.analysis.other_rewards import DipoleBound, Puller, Window
 from biflag.figures import plotting, studies
+
+
+def level(kT, realizations, fitness, fitness_se, speed, speed_se, frequency, frequency_se, locking=1.0, slips=0.0,
+          overlapping=0, overlap_fraction=0.0, differences=np.zeros(0)) -> Level:
+    """One `noise.robustness` level (the errors of locking and slips, the deepest overlap: 0)."""
+    return Level(kT, realizations, fitness, fitness_se, speed, speed_se, frequency, frequency_se, locking, 0.0, slips,
+                 0.0, overlapping, overlap_fraction, 0.0, differences)
+
+
+def fit(l_b, l23_at_l_b, c_a) -> tuple[float, ...]:
+    """A fitted analytic policy (`noise.FIT_KEYS`) with the numbers the figure draws (the others 0)."""
+    given = {"l_b": l_b, "l23_at_l_b": l23_at_l_b, "c_a": c_a}
+    return tuple(given.get(key, 0.0) for key in FIT_KEYS)
+
+
+def comparison(rb, mode, kT, fitness, fitted, quiet_fit) -> NoiseTraining:
+    """A `noise_training` row: fitness = (trained, its s.e., quiet, its s.e., gain, its s.e., seeds' gain, its s.e.)."""
+    trained, trained_se, quiet, quiet_se, *gains = fitness
+    return NoiseTraining(rb, mode, kT, 10, 0, 32, 0, 0, trained, trained_se, quiet, quiet_se, *gains, 5, 1, 0, 0,
+                         fitted, quiet_fit)
+
+
+def window(efficiency=(0.0, 0.0, None), dipole=(0.0, 0.0, None), dipole_max=None) -> Window:
+    """One run's `windows` row: (plain, tapered, strokes') efficiency and mean dipole."""
+    return Window(5.0, "S", "efficiency" if dipole_max is None else "speed-dipole", dipole_max, 0, 0.01, 0.01, 0.01,
+                  0.01, *efficiency, *dipole)
 
 
 def _row(rb, mode, scale):
@@ -34,9 +62,8 @@ def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
     t = np.linspace(0, 100, 500)
     series = {"time": t, "p": 30 * np.sin(t), "weights": 2 * np.sin(np.pi * t / 100) ** 2, "window_mean": -2.1,
               "tapered_mean": 1.7, "stroke_mean": 1.68, "dipole_max": -2.0}
-    dipoles = [{"dipole_max": x, "window_dipole": x - 0.3, "stroke_dipole": x + 3} for x in (-2.0, 0.0, 3.0)]
-    efficiencies = [{"window_efficiency": 0.003, "tapered_efficiency": 0.002, "stroke_efficiency": e}
-                    for e in (0.002, None)]
+    dipoles = [window(dipole=(x - 0.3, x, x + 3), dipole_max=x) for x in (-2.0, 0.0, 3.0)]
+    efficiencies = [window(efficiency=(0.003, 0.002, e)) for e in (0.002, None)]
     fig = studies.fig_window_means(series, dipoles, efficiencies)
     a, b, c = (ax for ax in fig.axes if ax.get_xlabel())
     assert {"plain window mean: -2.10", "strokes' $\\bar p$: +1.68", "tapered running mean"} <= {
@@ -48,9 +75,8 @@ def test_window_means_figure_draws_the_series_and_both_scatters(tmp_path):
 
 def test_noise_speed_figure_draws_every_level_and_marks_where_every_realization_overlapped(tmp_path):
     def row(kT, overlapping, speed):
-        return {"kT": kT, "realizations": 4, "overlapping": overlapping, "overlap_fraction": overlapping / 40,
-                "fitness": 0.01 - kT, "fitness_se": 1e-4, "speed": speed, "speed_se": 1e-4, "frequency": 0.03,
-                "frequency_se": 1e-4}
+        return level(kT, 4, 0.01 - kT, 1e-4, speed, 1e-4, 0.03, 1e-4, overlapping=overlapping,
+                     overlap_fraction=overlapping / 40)
     rows = [row(0.0, 0, 0.010), row(1e-3, 0, 0.009), row(3e-3, 2, 0.008), row(1e-2, 4, 0.002)]
     fig = studies.fig_noise_speed({(5.0, "S"): rows})
     speed, overlaps = fig.axes[1], fig.axes[3]
@@ -66,11 +92,8 @@ def test_noise_speed_figure_draws_every_level_and_marks_where_every_realization_
 
 def test_noise_training_figure_draws_a_column_per_body_size_and_mode_and_the_fitted_boundary(tmp_path):
     def row(rb, mode, kT, seeds_gain_se=1e-4):
-        fits = {f"{prefix}_{key}": value for prefix in ("fit", "quiet_fit")
-                for key, value in (("l_b", 8.0), ("l23_at_l_b", 6.5), ("c_a", 1.4))}
-        return {"rb": rb, "mode": mode, "kT": kT, "trained": 0.012, "trained_se": 1e-4, "quiet": 0.011,
-                "quiet_se": 1e-4, "gain": 0.001, "gain_se": 5e-5, "seeds_gain": 0.0005, "seeds_gain_se": seeds_gain_se,
-                **fits, "fit_l23_at_l_b": 6.5 + kT}
+        return comparison(rb, mode, kT, (0.012, 1e-4, 0.011, 1e-4, 0.001, 5e-5, 0.0005, seeds_gain_se),
+                          fit(8.0, 6.5 + kT, 1.4), fit(8.0, 6.5, 1.4))
     rows = [row(5.0, "S", kT) for kT in (1e-2, 4e-4)] + [row(8.0, "N", 3e-3, float("nan"))]
     fig = studies.fig_noise_training(rows)
     assert len(fig.axes) == 8 and [ax.get_title() for ax in fig.axes[:2]] == ["$R_b = 5$, S", "$R_b = 8$, N"]
@@ -87,20 +110,16 @@ def _study_inputs(rng):
     def robust_row(kT, rb):
         u = rng.random(9)
         overlapping = int(32 * min(1.0, 30 * kT))
-        return {"kT": kT, "realizations": 32, "overlapping": overlapping, "overlap_fraction": overlapping * u[0] / 320,
-                "fitness": 0.012 * (1 - 20 * kT * u[1]) / rb, "fitness_se": 1e-4 * u[2], "speed": 0.01 - kT * u[3],
-                "speed_se": 1e-4 * u[4], "frequency": 0.03 * (1 + kT * u[5]), "frequency_se": 1e-4 * u[6],
-                "locking": 1 - 10 * kT * u[7], "slips_per_stroke": 10 * kT * u[8] if kT > 1e-3 else 0.0,
-                "differences": rng.normal(0, 0.3 + 30 * kT, 400)}
+        return level(kT, 32, 0.012 * (1 - 20 * kT * u[1]) / rb, 1e-4 * u[2], 0.01 - kT * u[3], 1e-4 * u[4],
+                     0.03 * (1 + kT * u[5]), 1e-4 * u[6], 1 - 10 * kT * u[7], 10 * kT * u[8] if kT > 1e-3 else 0.0,
+                     overlapping, overlapping * u[0] / 320, rng.normal(0, 0.3 + 30 * kT, 400))
     robust = {(rb, "N"): [robust_row(kT, rb) for kT in levels] for rb in (5.0, 8.0)}
 
-    def comparison(rb, mode, kT):
-        fits = {f"{prefix}_{key}": value * (1 + 0.05 * rng.standard_normal()) for prefix in ("fit", "quiet_fit")
-                for key, value in (("l_b", 8.0), ("l23_at_l_b", 6.5), ("c_a", 1.4))}
-        return {"rb": rb, "mode": mode, "kT": kT, **fits, **{k: s * rng.random() for k, s in (
-            ("trained", 0.012), ("trained_se", 1e-4), ("quiet", 0.011), ("quiet_se", 1e-4), ("gain", 1e-3),
-            ("gain_se", 1e-4), ("seeds_gain", 5e-4), ("seeds_gain_se", 1e-4))}}
-    comparisons = [comparison(8.0, "N", kT) for kT in levels[1:4]]
+    def compared(kT):
+        fits = [fit(*(v * (1 + 0.05 * rng.standard_normal()) for v in (8.0, 6.5, 1.4))) for _ in range(2)]
+        return comparison(8.0, "N", kT, tuple(s * rng.random() for s in (0.012, 1e-4, 0.011, 1e-4, 1e-3, 1e-4, 5e-4,
+                                                                           1e-4)), *fits)
+    comparisons = [compared(kT) for kT in levels[1:4]]
     selection = [noise.SelectionNoise(rb, mode, kT, 10, 32, 1e-3 * (1 + rng.random()), 3e-4 * (1 + rng.random()))
                  for rb in (5.0, 8.0) for mode in ("S", "N") for kT in levels[1:4]]
 
@@ -115,10 +134,10 @@ def _study_inputs(rng):
     series = {"time": t, "p": 300 * np.sin(t) * rng.random(len(t)), "weights": 2 * np.sin(np.pi * t / t[-1]) ** 2,
               "window_mean": rng.normal(-1, 1), "tapered_mean": rng.normal(3, 1), "stroke_mean": rng.normal(3, 1),
               "dipole_max": -1.0}
-    dipoles = [{"dipole_max": x, "window_dipole": x - rng.random(), "stroke_dipole": x + 3 * rng.random()}
+    dipoles = [window(dipole=(x - rng.random(), x, x + 3 * rng.random()), dipole_max=x)
                for x in (-2.0, -1.0, 0.0, 1.5, 3.0) for _ in range(5)]
-    efficiencies = [{"window_efficiency": 0.004 * rng.random(), "tapered_efficiency": 0.003 * rng.random(),
-                     "stroke_efficiency": 0.003 * rng.random()} for _ in range(20)]
+    efficiencies = [window(efficiency=(0.004 * rng.random(), 0.003 * rng.random(), 0.003 * rng.random()))
+                    for _ in range(20)]
 
     phase = np.linspace(0, 2 * np.pi, 300)
     gaits = {label: SimpleNamespace(arm_orbit=np.stack([8 + a * np.cos(phase), 8 + a * np.cos(phase),
@@ -126,10 +145,10 @@ def _study_inputs(rng):
                                     force_orbit=np.stack([np.tanh(5 * np.cos(phase + a))] * 3, axis=1))
              for label, a in (("trained for efficiency", 1.3 + rng.random()), ("trained for speed", 2 + rng.random()))}
 
-    fronts = {rb: [{"dipole_max": x, "dipole_mean": x - rng.random(), "speed": 0.01 * rng.random(),
-                    "analytic_dipole_mean": x - rng.random(), "analytic_speed": 0.01 * rng.random()}
-                   for x in (3.0, 1.5, 0.0, -1.0)] for rb in (5.0, 8.0)}
-    pushers = {rb: {"dipole_mean": 5 + rng.random(), "speed": 0.012 * rng.random()} for rb in fronts}
+    bounds = [DipoleBound(rb, x, x - rng.random(), 0.01 * rng.random(), x - rng.random(), 0.01 * rng.random(), "S",
+                          "speed-stroke-dipole", 0) for rb in (5.0, 8.0) for x in (3.0, 1.5, 0.0, -1.0)]
+    pushers = [Puller(rb, 0.012 * rng.random(), 5 + rng.random(), None, None, None, -1.0, None, None)
+               for rb in (5.0, 8.0)]
 
     grid = flows.body_grid(30.0, 40)
     r = np.linalg.norm(grid, axis=-1)[..., None]
@@ -142,7 +161,7 @@ def _study_inputs(rng):
             studies.fig_efficiency: ((rows, analytic), ()),
             studies.fig_window_means: ((series, dipoles, efficiencies), ()),
             studies.fig_orbits: ((gaits,), ()),
-            studies.fig_dipole_front: ((fronts, pushers), ()),
+            studies.fig_dipole_front: ((bounds, pushers), ()),
             studies.fig_averaged_flows: ((averaged,), ())}
 
 

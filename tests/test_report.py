@@ -28,16 +28,14 @@ def test_symmetry_and_convergence_claims_can_fail():
 
 def test_a_claim_without_data_is_counted_neither_agreeing_nor_differing():
     """With only S runs, the N claims at R_b = 5 have no data: the answer counts the checked claims only."""
-    from biflag.analysis import answers
-
     rows = [{"rb": 5.0, "mode": "S", "frequency": 0.021, "speed": 0.011, "efficiency": 0.002, "dipole_mean": 2.0}]
     table = report.paper_comparison(rows)
     unchecked = [r["claim"] for r in table if r["agrees"] is None]
     assert unchecked == ["stroke frequency at R_b = 5 (N)", "swimming speed at R_b = 5 (N)"]
     assert "| no data | no data |" in report.markdown(table)
-    claims = answers.Claims.of(table)
-    assert (claims.agree, claims.total, claims.differ, claims.verdict) == (4, 4, (), "all agree")
-    assert answers.Claims.of(report.paper_comparison([])).verdict == "no data"
+    claims = report.tally(table)
+    assert (claims.agree, claims.total, claims.differ, claims.verdict) == (4, 4, (), report.Verdict.ALL_AGREE)
+    assert report.tally(report.paper_comparison([])).verdict.value == "no data"
 
 
 def test_a_claim_agrees_strictly_inside_its_band_and_a_comparison_row_reads_it():

@@ -1,4 +1,5 @@
-"""REPRODUCTION.md (`biflag.figures.reproduction`): its answers first, its sections, its cache of CMA-ES optima, its CLI."""
+"""REPRODUCTION.md (`biflag.figures.reproduction`): its answers first, its sections, its cache of CMA-ES optima, its
+CLI."""
 
 import math
 import re
@@ -9,7 +10,7 @@ from types import SimpleNamespace
 import pytest
 from test_answers import sample_noise, sample_rewards
 
-from biflag.analysis import answers, policy_maps
+from biflag.analysis import answers, cache, policy_maps
 from biflag.data import results
 from biflag.figures import reproduction
 
@@ -36,8 +37,8 @@ def fake_cma(monkeypatch):
 
 def _tables(folder):
     """A notebooks' output folder with both studies' answers cached (noise-trained runs not yet shipped)."""
-    answers.write(folder, sample_noise(trained=False))
-    answers.write(folder, sample_rewards())
+    cache.write(folder, sample_noise(trained=False))
+    cache.write(folder, sample_rewards())
     return folder
 
 
@@ -96,7 +97,7 @@ def test_the_report_tables_each_run_and_the_studies(text):
 
 
 def test_the_noise_training_renders_when_trained(tables, tmp_path):
-    answers.write(tables, sample_noise())
+    cache.write(tables, sample_noise())
     text = reproduction.noise_study(tables)
     assert ("| 8 | N | 2,200 K (kT = 3.0×10⁻³) | 10 | 0.01090 ± 0.00012 (4) | 0.00830 ± 0.00054 (7) | 1.31 |"
             " +0.00260 ± 0.00056 | +0.00190 ± 0.00030 | 7 / 1 | 1 / 20 of 32 | faster |") in text
@@ -160,7 +161,7 @@ def test_publish_copies_the_figures_the_notebooks_drew_and_the_report_shows_and_
     (target / "fig1_model.png").write_bytes(b"committed")  # not drawn this time (make paper not run): kept
     assert reproduction.publish(source, target) == ["fig_rewards_windows"]
     assert not (target / "fig_noise_training.png").exists()
-    answers.write(source, sample_noise())  # now with noise-trained runs: shown, so published
+    cache.write(source, sample_noise())  # now with noise-trained runs: shown, so published
     assert "fig_noise_training" in reproduction.publish(source, target)
     assert (target / "fig_rewards_windows.png").read_bytes() == b"new"
     assert (target / "fig1_model.png").read_bytes() == b"committed"

@@ -11,15 +11,22 @@
 * `windows`: what a reward measured in each run, plain and tapered means over the
   training window, beside its strokes' metrics; `dipole_series`: one run's p(t) over
   its window, with both means.
+* `study`: all of it, as notebook 09 shows it (`RewardsStudy`: typed rows and their verdicts).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import enum
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from biflag.analysis import flows
+from biflag.analysis.gaits import Gait
+from biflag.analysis.noise import NOT_CACHED
 from biflag.analysis.policy_maps import optimise_analytic
 from biflag.analysis.strokes import speed_optimum
 from biflag.data import results
@@ -33,6 +40,24 @@ from biflag.model.trajectory import Trajectory
 #: The study's rewards: of the strokes (tapered means), which the start's transient and the window's cut cannot game.
 EFFICIENCY_REWARD = "stroke-efficiency"
 DIPOLE_REWARD = "speed-stroke-dipole"
+
+#: A plain window mean that exceeds the strokes' by more than this (relative) was won by the start's transient.
+GAMED = 0.05
+
+
+class Verdict(enum.Enum):
+    """The rewards study's verdicts, in the words its tables print."""
+
+    ABOVE = "above"  # the network's efficiency above the analytic optimum's (`Efficiency.verdict`)
+    BELOW = "below"
+    UNTESTED = "untested"
+    NO_STROKE = "no stroke"
+    GAMED = "gamed"  # the window's mean was won by the start's transient, or a bound met by the window only
+    FAIR = "fair"
+    MET = "met"
+    PULLER = "puller"  # p_bar < 0, swimming forward
+    PUSHER = "pusher"
+    NO_PULLER = "no puller"
 
 
 def trained(data: Path, reward: str) -> list[tuple[float, str, dict[str, float]]]:
@@ -111,7 +136,7 @@ def reward_optima(rbs: Sequence[float], reward: str, evaluations: int = 480) -> 
 
 
 def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
-                 reward: str = DIPOLE_REWARD) -> list[dict]:
+                 reward: str = DIPOLE_REWARD) -> list[DipoleBound]:
     """For each dipole bound trained at R_b, tightest last: the best run's stroke (speed, p_bar) and the analytic
     family's optimum under the same bound.
 
@@ -126,10 +151,9 @@ def dipole_front(data: Path, rb: float, mode: str = "S", evaluations: int = 480,
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
         analytic = analytic_optimum(rb, reward, args, start, evaluations)
         start = _parameters(analytic)
-        rows.append({"rb": rb, "mode": mode, "reward": reward, "dipole_max": args["dipole_max"], "seed": best.spec.seed,
-                     **{k: v for k, v in _metrics(best).items() if k in ("speed", "dipole_mean", "efficiency")},
-                     "analytic_speed": analytic.get("speed"), "analytic_dipole_mean": analytic.get("dipole_mean"),
-                     **{f"analytic_{key}": analytic[key] for key in ("l_a", "l_b", "c_a")}})
+        stroke = _metrics(best)
+        rows.append(DipoleBound(rb, args["dipole_max"], stroke.get("dipole_mean"), stroke.get("speed"),
+                                analytic.get("dipole_mean"), analytic.get("speed"), mode, reward, best.spec.seed))
     return rows
 
 
@@ -147,25 +171,44 @@ def fastest_puller(data: Path, rbs: Sequence[float], mode: str = "S", reward: st
     return best
 
 
-def windows(data: Path, reward: str, mode: str = "S") -> list[dict]:
+@dataclass(frozen=True)
+class Window:
+    """What a reward measured in one run (`windows`): its training window's plain and tapered means, beside its
+    strokes' after the transient (None without a periodic stroke)."""
+
+    rb: float
+    mode: str
+    reward: str
+    dipole_max: float | None  # the reward's bound, if it has one
+    seed: int
+    fitness: float
+    window_speed: float
+    tapered_speed: float
+    stroke_speed: float | None
+    window_efficiency: float
+    tapered_efficiency: float
+    stroke_efficiency: float | None
+    window_dipole: float
+    tapered_dipole: float
+    stroke_dipole: float | None
+
+
+def windows(data: Path, reward: str, mode: str = "S") -> list[Window]:
     """Every run trained for `reward`: its speed, efficiency and mean dipole over the training window as plain means
     (what efficiency and speed-dipole reward) and as tapered ones (what stroke-efficiency and speed-stroke-dipole
-    reward), beside its strokes' after the transient (`metrics.stroke_metrics`; None without a periodic stroke)."""
+    reward), beside its strokes' after the transient (`metrics.stroke_metrics`)."""
     rows = []
     for rb, m, args in trained(data, reward):
         if m != mode:
             continue
         for run in results.runs(rb, mode, data, reward=reward, reward_args=args):
             _, w, strokes = _window(run)
-            rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": run.spec.seed,
-                         "fitness": run.best_record["fitness"],
-                         "window_speed": float(w.speed[0]), "tapered_speed": float(w.tapered_speed[0]),
-                         "stroke_speed": strokes.get("speed"),
-                         "window_efficiency": float(rewards.fitness("efficiency", w, {"min_speed": 0.0})[0]),
-                         "tapered_efficiency": float(rewards.fitness("stroke-efficiency", w, {"min_speed": 0.0})[0]),
-                         "stroke_efficiency": strokes.get("efficiency"),
-                         "window_dipole": float(w.mean_dipole[0]), "tapered_dipole": float(w.tapered_mean_dipole[0]),
-                         "stroke_dipole": strokes.get("dipole_mean")})
+            rows.append(Window(
+                rb, mode, reward, args.get("dipole_max"), run.spec.seed, run.best_record["fitness"],
+                float(w.speed[0]), float(w.tapered_speed[0]), strokes.get("speed"),
+                float(rewards.fitness("efficiency", w, {"min_speed": 0.0})[0]),
+                float(rewards.fitness("stroke-efficiency", w, {"min_speed": 0.0})[0]), strokes.get("efficiency"),
+                float(w.mean_dipole[0]), float(w.tapered_mean_dipole[0]), strokes.get("dipole_mean")))
     return rows
 
 
@@ -177,3 +220,244 @@ def dipole_series(run: results.Run) -> dict:
     return {"time": np.arange(steps) * traj.params.dt, "p": force_dipole(traj)[:steps], "weights": taper(steps),
             "window_mean": float(w.mean_dipole[0]), "tapered_mean": float(w.tapered_mean_dipole[0]),
             "stroke_mean": strokes.get("dipole_mean"), "dipole_max": run.spec.reward_args.get("dipole_max")}
+
+
+@dataclass(frozen=True)
+class Efficiency:
+    """The best network trained for the strokes' efficiency against the speed-trained one and the analytic
+    policy optimised for the same reward (None: not optimised; NaN: its optimum has no stroke)."""
+
+    rb: float
+    mode: str
+    runs: int
+    efficiency: float
+    speed: float
+    frequency: float
+    power_ratio: float
+    dipole_mean: float
+    speed_trained_efficiency: float
+    speed_trained_speed: float
+    speed_trained_frequency: float
+    analytic_efficiency: float | None
+
+    @property
+    def verdict(self) -> Verdict:
+        """Does the network beat the analytic optimum? above, below or untested."""
+        a = math.nan if self.analytic_efficiency is None else self.analytic_efficiency
+        return Verdict.UNTESTED if math.isnan(a) else Verdict.ABOVE if self.efficiency > a else Verdict.BELOW
+
+
+@dataclass(frozen=True)
+class EfficiencyWindow:
+    """What the first efficiency runs' fitness measured at one R_b: means over its runs of the window's plain and
+    tapered efficiency, and the strokes' (NaN: no run with a stroke)."""
+
+    rb: float
+    runs: int
+    window: float
+    tapered: float
+    strokes: float
+
+    @property
+    def verdict(self) -> Verdict:
+        """gamed: the plain window overstates the strokes' efficiency by more than GAMED; else fair."""
+        return Verdict.NO_STROKE if math.isnan(self.strokes) else Verdict.GAMED \
+            if self.window > (1 + GAMED) * self.strokes else Verdict.FAIR
+
+
+@dataclass(frozen=True)
+class DipoleWindow:
+    """What a bound X on the window's plain mean dipole constrained (the first speed-dipole runs of one bound)."""
+
+    rb: float
+    dipole_max: float
+    runs: int
+    window: float
+    tapered: float
+    strokes: float  # mean of the strokes' p_bar over the runs with a stroke (NaN: none)
+    above: int  # runs whose strokes' p_bar exceeds X
+    with_stroke: int
+
+    @property
+    def verdict(self) -> Verdict:
+        """gamed: some run's strokes exceed the bound; else met."""
+        return Verdict.NO_STROKE if not self.with_stroke else Verdict.GAMED if self.above else Verdict.MET
+
+
+@dataclass(frozen=True)
+class DipoleBound:
+    """Under one bound X on the strokes' dipole: the best trained stroke and the analytic family's optimum
+    (None: no periodic stroke)."""
+
+    rb: float
+    dipole_max: float
+    dipole_mean: float | None
+    speed: float | None
+    analytic_dipole_mean: float | None
+    analytic_speed: float | None
+    mode: str
+    reward: str
+    seed: int  # of the best run
+
+    @property
+    def verdict(self) -> Verdict:
+        """puller (p_bar < 0, forward), pusher, or no stroke."""
+        if self.speed is None or self.dipole_mean is None or not self.speed > 0:
+            return Verdict.NO_STROKE
+        return Verdict.PULLER if self.dipole_mean < 0 else Verdict.PUSHER
+
+
+@dataclass(frozen=True)
+class Puller:
+    """Can the model swim forward as a puller at R_b? The fastest forward puller among the bounds, and the
+    stroke under the tightest bound, against the speed-trained pusher."""
+
+    rb: float
+    pusher_speed: float
+    pusher_dipole_mean: float
+    fastest_bound: float | None
+    fastest_dipole_mean: float | None
+    fastest_speed: float | None
+    tightest_bound: float
+    tightest_dipole_mean: float | None
+    tightest_speed: float | None
+
+    @property
+    def verdict(self) -> Verdict:
+        return Verdict.PULLER if self.fastest_speed is not None else Verdict.NO_PULLER
+
+
+def puller(bounds: Sequence[DipoleBound], pusher: Mapping[str, float]) -> Puller:
+    """The `Puller` of one R_b's bounds, against the speed-trained pusher's stroke metrics."""
+    pullers = [b for b in bounds if b.verdict is Verdict.PULLER]
+    fastest = max(pullers, key=lambda b: b.speed) if pullers else None
+    tightest = min(bounds, key=lambda b: b.dipole_max)
+    return Puller(bounds[0].rb, float(pusher["speed"]), float(pusher["dipole_mean"]),
+                  *((fastest.dipole_max, fastest.dipole_mean, fastest.speed) if fastest else (None, None, None)),
+                  tightest.dipole_max, tightest.dipole_mean, tightest.speed)
+
+
+def _mean(values: Sequence[float | None]) -> float:
+    """The mean of the values given (NaN for none)."""
+    given = [float(v) for v in values if v is not None and not math.isnan(float(v))]
+    return float(np.mean(given)) if given else math.nan
+
+
+def _groups(rows: Sequence[Window], key: Callable[[Window], object]) -> list[tuple]:
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(key(r), []).append(r)
+    return sorted(groups.items())
+
+
+def efficiency_windows(rows: Sequence[Window]) -> tuple[EfficiencyWindow, ...]:
+    """Per R_b, the means of the first efficiency runs' `windows`."""
+    return tuple(EfficiencyWindow(rb, len(g), _mean([r.window_efficiency for r in g]),
+                                  _mean([r.tapered_efficiency for r in g]), _mean([r.stroke_efficiency for r in g]))
+                 for rb, g in _groups(rows, lambda r: r.rb))
+
+
+def dipole_windows(rows: Sequence[Window]) -> tuple[DipoleWindow, ...]:
+    """Per (R_b, bound), loosest first, the means of the first speed-dipole runs' `windows`."""
+    out = []
+    for (rb, x), g in _groups(rows, lambda r: (r.rb, -r.dipole_max)):
+        strokes = [r.stroke_dipole for r in g if r.stroke_dipole is not None]
+        out.append(DipoleWindow(rb, -x, len(g), _mean([r.window_dipole for r in g]),
+                                _mean([r.tapered_dipole for r in g]), _mean(strokes), sum(s > -x for s in strokes),
+                                len(strokes)))
+    return tuple(out)
+
+
+#: The first rewards, of the window's plain means: gamed by the start's transient (`windows` shows how).
+FIRST_REWARDS = ("efficiency", "speed-dipole")
+
+
+@dataclass(frozen=True)
+class RewardsStudy:
+    """Notebook 09's answers, and what its figures draw beside them (not cached)."""
+
+    efficiency: tuple[Efficiency, ...] = ()
+    efficiency_windows: tuple[EfficiencyWindow, ...] = ()
+    dipole_windows: tuple[DipoleWindow, ...] = ()
+    bounds: tuple[DipoleBound, ...] = ()
+    pullers: tuple[Puller, ...] = ()
+    strokes: list[dict] = field(default_factory=list, metadata=NOT_CACHED)  # `stroke_rows` of the efficiency reward
+    optima: list[dict] = field(default_factory=list, metadata=NOT_CACHED)  # `reward_optima` of the same
+    orbits: dict[str, Gait] = field(default_factory=dict, metadata=NOT_CACHED)  # near R_b = 5, by training
+    efficiency_runs: tuple[Window, ...] = field(default=(), metadata=NOT_CACHED)  # the first efficiency runs
+    dipole_runs: tuple[Window, ...] = field(default=(), metadata=NOT_CACHED)  # the first speed-dipole runs
+    series: dict | None = field(default=None, metadata=NOT_CACHED)  # `dipole_series` of the most gamed bound
+    flows: dict[str, tuple] = field(default_factory=dict, metadata=NOT_CACHED)  # label: (grid, flow, radii)
+
+
+def study(data: Path, rbs: Sequence[float], front_rbs: Sequence[float], evaluations: int = 480,
+          quick: bool = False) -> RewardsStudy:
+    """The rewards study of notebook 09 on the runs in data/rewards/, beside the speed-trained ones in data/.
+
+    Efficiency at `rbs`: the best efficiency-trained stroke, the analytic optimum for the same reward, the orbits
+    near R_b = 5; pusher or puller at `front_rbs`: the dipole fronts, the fastest puller's flow beside the pusher's;
+    and what the first rewards' windows measured, with the run whose strokes exceed its bound the most.
+    quick: fewer CMA-ES evaluations and a coarser flow grid (CI).
+    """
+    evaluations, rewards_data = 48 if quick else evaluations, Path(data) / "rewards"
+    have = {reward: bool(trained(rewards_data, reward)) for reward in (*FIRST_REWARDS, EFFICIENCY_REWARD,
+                                                                       DIPOLE_REWARD)}
+    first = {reward: windows(rewards_data, reward) if have[reward] else [] for reward in FIRST_REWARDS}
+    strokes = [r for r in stroke_rows(rewards_data, EFFICIENCY_REWARD, data) if r["rb"] in rbs] \
+        if have[EFFICIENCY_REWARD] else []
+    optima = reward_optima(sorted({r["rb"] for r in strokes}), EFFICIENCY_REWARD, evaluations)
+    optimum = {a["rb"]: a.get("efficiency", math.nan) for a in optima}
+    efficiency = tuple(Efficiency(r["rb"], r["mode"], r["runs"], *(r[k] for k in (
+        "efficiency", "speed", "frequency", "power_ratio", "dipole_mean", "speed_trained_efficiency",
+        "speed_trained_speed", "speed_trained_frequency")), optimum.get(r["rb"]) if r["mode"] == "S" else None)
+        for r in strokes if r.get("efficiency") is not None)
+    return RewardsStudy(efficiency, efficiency_windows(first["efficiency"]), dipole_windows(first["speed-dipole"]),
+                        *_fronts(data, front_rbs, evaluations, have[DIPOLE_REWARD]), strokes, optima,
+                        _orbits(data, strokes), tuple(first["efficiency"]), tuple(first["speed-dipole"]),
+                        _most_gamed(rewards_data, first["speed-dipole"]),
+                        _puller_flows(data, front_rbs, 40 if quick else 120) if have[DIPOLE_REWARD] else {})
+
+
+def _fronts(data: Path, rbs: Sequence[float], evaluations: int, trained_for: bool
+            ) -> tuple[tuple[DipoleBound, ...], tuple[Puller, ...]]:
+    """The `DipoleBound`s of every R_b trained under bounds (`dipole_front`), and its `Puller`."""
+    bounds, pullers = [], []
+    for rb in sorted(rbs):
+        front = dipole_front(Path(data) / "rewards", rb, evaluations=evaluations) if trained_for else []
+        if front:
+            bounds += front
+            pullers.append(puller(front, stroke_metrics(results.best_run(rb, "S", data).trajectory())))
+    return tuple(bounds), tuple(pullers)
+
+
+def _orbits(data: Path, strokes: Sequence[dict]) -> dict[str, Gait]:
+    """The S gaits, trained for efficiency and for speed, at the R_b of `strokes` nearest 5."""
+    if not strokes:
+        return {}
+    rb = min(strokes, key=lambda r: abs(r["rb"] - 5.0))["rb"]
+    return {"trained for efficiency": Gait.from_trajectory(results.best_run(
+                rb, "S", Path(data) / "rewards", reward=EFFICIENCY_REWARD).trajectory()),
+            "trained for speed": Gait.from_trajectory(results.best_run(rb, "S", data).trajectory())}
+
+
+def _most_gamed(data: Path, rows: Sequence[Window]) -> dict | None:
+    """`dipole_series` of the first speed-dipole run whose strokes exceed its bound the most (None: no stroke)."""
+    settled = [r for r in rows if r.stroke_dipole is not None]
+    if not settled:
+        return None
+    worst = max(settled, key=lambda r: r.stroke_dipole - r.dipole_max)
+    return dipole_series(next(run for run in results.runs(worst.rb, "S", data, reward="speed-dipole",
+                                                          reward_args={"dipole_max": worst.dipole_max})
+                              if run.spec.seed == worst.seed))
+
+
+def _puller_flows(data: Path, rbs: Sequence[float], n: int) -> dict[str, tuple]:
+    """The stroke-averaged flows of the fastest puller and the speed-trained pusher of its R_b, by their labels."""
+    found = fastest_puller(Path(data) / "rewards", rbs)
+    if found is None:
+        return {}
+    grid = flows.body_grid(30.0, n)
+    return {f"{label} (R_b = {run.spec.rb:g}, p_bar = {stroke_metrics(run.trajectory())['dipole_mean']:+.2f})":
+            (grid, flows.averaged_flow(run.trajectory(), grid), run.spec.params.radii)
+            for label, run in (("fastest puller", found), ("speed-trained pusher",
+                                                           results.best_run(found.spec.rb, "S", data)))}

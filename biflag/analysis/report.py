@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from biflag.analysis.text import table as markdown_table
 from biflag.model.params import Units
 from biflag.storage import write_atomic, write_csv
 
@@ -134,9 +136,37 @@ def _agrees(agrees: bool | None) -> str:
 
 
 def markdown(table: Sequence[Mapping]) -> str:
-    lines = ["| claim | paper | ours | agrees |", "|---|---|---|---|"]
-    lines += [f"| {r['claim']} | {r['paper']} | {r['ours']} | {_agrees(r['agrees'])} |" for r in table]
-    return "\n".join(lines) + "\n"
+    """A `paper_comparison` table in Markdown."""
+    return markdown_table(COLUMNS, [[r["claim"], r["paper"], r["ours"], _agrees(r["agrees"])] for r in table])
+
+
+class Verdict(enum.Enum):
+    """The claims' verdict, in the words the report prints."""
+
+    NO_DATA = "no data"
+    ALL_AGREE = "all agree"
+    SOME_DIFFER = "some differ"
+
+
+@dataclass(frozen=True)
+class Claims:
+    """The paper's statements checked against ours (`paper_comparison`): how many agree, of those with data."""
+
+    agree: int
+    total: int  # the claims checked (a claim without data is not counted)
+    differ: tuple[str, ...]  # the claims that do not agree
+
+    @property
+    def verdict(self) -> Verdict:
+        return Verdict.NO_DATA if not self.total else Verdict.ALL_AGREE if self.agree == self.total \
+            else Verdict.SOME_DIFFER
+
+
+def tally(table: Sequence[Mapping]) -> Claims:
+    """The `Claims` of a `paper_comparison` table."""
+    checked = [c for c in table if c["agrees"] is not None]
+    return Claims(sum(bool(c["agrees"]) for c in checked), len(checked),
+                  tuple(c["claim"] for c in checked if not c["agrees"]))
 
 
 def write_table(table: Sequence[Mapping], folder: Path, name: str) -> None:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from biflag.analysis import answers, noise, report, strokes
-from biflag.analysis.answers import table
+from biflag.analysis import answers, cache, noise, report, strokes
 from biflag.analysis.convergence import per_pair
+from biflag.analysis.text import table, temperature
 from biflag.data import results
 from biflag.model.params import ROOM_KT, Params, Units
 from biflag.storage import read_json, write_atomic
@@ -123,7 +123,7 @@ def deviations(rows: list[dict], claims: list[dict]) -> str:
     e = 100 * max(r["efficiency"] for r in rows) / report.CLAIMS["efficiency"].value - 1
     slower = [100 * (1 - r["speed"] / r["fitness"]) for r in rows]
     lines.append(f"- largest efficiency {100 * e:+.0f} % against the paper's '{report.CLAIMS['efficiency'].paper}'.")
-    differ = answers.Claims.of(claims).differ
+    differ = report.tally(claims).differ
     lines += [
         "",
         "Our reading:",
@@ -231,11 +231,11 @@ def _picture(name: str, label: str, drawn: Path, shown: Path = PUBLISHED) -> str
             else f"(`{name}.png` is not drawn yet: run `make paper`)")
 
 
-def _study(tables: Path, study: str) -> tuple[answers.NoiseStudy | answers.RewardsStudy | None, str]:
-    """A study's cached answers (`answers.read`) and "", or None and why it cannot be read."""
+def _study(tables: Path, study: str) -> tuple[cache.Study | None, str]:
+    """A study's cached answers (`cache.read`) and "", or None and why it cannot be read."""
     try:
-        return answers.read(tables, study), ""
-    except answers.StaleAnswers as exc:
+        return cache.read(tables, study), ""
+    except cache.StaleAnswers as exc:
         return None, f"({exc})\n"
 
 
@@ -249,7 +249,7 @@ def _study_figures(prefix: str, drawn: Path, shown: Sequence[str] = ()) -> list[
     return lines
 
 
-def _noise_figures(study: answers.NoiseStudy | None) -> list[str]:
+def _noise_figures(study: noise.NoiseStudy | None) -> list[str]:
     """The noise study's figures the report shows: the noise-training ones only once noise-trained runs are in it."""
     return [name for name, *_ in STUDY_FIGURES if name.startswith("fig_noise")
             and (name not in ("fig_noise_training", "fig_noise_selection") or (study is not None
@@ -308,12 +308,12 @@ def render(data: Path = results.DATA, tables: Path = FIGURES, cache: Path | None
         "",
         "## Answers",
         "",
-        answers.answers_markdown(answers.Claims.of(claims), noise_answers, rewards_answers),
+        answers.answers_markdown(report.tally(claims), noise_answers, rewards_answers),
         "## The best run of each body size and scheme",
         "",
         "Simulation units unless stated. Physical units use the paper's mapping: R_f = 1 um, f_max = 10 pN,"
         f" eta = 1e-3 Pa s, so tau = {u.seconds(Params().tau) * 1e3:.2f} ms. Noise levels: kT in units of"
-        f" f_max R_f, {answers.temperature(ROOM_KT)} at room temperature.",
+        f" f_max R_f, {temperature(ROOM_KT)} at room temperature.",
         "",
         "Stroke of the best run's best genome from the initial conditions of its training generation, after a"
         " 3000-step transient. Columns:",

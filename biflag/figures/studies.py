@@ -13,6 +13,8 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from biflag.analysis import report
+from biflag.analysis.noise import FIT_KEYS, Level, NoiseTraining
+from biflag.analysis.other_rewards import DipoleBound, Puller, Window
 from biflag.figures.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
 from biflag.model.params import ROOM_KT
 
@@ -25,11 +27,11 @@ def _room(ax) -> None:
                 textcoords="offset points", fontsize=8, color="0.4")
 
 
-def _noisy(rows: Rows) -> Rows:
-    return [r for r in rows if r["kT"] > 0]
+def _noisy(rows: Sequence[Level]) -> list[Level]:
+    return [r for r in rows if r.kT > 0]
 
 
-def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
+def fig_noise_speed(robust: Mapping[tuple[float, str], Sequence[Level]]) -> Figure:
     """Against kT, one column per mode, relative to the noise-free values: the training fitness, the
     stroke-averaged speed and the stroke frequency (mean and standard error over the realizations), and the
     fraction of steps that began with two beads overlapping (open markers: every realization overlapped)."""
@@ -43,20 +45,21 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
             if (rb, mode) not in robust:
                 continue
             rows = robust[(rb, mode)]
-            quiet = next(r for r in rows if r["kT"] == 0)
+            quiet = next(r for r in rows if r.kT == 0)
             noisy = _noisy(rows)
             colour = cmap(i / max(len(rbs) - 1, 1))
-            kT = [r["kT"] for r in noisy]
-            axes[0, col].errorbar(kT, [r["fitness"] / quiet["fitness"] for r in noisy],
-                                  [r["fitness_se"] / quiet["fitness"] for r in noisy], marker="o", ms=3, capsize=2,
+            kT = [r.kT for r in noisy]
+            axes[0, col].errorbar(kT, [r.fitness / quiet.fitness for r in noisy],
+                                  [r.fitness_se / quiet.fitness for r in noisy], marker="o", ms=3, capsize=2,
                                   color=colour, label=f"$R_b = {rb:g}$")
             for ax, key in ((axes[1, col], "speed"), (axes[2, col], "frequency")):
-                ax.errorbar(kT, [r[key] / quiet[key] for r in noisy], [r[f"{key}_se"] / quiet[key] for r in noisy],
+                ax.errorbar(kT, [getattr(r, key) / getattr(quiet, key) for r in noisy],
+                            [getattr(r, f"{key}_se") / getattr(quiet, key) for r in noisy],
                             marker="o", ms=3, capsize=2, color=colour, lw=1)
-            axes[3, col].plot(kT, [r["overlap_fraction"] for r in noisy], color=colour, lw=1)
+            axes[3, col].plot(kT, [r.overlap_fraction for r in noisy], color=colour, lw=1)
             for everywhere in (False, True):
-                part = [r for r in noisy if (r["overlapping"] == r["realizations"]) == everywhere]
-                axes[3, col].plot([r["kT"] for r in part], [r["overlap_fraction"] for r in part], ls="none",
+                part = [r for r in noisy if (r.overlapping == r.realizations) == everywhere]
+                axes[3, col].plot([r.kT for r in part], [r.overlap_fraction for r in part], ls="none",
                                   marker="o", ms=3.5, color=colour, mfc="white" if everywhere else colour)
         for ax in axes[:3, col]:
             ax.axhline(1, color="k", lw=0.6)
@@ -75,16 +78,16 @@ def fig_noise_speed(robust: Mapping[tuple[float, str], Rows]) -> Figure:
     return fig
 
 
-def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Sequence[float]) -> Figure:
+def fig_synchrony(robust: Mapping[tuple[float, str], Sequence[Level]], rb: float, shown: Sequence[float]) -> Figure:
     """Phase locking and slips per stroke against kT (all R_b), and the phase difference's distribution at rb."""
     fig, (a, b, c) = plt.subplots(1, 3, figsize=(15, 3.8))
     for (r_b, mode), rows in sorted(robust.items()):
         noisy = _noisy(rows)
-        kT = [r["kT"] for r in noisy]
+        kT = [r.kT for r in noisy]
         style = dict(color=MODE_COLOURS[mode], alpha=0.35 + 0.65 * (r_b == rb), lw=1.5 if r_b == rb else 0.8,
                      marker="o", ms=2.5, label=f"{mode}, $R_b = {r_b:g}$" if r_b == rb else None)
-        a.plot(kT, [r["locking"] for r in noisy], **style)
-        b.plot(kT, [max(r["slips_per_stroke"], 1e-4) for r in noisy], **style)
+        a.plot(kT, [r.locking for r in noisy], **style)
+        b.plot(kT, [max(r.slips_per_stroke, 1e-4) for r in noisy], **style)
     for ax, label in ((a, "phase locking $|\\langle e^{i\\Delta\\phi}\\rangle|$"), (b, "phase slips per stroke")):
         ax.set_xscale("log")
         ax.set_xlabel("$k_BT / (f_{max} R_f)$")
@@ -96,9 +99,9 @@ def fig_synchrony(robust: Mapping[tuple[float, str], Rows], rb: float, shown: Se
     bins = np.linspace(-np.pi, np.pi, 49)
     for mode, ls in (("N", "-"), ("S", "--")):
         for kT, shade in zip(shown, np.linspace(0.35, 1.0, len(shown))):
-            row = next((r for r in robust.get((rb, mode), []) if r["kT"] == kT), None)
-            if row is not None and len(row["differences"]):
-                c.hist(row["differences"], bins, density=True, histtype="step", ls=ls,
+            row = next((r for r in robust.get((rb, mode), []) if r.kT == kT), None)
+            if row is not None and len(row.differences):
+                c.hist(row.differences, bins, density=True, histtype="step", ls=ls,
                        color=plt.get_cmap("magma")(1 - shade), label=f"{mode}, kT = {kT:.3g}")
     c.set_xlabel("$\\Delta\\phi = \\phi_2 - \\phi_3$ (mirrored)")
     c.set_ylabel("probability density")
@@ -123,7 +126,7 @@ def fig_selection_noise(rows: Sequence) -> Figure:
         b.plot(kT, [r.draws_needed for r in mine], ls="-", label=f"$R_b = {rb:g}$, {mode}", **style)
     a.set_ylabel("spread of the training fitness")
     a.annotate("solid: one policy over realizations\ndotted: the runs' best policies in one realization",
-               (0.02, 0.98), xycoords="axes fraction", va="top", fontsize=7, color="0.3")
+               (0.02, 0.02), xycoords="axes fraction", va="bottom", fontsize=7, color="0.3")
     b.axhline(1, color="k", lw=0.8)
     b.axhline(8, color="tab:red", lw=0.8, ls="--")
     b.annotate("K = 8, the most per generation", (0.02, 8), xycoords=("axes fraction", "data"), va="bottom",
@@ -140,31 +143,33 @@ def fig_selection_noise(rows: Sequence) -> Figure:
     return fig
 
 
-def fig_noise_training(comparisons: Rows) -> Figure:
+def fig_noise_training(comparisons: Sequence[NoiseTraining]) -> Figure:
     """The noise-trained against the noise-free policies under noise (same realizations), against the kT they
     were trained at, one column per (R_b, mode): the fitness of each side's best; the paired gains (of the best,
     and the typical seed-paired one), which the spread of the fitness over realizations hides; the paper's
     analytic policy fitted to each best: its thresholds where the stroke meets them (l_b, and the f12
     boundary's l23 at l12 = l_b) and its slope c_a."""
-    keys = sorted({(r["rb"], r["mode"]) for r in comparisons})
+    keys = sorted({(r.rb, r.mode) for r in comparisons})
     fig, axes = plt.subplots(4, len(keys), figsize=(4 * len(keys), 11), squeeze=False, sharex="col")
     for col, (rb, mode) in enumerate(keys):
-        rows = sorted((r for r in comparisons if (r["rb"], r["mode"]) == (rb, mode)), key=lambda r: r["kT"])
-        kT, colour = [r["kT"] for r in rows], MODE_COLOURS[mode]
+        rows = sorted((r for r in comparisons if (r.rb, r.mode) == (rb, mode)), key=lambda r: r.kT)
+        kT, colour = [r.kT for r in rows], MODE_COLOURS[mode]
         fitness, gains, thresholds, slope = axes[:, col]
         for key, label, ls in (("trained", "best trained under noise", "-"), ("quiet", "best noise-free twin", "--")):
-            fitness.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], ls=ls, marker="o", ms=3,
-                             capsize=2, color=colour, label=label)
+            fitness.errorbar(kT, [getattr(r, key) for r in rows], [getattr(r, f"{key}_se") for r in rows], ls=ls,
+                             marker="o", ms=3, capsize=2, color=colour, label=label)
         fitness.set_title(f"$R_b = {rb:g}$, {mode}")
         for key, label, marker in (("gain", "of the bests", "o"), ("seeds_gain", "typical (seed-paired)", "s")):
-            gains.errorbar(kT, [r[key] for r in rows], [r[f"{key}_se"] for r in rows], marker=marker, ms=3,
-                           capsize=2, color=colour, ls="-" if key == "gain" else ":", label=label)
+            gains.errorbar(kT, [getattr(r, key) for r in rows], [getattr(r, f"{key}_se") for r in rows],
+                           marker=marker, ms=3, capsize=2, color=colour, ls="-" if key == "gain" else ":",
+                           label=label)
         gains.axhline(0, color="k", lw=0.8)
         for ax, key, label, marker in ((thresholds, "l_b", "$l_b$", "o"),
                                        (thresholds, "l23_at_l_b", "$l_{23}$ of the $f_{12}$ boundary at $l_b$", "s"),
                                        (slope, "c_a", "$c_a$", "^")):
-            ax.plot(kT, [r[f"fit_{key}"] for r in rows], marker=marker, color=colour, label=f"{label} (noise-trained)")
-            ax.plot(kT, [r[f"quiet_fit_{key}"] for r in rows], marker=marker, ls="none", mfc="none", color="k",
+            i = FIT_KEYS.index(key)
+            ax.plot(kT, [r.fit[i] for r in rows], marker=marker, color=colour, label=f"{label} (noise-trained)")
+            ax.plot(kT, [r.quiet_fit[i] for r in rows], marker=marker, ls="none", mfc="none", color="k",
                     label=f"{label} (noise-free twin)")
         for ax in axes[:, col]:
             ax.set_xscale("log")
@@ -216,7 +221,8 @@ def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
     return fig
 
 
-def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: Rows) -> Figure:
+def fig_window_means(series: Mapping[str, object], dipoles: Sequence[Window], efficiencies: Sequence[Window]
+                     ) -> Figure:
     """How the first rewards were won by the window, not the strokes: (a) one run's running means of p(t) over its
     training window, plain and tapered (p itself swings far wider, see the title), which end at its window means,
     beside the bound and the strokes' p_bar; (b) per speed-dipole run, the plain window mean and the strokes'
@@ -239,21 +245,21 @@ def fig_window_means(series: Mapping[str, object], dipoles: Rows, efficiencies: 
     a.set_xlabel("time in the training window")
     a.set_ylabel("mean force dipole so far")
     a.legend(fontsize=7, loc="upper right")
-    xs = [r["dipole_max"] for r in dipoles]
-    b.plot(xs, [r["window_dipole"] for r in dipoles], "o", mfc="none", color="tab:blue", label="plain window mean")
-    shown = [r for r in dipoles if r["stroke_dipole"] is not None]
-    b.plot([r["dipole_max"] for r in shown], [r["stroke_dipole"] for r in shown], "o", color="tab:red",
+    xs = [r.dipole_max for r in dipoles]
+    b.plot(xs, [r.window_dipole for r in dipoles], "o", mfc="none", color="tab:blue", label="plain window mean")
+    shown = [r for r in dipoles if r.stroke_dipole is not None]
+    b.plot([r.dipole_max for r in shown], [r.stroke_dipole for r in shown], "o", color="tab:red",
            label="strokes' $\\bar p$")
     if xs:
         b.plot([min(xs), max(xs)], [min(xs), max(xs)], "k-", lw=0.8, label="= X")
     b.set_xlabel("bound X (speed-dipole)")
     b.set_ylabel("mean force dipole")
     b.legend(fontsize=7)
-    shown = [r for r in efficiencies if r["stroke_efficiency"] is not None]
-    strokes = [100 * r["stroke_efficiency"] for r in shown]
-    c.plot(strokes, [100 * r["window_efficiency"] for r in shown], "o", mfc="none", color="tab:blue",
+    shown = [r for r in efficiencies if r.stroke_efficiency is not None]
+    strokes = [100 * r.stroke_efficiency for r in shown]
+    c.plot(strokes, [100 * r.window_efficiency for r in shown], "o", mfc="none", color="tab:blue",
            label="plain window (the fitness)")
-    c.plot(strokes, [100 * r["tapered_efficiency"] for r in shown], "x", color="tab:green", label="tapered window")
+    c.plot(strokes, [100 * r.tapered_efficiency for r in shown], "x", color="tab:green", label="tapered window")
     if strokes:
         c.plot([min(strokes), max(strokes)], [min(strokes), max(strokes)], "k-", lw=0.8, label="= strokes'")
     c.set_xlabel("strokes' efficiency (%)")
@@ -282,22 +288,25 @@ def fig_orbits(gaits: Mapping[str, object]) -> Figure:
     return fig
 
 
-def fig_dipole_front(fronts: Mapping[float, Rows], pushers: Mapping[float, Mapping[str, float]]) -> Figure:
-    """Speed against the mean force dipole p_bar: the strokes trained under each bound (arrows from the bound to
-    the stroke's p_bar), the analytic family's optimum under the same bound, and the unconstrained pusher."""
-    fig, axes = plt.subplots(1, len(fronts), figsize=(5.5 * len(fronts), 4), squeeze=False)
-    for ax, (rb, rows) in zip(axes[0], sorted(fronts.items())):
-        ok = [r for r in rows if r.get("speed") is not None]
-        ax.plot([r["dipole_mean"] for r in ok], [r["speed"] for r in ok], "o-", color=MODE_COLOURS["S"],
+def fig_dipole_front(bounds: Sequence[DipoleBound], pullers: Sequence[Puller]) -> Figure:
+    """Speed against the mean force dipole p_bar, one panel per R_b: the strokes trained under each bound (labelled
+    with it), the analytic family's optimum under the same bound, and the unconstrained pusher (`Puller`)."""
+    pushers = {p.rb: p for p in pullers}
+    rbs = sorted({b.rb for b in bounds})
+    fig, axes = plt.subplots(1, len(rbs), figsize=(5.5 * len(rbs), 4), squeeze=False)
+    for ax, rb in zip(axes[0], rbs):
+        rows = [b for b in bounds if b.rb == rb]
+        ok = [r for r in rows if r.speed is not None]
+        ax.plot([r.dipole_mean for r in ok], [r.speed for r in ok], "o-", color=MODE_COLOURS["S"],
                 label="networks, trained with $\\bar p \\leq X$")
         for r in ok:
-            ax.annotate(f"X={r['dipole_max']:g}", (r["dipole_mean"], r["speed"]), fontsize=7, xytext=(3, 3),
+            ax.annotate(f"X={r.dipole_max:g}", (r.dipole_mean, r.speed), fontsize=7, xytext=(3, 3),
                         textcoords="offset points", in_layout=False)  # placed by the data: not by the layout
-        an = [r for r in rows if r.get("analytic_speed") is not None]
-        ax.plot([r["analytic_dipole_mean"] for r in an], [r["analytic_speed"] for r in an], "s:", color="k",
+        an = [r for r in rows if r.analytic_speed is not None]
+        ax.plot([r.analytic_dipole_mean for r in an], [r.analytic_speed for r in an], "s:", color="k",
                 mfc="none", label="analytic policy, CMA-ES, same bound")
         if rb in pushers:
-            ax.plot(pushers[rb]["dipole_mean"], pushers[rb]["speed"], "*", ms=12, color="tab:red",
+            ax.plot(pushers[rb].pusher_dipole_mean, pushers[rb].pusher_speed, "*", ms=12, color="tab:red",
                     label="trained for speed (pusher)")
         ax.axvline(0, color="0.5", lw=0.8)
         ax.axhline(0, color="0.5", lw=0.8)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 from pathlib import Path
 
@@ -69,3 +70,33 @@ def test_every_cell_has_its_own_id(path):
     nb = json.loads(path.read_text())
     ids = [cell.get("id") for cell in nb["cells"]]
     assert (nb["nbformat"], nb["nbformat_minor"]) >= (4, 5) and None not in ids and len(set(ids)) == len(ids), ids
+
+
+#: The most code lines (not blank, not comments) a notebook cell holds: a call and what shows it.
+MAX_CELL_LINES = 12
+#: The notebooks whose study is one library call (`noise.study`, `other_rewards.study`): no loop of their own.
+STUDIES = ("08_noise", "09_rewards")
+
+
+def _code_cells(path: Path) -> list[str]:
+    return ["".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code"]
+
+
+def _code_lines(source: str) -> int:
+    return sum(bool(line.strip()) and not line.strip().startswith("#") for line in source.splitlines())
+
+
+@pytest.mark.parametrize("path", sorted(NOTEBOOKS.glob("*.ipynb")), ids=lambda p: p.stem)
+def test_every_cell_is_short(path):
+    """A notebook calls and shows: the analysis is in the library, so no cell grows past MAX_CELL_LINES."""
+    long = {i: n for i, n in enumerate(map(_code_lines, _code_cells(path))) if n > MAX_CELL_LINES}
+    assert not long, f"{path.stem}: code cells (index: lines) longer than {MAX_CELL_LINES}: {long}"
+
+
+@pytest.mark.parametrize("name", STUDIES)
+def test_the_studies_notebooks_hold_no_loop(name):
+    """Notebooks 08 and 09 call their study and show it: no loop over (R_b, mode), no comprehension picking rows."""
+    loops = (ast.For, ast.While, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)
+    found = [type(node).__name__ for source in _code_cells(NOTEBOOKS / f"{name}.ipynb")
+             for node in ast.walk(ast.parse(source)) if isinstance(node, loops)]
+    assert not found, f"{name} loops itself: {found}"

@@ -10,6 +10,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from biflag.data import results
 from biflag.model import metrics, params
 from biflag.model.kernel import simulate
 from biflag.model.params import Params
@@ -263,3 +264,100 @@ def test_real_stroke_is_periodic_with_the_found_period(real: Trajectory) -> None
     n0 = params.TRANSIENT
     n_period = round(m["period"] / real.params.dt)
     assert m["power"] == pytest.approx(vF[n0 : n0 + 10 * n_period].mean(), rel=0.01)
+
+
+def plain_crossings(traj: Trajectory, transient: int) -> np.ndarray | str:
+    """The noise-free stroke detection as it was before the noise's floor and band (issue 34.1), written out: the
+    upward crossings of the mean, or the refusal's words."""
+    arms = traj.arm_lengths[transient:]
+    signal = (arms[:, 0] + arms[:, 1]) / 2
+    t = traj.time[transient:]
+    level = signal.mean()
+    i = np.flatnonzero((signal[:-1] < level) & (signal[1:] >= level))
+    floor = metrics.MIN_SWING * traj.params.R_f
+    rest = np.maximum.accumulate(signal[::-1])[::-1] - np.minimum.accumulate(signal[::-1])[::-1]
+    still = int(np.argmax(rest < floor))
+    longest = int(np.diff(i).max()) if len(i) >= 3 else len(signal) - 1
+    if len(signal) - still > longest:
+        return (f"the swimmer stops (arm amplitude {rest[-longest - 1]:.2g} R_f after step {transient + still}): "
+                "no stroke")
+    if len(i) < 3:
+        return (f"found {max(len(i) - 1, 0)} whole stroke periods after a transient of {transient} steps, "
+                "need at least 2: the stroke is not periodic or the trajectory is too short")
+    swings = (np.maximum.reduceat(signal, i + 1) - np.minimum.reduceat(signal, i + 1))[:-1]
+    if swings.min() < floor:
+        k = int(swings.argmin())
+        return (f"the arms swing by {swings[k]:.2g} R_f in the period after step {transient + i[k] + 1}, less than "
+                f"a stroke's {floor:g} R_f: no regular stroke")
+    return t[i] + (t[i + 1] - t[i]) * (level - signal[i]) / (signal[i + 1] - signal[i])
+
+
+#: A ripple of +-0.2 R_f from step to step: without noise a stroke that chatters (periods of two steps, each
+#: swinging by 0.4 R_f); under noise a flicker about the mean that the band (metrics.BAND) counts once.
+RIPPLE = 0.2 * (-1.0) ** np.arange(STEPS + 1)
+
+_SHIPPED = sorted(path.parent.name for path in (results.DATA / "runs").glob("rb*_seed0"))
+
+
+def noise_free_cases() -> list[tuple[str, Trajectory, int]]:
+    """Noise-free trajectories (name, trajectory, transient): shipped runs' best strokes, a swimmer at rest, a
+    chattering stroke, swings above and below the floor."""
+    coef = np.random.default_rng(7).normal(size=(3, 5))
+    cases = [(f"{rb} {mode}", results.best_run(rb, mode).trajectory(), params.TRANSIENT)
+             for rb, mode in ((3, "S"), (5, "S"), (8, "N")) if _SHIPPED]
+    cases.append(("at rest", simulate(sign_policy(-4.05, 8.97, -0.79), Params(R_b=7), 13000), params.TRANSIENT))
+    cases.append(("sign policy", simulate(sign_policy(-5, 8, 1.5), Params(R_b=5), 13000), params.TRANSIENT))
+    cases.append(("chattering", synthetic(coef, X=flagella_x() + RIPPLE), TRANSIENT))
+    for factor in (0.5, 2.0):
+        cases.append((f"{factor} x floor", synthetic(coef, X=flagella_x(factor * FLOOR * DX_PER_SWING)), TRANSIENT))
+    return cases
+
+
+def test_without_noise_the_stroke_detection_is_the_plain_one_bit_for_bit() -> None:
+    """At kT = 0 the noise's floor is 0 and its band too: every crossing, and every refusal's words, as before."""
+    for name, traj, transient in noise_free_cases():
+        expected = plain_crossings(traj, transient)
+        if isinstance(expected, str):
+            with pytest.raises(metrics.NoStroke) as refusal:
+                metrics.stroke_crossings(traj, transient)
+            assert str(refusal.value) == expected, name
+        else:
+            found = metrics.stroke_crossings(traj, transient)
+            assert found.tobytes() == expected.tobytes(), name
+    chattering = metrics.stroke_crossings(synthetic(np.zeros((3, 5)), X=flagella_x() + RIPPLE), TRANSIENT)
+    assert np.diff(chattering).min() < 3 * PARAMS.dt  # the band is not applied without noise
+
+
+def test_under_noise_a_flicker_about_the_mean_is_one_crossing() -> None:
+    """The chattering stroke with thermal noise's parameters: its crossings are the stroke's, one a period."""
+    traj = synthetic(np.zeros((3, 5)), X=flagella_x() + RIPPLE)
+    noisy = dataclasses.replace(traj, params=Params(kT=0.01))
+    assert metrics.stroke_period(noisy, TRANSIENT) == pytest.approx(PERIOD, rel=0.01)
+    assert np.diff(metrics.stroke_crossings(noisy, TRANSIENT)) == pytest.approx(PERIOD, rel=0.03)
+
+
+@pytest.mark.parametrize("kT", [4.1e-4, 0.01])
+def test_the_swimmer_at_rest_of_issue_34_under_noise_has_no_stroke(kT: float) -> None:
+    """At rest, the noise moves its arms by far more than MIN_SWING (its flicker was read as periods), but by less
+    than NOISE_SWINGS times the noise's own displacement over a period: no stroke, in every realization."""
+    for seed in range(6):
+        traj = simulate(sign_policy(-4.05, 8.97, -0.79), Params(R_b=7, kT=kT), 13000, seed=seed)
+        assert swing(traj, params.TRANSIENT) > 100 * FLOOR
+        with pytest.raises(metrics.NoStroke, match=r"the swimmer stops \(arm amplitude \S+ R_f after step 3000, "
+                                                   r"thermal jitter: less than 2 times the noise's displacement"):
+            metrics.stroke_metrics(traj)
+
+
+@pytest.mark.skipif(not _SHIPPED, reason="data/ holds no trained runs")
+@pytest.mark.parametrize("rb, mode", [(5, "S"), (8, "N")])
+def test_the_shipped_best_strokes_under_noise_are_strokes_of_their_own_period(rb: float, mode: str) -> None:
+    """results.best_run at kT = 0.01 (a thermal step of 0.03 R_f), in several realizations: a stroke, and no period
+    shorter than half the noise-free one (a flicker counted as a crossing would split a period in two)."""
+    run = results.best_run(rb, mode)
+    period = metrics.stroke_period(run.trajectory())
+    for seed in range(6):
+        traj = simulate(run.policy(), Params(R_b=rb, kT=0.01), params.ANALYSIS_STEPS, pos0=run.initial_positions(),
+                        seed=seed)
+        m = metrics.stroke_metrics(traj)
+        assert all(math.isfinite(v) for v in m.values()) and m["periods"] >= 5, (seed, m)
+        assert np.diff(metrics.stroke_crossings(traj, params.TRANSIENT)).min() > period / 2, seed

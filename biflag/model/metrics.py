@@ -4,8 +4,9 @@ Every stroke average is taken over the same window: the whole periods between th
 first and the last upward crossing of the mean body-flagellum arm length
 (l12 + l13)/2 through its mean value, after an initial transient is discarded.
 A window is a stroke only if that arm length swings by at least `MIN_SWING` in every
-period and goes on swinging to the trajectory's end; otherwise every stroke average raises
-`NoStroke`. Position signals (x1) are interpolated linearly between time steps;
+period (under thermal noise, also by `NOISE_SWINGS` times the noise's own displacement over
+the period) and goes on swinging to the trajectory's end; otherwise every stroke average
+raises `NoStroke`. Position signals (x1) are interpolated linearly between time steps;
 per-step signals (velocities, forces and what is built from them) are constant over
 each Euler step, so their window average is the exact integral of that step function.
 """
@@ -17,7 +18,7 @@ import math
 import numpy as np
 
 from biflag.model import rewards
-from biflag.model.params import TRAINING_STEPS, TRANSIENT
+from biflag.model.params import TRAINING_STEPS, TRANSIENT, Params
 from biflag.model.trajectory import Trajectory
 
 #: The least peak-to-peak swing of (l12 + l13)/2 in every period of a stroke, in units of R_f. A swimmer at rest
@@ -29,42 +30,91 @@ from biflag.model.trajectory import Trajectory
 #: rounding of the positions (~1e-15 l). Swimmers spiralling into rest (genomes at other R_b) cross it on the way.
 MIN_SWING = 1e-3
 
+#: Under thermal noise, the least swing of a period, in units of the noise's own displacement of (l12 + l13)/2
+#: over it (`_jitter`). Why: a swimmer at rest under noise can at most diffuse. With bead i diffusing with kT mu_i,
+#: s = (l12 + l13)/2 moves by (dr2 . e12 + dr3 . e13)/2 - dr1 . (e12 + e13)/2, so it diffuses with D_s <= kT mu_f
+#: (1/2 + R_f/R_b) (the beads' hydrodynamic coupling lowers it: measured, 0.57 to 0.87 of this at R_b 3 to 8), and
+#: a restoring force holds it closer still. Over a period of n steps the noise moves s by sigma_n = sqrt(2 D_s n dt),
+#: and a free diffusion's range over the period is 1.6 sigma_n on average, above 2 sigma_n in 17 % of periods.
+#: A stroke is driven instead: across its swing A at a speed u ~ v0/2, so A / sigma_n = sqrt(A u / (4 D_s)), which
+#: grows as kT^-1/2. Measured at kT = 4.1e-4 and 0.01: issue 34's sign policy at rest (its beads in a line, the arm
+#: forces balanced from l12 = l13 = l_min up to l23 = l_max, a flat direction it diffuses along; 8 seeds each) at
+#: most 0.96; the shipped best runs, the noise-trained runs and the analytic sign policy at R_b 5 and 8 at least 3.3
+#: (a noise-trained R_b 5 N at 0.01, a stroke of 2 R_f). The floor lies between them; near kT = 0.03 the smallest of
+#: those strokes would reach it, where its stroke is as much noise as stroke.
+NOISE_SWINGS = 2.0
+
+#: Under thermal noise, a crossing of the mean counts once the signal, from below mean - BAND std, reaches mean +
+#: BAND std (std: the signal's own, after the transient): noise flickering about the mean as a stroke passes it
+#: is one crossing, not periods of a few steps that would each swing by less than the floor. The band is well
+#: inside a stroke's swing (+-0.29 of it for a triangle wave, +-0.35 for a sine); a flicker back across it,
+#: against a stroke moving at u, has the chance exp(-2 u BAND std / D_s), below 1e-7 for every learned stroke at
+#: kT = 0.01.
+BAND = 0.5
+
+
+def _jitter(p: Params) -> float:
+    """The thermal noise's displacement of (l12 + l13)/2 in one step, sqrt(2 D_s dt), with D_s = kT mu_f (1/2 +
+    R_f/R_b) the most it diffuses (see NOISE_SWINGS); 0 without noise."""
+    return math.sqrt(2 * p.thermal_energy * p.mu_f * (0.5 + p.R_f / p.R_b) * p.dt)
+
 
 class NoStroke(ValueError):
     """A trajectory without a stroke to measure: too few periods, or arms that stop or barely swing."""
 
 
-def _no_stroke(signal: np.ndarray, i: np.ndarray, transient: int, floor: float) -> str | None:
+def _crossings(signal: np.ndarray, level: float, band: float) -> np.ndarray:
+    """Samples i where the signal crosses level upwards between i and i + 1; with band > 0, only the last of them
+    before the signal, having been below level - band, reaches level + band (a Schmitt trigger)."""
+    up = np.flatnonzero((signal[:-1] < level) & (signal[1:] >= level))
+    if band == 0:
+        return up
+    side = np.where(signal < level - band, -1, np.where(signal >= level + band, 1, 0))
+    sides = np.flatnonzero(side)
+    high = sides[1:][(side[sides[1:]] == 1) & (side[sides[:-1]] == -1)]  # first samples above, after one below
+    return up[np.searchsorted(up, high) - 1]
+
+
+def _no_stroke(signal: np.ndarray, i: np.ndarray, transient: int, floor: float, noise: float) -> str | None:
     """Why the window whose periods start after the samples i of the post-transient signal is no stroke (or None).
 
-    A stroke swings by at least `floor` in every whole period (samples i[k] + 1 .. i[k + 1]), and it does not stop:
-    the stretch at the end over which the signal swings by less than `floor` (a few samples at an extremum of a
-    stroke) is shorter than the window's longest period. A swimmer that stops is reported with the step from which
-    it swings by less than `floor`, and its swing over the last period's length.
+    A stroke swings by at least `floor` in every whole period (samples i[k] + 1 .. i[k + 1]), and under thermal
+    noise (`noise`: its displacement in one step, 0 without) by NOISE_SWINGS times the noise's displacement over
+    the period, too; and it does not stop: the stretch at the end over which the signal swings by less than the
+    longest period's floor (a few samples at an extremum of a stroke) is shorter than that period. A swimmer that
+    stops is reported with the step from which it swings by less, and its swing over the last period's length.
     """
-    rest = np.maximum.accumulate(signal[::-1])[::-1] - np.minimum.accumulate(signal[::-1])[::-1]
-    still = int(np.argmax(rest < floor))  # rest is 0 at the last sample: the stretch at the end that barely moves
     longest = int(np.diff(i).max()) if len(i) >= 3 else len(signal) - 1
+    least = max(floor, NOISE_SWINGS * noise * math.sqrt(longest))
+    rest = np.maximum.accumulate(signal[::-1])[::-1] - np.minimum.accumulate(signal[::-1])[::-1]
+    still = int(np.argmax(rest < least))  # rest is 0 at the last sample: the stretch at the end that barely moves
     if len(signal) - still > longest:
         amplitude, step = rest[-longest - 1], transient + still
-        return f"the swimmer stops (arm amplitude {amplitude:.2g} R_f after step {step}): no stroke"
+        jitter = (f", thermal jitter: less than {NOISE_SWINGS:g} times the noise's displacement over a period, "
+                  f"{least:.2g} R_f") if noise else ""
+        return f"the swimmer stops (arm amplitude {amplitude:.2g} R_f after step {step}{jitter}): no stroke"
     if len(i) < 3:
         return (f"found {max(len(i) - 1, 0)} whole stroke periods after a transient of {transient} steps, "
                 "need at least 2: the stroke is not periodic or the trajectory is too short")
     swings = (np.maximum.reduceat(signal, i + 1) - np.minimum.reduceat(signal, i + 1))[:-1]
-    if swings.min() < floor:
-        k = int(swings.argmin())
+    jitters = NOISE_SWINGS * noise * np.sqrt(np.diff(i))
+    needed = np.maximum(floor, jitters)
+    if (swings < needed).any():
+        k = int(np.argmin(swings / needed))
+        below = (f"{NOISE_SWINGS:g} times the thermal noise's displacement over it, {jitters[k]:.2g} R_f"
+                 if jitters[k] > floor else f"a stroke's {floor:g} R_f")
         return (f"the arms swing by {swings[k]:.2g} R_f in the period after step {transient + i[k] + 1}, less than "
-                f"a stroke's {floor:g} R_f: no regular stroke")
+                f"{below}: no regular stroke")
     return None
 
 
 def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     """Times where (l12 + l13)/2 crosses its post-transient mean upwards: the window's period ends.
 
-    Crossing times are interpolated linearly between time steps. Raises NoStroke unless at
-    least two whole periods (three crossings) follow the transient, each swinging by at least
-    MIN_SWING R_f, and the arms go on swinging to the end (`_no_stroke`).
+    Crossing times are interpolated linearly between time steps; under thermal noise a crossing counts once the
+    signal has gone on to the band's top (`BAND`). Raises NoStroke unless at least two whole periods (three
+    crossings) follow the transient, each swinging by at least MIN_SWING R_f and, under noise, NOISE_SWINGS times
+    the noise's displacement over it, and the arms go on swinging to the end (`_no_stroke`).
     """
     if not 0 <= transient < traj.steps:
         raise ValueError(f"transient must be in [0, {traj.steps}) steps, got {transient}")
@@ -72,8 +122,9 @@ def stroke_crossings(traj: Trajectory, transient: int) -> np.ndarray:
     signal = (arms[:, 0] + arms[:, 1]) / 2
     t = traj.time[transient:]
     level = signal.mean()
-    i = np.flatnonzero((signal[:-1] < level) & (signal[1:] >= level))
-    why = _no_stroke(signal, i, transient, MIN_SWING * traj.params.R_f)
+    p = traj.params
+    i = _crossings(signal, level, BAND * float(signal.std()) if p.kT else 0.0)
+    why = _no_stroke(signal, i, transient, MIN_SWING * p.R_f, _jitter(p))
     if why:
         raise NoStroke(why)
     return t[i] + (t[i + 1] - t[i]) * (level - signal[i]) / (signal[i + 1] - signal[i])

@@ -7,8 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from biflag.analysis.circular import (
+    MIN_NET,
     MIN_RADIUS,
     circle_center,
     circle_kinematics,
@@ -77,14 +80,65 @@ def test_a_stroke_too_slow_for_a_float_is_refused() -> None:
         circular_stroke(5, RADIUS, CENTER, 1e308)
 
 
+def test_a_circle_so_far_that_its_speed_is_lost_to_rounding_is_refused() -> None:
+    """Far from the body the net displacement falls as 1/distance^2 while the body's back and forth does not: at
+    10^5 R_f the stroke reversed swims back as fast (a speed, if a small one), at 10^6 R_f the net is below MIN_NET
+    of the back and forth, and at 6.7e153 R_f it was rounding printed as a speed of 5e-17."""
+    near = circular_stroke(3, 1.0, (0.0, 1e5), 1.0)
+    assert near["speed"] * 1.0 > MIN_NET * (near["d_power"] + near["d_recov"])
+    back = circle_kinematics(Params(R_b=3), 1.0, (0.0, 1e5), 1.0, -near["sense"]).body_displacement()[1][-1, 0]
+    assert back == pytest.approx(-near["speed"], rel=1e-5, abs=0)
+    for distance in (1e6, 6.7e153):
+        with pytest.raises(ValueError, match=rf"per period, less than {MIN_NET:g} of its .* back and forth, too near "
+                                             "its rounding to be a speed: give a circle nearer the body$"):
+            circular_stroke(3, 1.0, (0.0, distance), 1.0)
+
+
 def test_a_stroke_so_fast_that_it_would_outrun_v0_is_refused() -> None:
     """The same displacement per period: below the period displacement / v0 the speed would reach v0 (a lone
-    flagellum bead dragged with f_max), which no swimmer outruns. The refusal names that period."""
+    flagellum bead dragged with f_max), which no swimmer outruns (issue 34.9: --period 1e-300 printed a speed of
+    4.7e298). The refusal names a period, rounded up, that is taken: typed back, it swims below v0."""
     shortest = circular_stroke(5, RADIUS, CENTER, PERIOD)["speed"] * PERIOD / PARAMS.v0
     assert 0.99 * PARAMS.v0 < circular_stroke(5, RADIUS, CENTER, shortest * 1.001)["speed"] < PARAMS.v0
-    for period in (shortest * 0.999, 1e-300):
-        with pytest.raises(ValueError, match=f"not below v0 = {PARAMS.v0:.4g} .* longer than {shortest:.4g}$"):
+    for period in (shortest * 0.999, shortest, 1e-300):
+        with pytest.raises(ValueError, match=rf"not below v0 = {PARAMS.v0:.4g} .* longer than (\S+)$") as refusal:
             circular_stroke(5, RADIUS, CENTER, period)
+        named = float(str(refusal.value).rsplit(" ", 1)[1])
+        assert shortest <= named < shortest * 1.001
+        assert circular_stroke(5, RADIUS, CENTER, math.nextafter(named, math.inf))["speed"] < PARAMS.v0
+
+
+@st.composite
+def circles(draw: st.DrawFn) -> tuple[float, float, tuple[float, float]]:
+    """(R_b, R_c, centre): mostly circles clear of the body and the mirror axis by a gap from just below 0 (a
+    refusal) up to 20 R_f, in front of the body or behind it; else any numbers."""
+    if draw(st.booleans()) and draw(st.booleans()):
+        return draw(st.floats(2.5, 21.0)), draw(st.floats(5e-324, 1e3)), (draw(st.floats()), draw(st.floats()))
+    rb, radius = draw(st.floats(2.7, 20.0)), draw(st.floats(1e-3, 10.0))
+    cy = radius + 1 + draw(st.floats(-0.1, 20.0))
+    reach = rb + 1 + radius + draw(st.floats(-0.1, 20.0))  # |c|, if the circle is not already farther
+    return rb, radius, (draw(st.sampled_from([1.0, -1.0])) * math.sqrt(max(reach**2 - cy**2, 0.0)), cy)
+
+
+@settings(max_examples=150, derandomize=True, database=None, deadline=None)
+@given(circle=circles(), period=st.one_of(st.floats(5e-324, 1e308), st.floats(1e-3, 1e3)))
+@example(circle=(5.0, 2.5, (9.0, 3.5)), period=1e-300)  # issue 34.9: a speed of 4.7e298
+@example(circle=(3.0, 1.0, (0.0, 6.7e153)), period=1.0)  # a "speed" of 5e-17, rounding only
+def test_every_circular_stroke_taken_swims_below_v0_and_others_are_refused(circle, period) -> None:
+    """Any body, circle and period: a refusal, or a finite stroke that swims slower than v0 = f_max mu_f (no
+    swimmer outruns a lone flagellum bead dragged with f_max), whose distances per period are its speed's, and
+    whose speed is no rounding: the stroke reversed swims back as fast. A refusal is a ValueError, or under numpy's
+    raise mode (this suite's and the command line's, which says it in one line) a FloatingPointError."""
+    rb, radius, center = circle
+    try:
+        c = circular_stroke(rb, radius, center, period, samples=64)
+    except (ValueError, FloatingPointError):
+        return
+    assert all(math.isfinite(v) for v in c.values() if isinstance(v, float)), c
+    assert abs(c["speed"]) < Params(R_b=rb).v0, c
+    assert c["d_power"] - c["d_recov"] == pytest.approx(c["speed"] * c["period"], rel=1e-9), c
+    back = circle_kinematics(Params(R_b=rb), radius, center, period, -c["sense"]).body_displacement(64)[1][-1, 0]
+    assert back == pytest.approx(-c["speed"] * period, rel=1e-4, abs=0), c
 
 
 def test_back_and_forth_stroke_encloses_no_area_and_has_no_circle() -> None:

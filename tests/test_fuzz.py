@@ -20,11 +20,12 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from biflag.analysis.circular import MIN_NET
 from biflag.cli import main
 from biflag.data import results
 from biflag.model import metrics
 from biflag.model.kernel import simulate
-from biflag.model.params import ANALYSIS_STEPS, TRANSIENT, Params
+from biflag.model.params import ANALYSIS_STEPS, MAX_RB, TRANSIENT, Params
 from biflag.model.policies import compile_genome, load_config, sign_policy
 from biflag.model.trajectory import Trajectory
 from biflag.storage import genome_from_dict, load_genome, read_csv, read_json
@@ -84,7 +85,7 @@ def test_a_spec_file_with_any_field_value_is_a_spec_or_a_value_error(key, value)
     except ValueError:
         return
     assert spec.population >= 20 and spec.steps >= 1 and math.isfinite(spec.rb) and math.isfinite(spec.jitter)
-    assert 0 <= spec.kT <= spec.params.max_kT and spec.rb > 8 / 3
+    assert 0 <= spec.kT <= spec.params.max_kT and 8 / 3 < spec.rb <= MAX_RB
 
 
 @fuzz(30)
@@ -188,6 +189,15 @@ def test_a_sign_policy_at_any_body_size_is_a_stroke_whose_arms_swing_or_refused(
     assert_a_stroke_or_a_refusal([f"--rb={rb!r}", f"--la={l_a!r}", f"--lb={l_b!r}", f"--ca={c_a!r}"], traj, capsys)
 
 
+@pytest.mark.parametrize("kT", ["4.1e-4", "0.01"])
+def test_issue_34s_swimmer_at_rest_under_noise_is_refused_in_every_realization(capsys, kT):
+    """Under noise its arms jitter by far more than MIN_SWING: they must swing by more than the noise moves them."""
+    for seed in range(4):
+        status, _ = run(["simulate", "--json", "--rb", "7", "--la=-4.05", "--lb", "8.97", "--ca=-0.79", "--kT", kT,
+                         "--seed", str(seed)], capsys)
+        assert status == 2, seed
+
+
 _GENOMES = sorted(path.parent.name for path in (results.DATA / "runs").glob("*/best_genome.json"))
 
 
@@ -207,6 +217,8 @@ _CIRCULAR = {"--rb": "5", "--radius": "2.5", "--period": "55"}
 
 
 @fuzz(40)
+@example(flag="--period", value=1e-300)  # issue 34.9: printed a speed of 4.7e298
+@example(flag="--center y", value=6.7e153)  # printed rounding as a speed of 5e-17
 @given(st.sampled_from([*_CIRCULAR, "--center x", "--center y"]), numbers)
 def test_any_number_given_to_circular_moves_the_body_meaningfully_or_is_refused(capsys, flag, value):
     options = {**_CIRCULAR, "--center": ["9", "3.5"]}
@@ -220,7 +232,8 @@ def test_any_number_given_to_circular_moves_the_body_meaningfully_or_is_refused(
     if status == 0:
         c = json.loads(out)
         assert all(math.isfinite(v) for v in c.values() if isinstance(v, float)), c
-        assert c["d_power"] > 0 and abs(c["speed"]) >= 2.2250738585072014e-308, c
+        assert c["d_power"] > 0 and 2.2250738585072014e-308 <= abs(c["speed"]) < Params(R_b=c["rb"]).v0, c
+        assert abs(c["speed"] * c["period"]) >= MIN_NET * (c["d_power"] + c["d_recov"]), c  # no rounding as a speed
         assert c["d_power"] - c["d_recov"] == pytest.approx(c["speed"] * c["period"], rel=1e-9), c
 
 
@@ -232,6 +245,7 @@ _SIZES = {"--generations": (1, 4), "--population": (20, 30), "--steps": (1, 300)
 
 
 @fuzz(25)
+@example(flag="--dipole-max", value=-1e300)  # issue 34.10: overflowed at generation 0, after making its folder
 @given(st.sampled_from(sorted(_TRAIN)), numbers)
 def test_any_number_given_to_train_trains_meaningfully_or_is_refused(capsys, flag, value):
     if flag in _SIZES and isinstance(value, int) and value > _SIZES[flag][0] + _SIZES[flag][1]:

@@ -39,7 +39,7 @@ import sys
 import numpy as np
 
 from biflag.model.metrics import forward_backward, speed, stroke_crossings, stroke_distances, stroke_period
-from biflag.model.params import TRANSIENT, Params
+from biflag.model.params import TRANSIENT, Params, shown_limit
 from biflag.model.prescribed import DEFAULT_SAMPLES, PrescribedStroke
 from biflag.model.trajectory import Trajectory
 
@@ -47,6 +47,13 @@ from biflag.model.trajectory import Trajectory
 #: left of the beads' motions of order R_c, so its rounding error grows as R_c shrinks: at 1e-3 R_f the speed
 #: is exact to a few 1e-12 (relative), at 1e-10 R_f it is off by 3e-5, and at 5e-324 R_f the body does not move.
 MIN_RADIUS = 1e-3
+
+#: The least net displacement per period, as a fraction of the body's motion back and forth (d_power + d_recov).
+#: The net is what is left of that motion, and the trapezoid's sums round it by a few 1e-16 of it (measured,
+#: reversing the stroke: 1e-16 to 6e-16 at 256 to 4096 samples), so that a net of 1e-10 of it is exact to 1e-5.
+#: A circle far from the body moves it less and less (the net falls as 1/distance^2, the back and forth does not):
+#: a circle of R_c = 1 at 10^6 R_f nets 2e-12 of it, at 7e153 R_f rounding only (a "speed" of 5e-17).
+MIN_NET = 1e-10
 
 
 def enclosed_area(path: np.ndarray) -> float:
@@ -135,6 +142,10 @@ def _circular(
         if x1[-1, 0] >= 0:
             break
     d_power, d_recov = forward_backward(x1[:, 0])
+    if not abs(float(x1[-1, 0])) >= MIN_NET * (d_power + d_recov):
+        raise ValueError(f"this stroke moves the body by {float(x1[-1, 0]):.3g} per period, less than {MIN_NET:g} "
+                         f"of its {d_power + d_recov:.3g} back and forth, too near its rounding to be a speed: "
+                         "give a circle nearer the body")
     speed = float(x1[-1, 0]) / period  # the displacement per period does not depend on the period
     if not abs(speed) >= sys.float_info.min:
         raise ValueError(f"this stroke does not move the body at a speed a float can hold (speed {speed!r}): "
@@ -142,7 +153,7 @@ def _circular(
     if not abs(speed) < params.v0:
         raise ValueError(f"this stroke would swim at {speed:.4g}, not below v0 = {params.v0:.4g} (a lone flagellum "
                          "bead dragged with f_max, which no swimmer outruns): give a period longer than "
-                         f"{abs(float(x1[-1, 0])) / params.v0:.4g}")
+                         f"{shown_limit(abs(float(x1[-1, 0])) / params.v0, up=True)}")
     return {
         "rb": float(params.R_b),
         "radius": float(radius),
@@ -175,7 +186,8 @@ def circular_stroke(
     and the stroke's radius, center, period, frequency, sense (+1: bead 2 counter-clockwise),
     signed area of bead 2's circle, mean_l23 and min_l12. Raises ValueError naming the
     problem for a radius below MIN_RADIUS R_f, a non-positive period, overlapping beads, a
-    stroke too slow for a float, or one so fast that it would outrun v0 (`Params.v0`).
+    net displacement lost to rounding (`MIN_NET`), a stroke too slow for a float, or one so fast
+    that it would outrun v0 (`Params.v0`).
     """
     return _circular(Params(R_b=rb), float(radius), tuple(float(c) for c in center), float(period), samples)[0]
 

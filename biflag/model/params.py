@@ -54,13 +54,13 @@ class Bound:
         if self.low == 0:
             low = "be non-negative" if self.closed else "be positive"
         else:
-            low = f"{'be at least' if self.closed else 'exceed'} {_shown(self.low, up=True)}"
-        high = f" and {'' if low.startswith('be') else 'be '}at most {_shown(self.high, up=False)}" \
+            low = f"{'be at least' if self.closed else 'exceed'} {shown_limit(self.low, up=True)}"
+        high = f" and {'' if low.startswith('be') else 'be '}at most {shown_limit(self.high, up=False)}" \
             if self.high < math.inf else ""
         return low + high + (f" ({self.why})" if self.why else "")
 
 
-def _shown(x: float, up: bool) -> str:
+def shown_limit(x: float, up: bool) -> str:
     """x to 4 significant digits, rounded towards the allowed side (up for a lower limit), so that it is allowed;
     as it is where rounding would leave the float range (0, inf, nan, subnormal)."""
     if not math.isfinite(x) or abs(x) < 1e-300:

@@ -1,5 +1,7 @@
 """The notebooks' parameters: a bad one is one line naming it, before anything is drawn."""
 
+import ast
+import json
 from pathlib import Path
 
 import papermill
@@ -46,3 +48,20 @@ def test_a_notebook_refuses_a_bad_parameter_in_its_first_cell(tmp_path, notebook
                                    parameters={**given, "explore": False, "out_dir": str(tmp_path)},
                                    progress_bar=False)
     assert info.value.exec_count <= 3  # the cell after the parameters (and papermill's injected one)
+
+
+@pytest.mark.parametrize("path", sorted(NOTEBOOKS.glob("*.ipynb")), ids=lambda path: path.stem)
+def test_every_notebook_checks_every_parameter_in_the_cell_after_them(path):
+    """Issue 34.14: `-y "rbs: []"` ended notebooks 02, 04 and 06 in matplotlib's StopIteration. Each notebook's
+    cell after its parameters passes each parameter, by its own name, to parameters.check, before anything else."""
+    cells = json.loads(path.read_text())["cells"]
+    (at,) = [i for i, cell in enumerate(cells) if "parameters" in cell["metadata"].get("tags", [])]
+    names = {target.id for node in ast.parse("".join(cells[at]["source"])).body if isinstance(node, ast.Assign)
+             for target in node.targets}
+    first = ast.parse("".join(cells[at + 1]["source"])).body
+    calls = [node.value for node in first if isinstance(node, ast.Expr) and isinstance(node.value, ast.Call)]
+    assert calls and ast.unparse(calls[0].func) == "parameters.check", path.stem
+    before = first[: next(i for i, node in enumerate(first) if isinstance(node, ast.Expr) and node.value is calls[0])]
+    assert all(isinstance(node, (ast.Import, ast.ImportFrom)) for node in before), path.stem  # nothing runs first
+    passed = {(k.arg, ast.unparse(k.value)) for k in calls[0].keywords}
+    assert passed == {(name, name) for name in names}, (path.stem, names ^ {k for k, _ in passed})

@@ -99,6 +99,17 @@ def test_a_run_that_fails_is_reported_once_not_retried(tmp_path, client):
     assert (tmp_path / specs[1].name / "metadata.json").exists()  # the other run was trained
 
 
+def test_a_run_whose_metadata_only_claims_it_finished_is_not_skipped(tmp_path, client):
+    """Issue 34.12: a metadata.json of the wrong shape ({"finished": true} in a run that stopped early) is a
+    failure the sweep names, not a finished run it skips and summarises."""
+    specs = sweep_specs([5.0], ["S"], 1, **{**RUN, "generations": 3, "steps": 300})
+    folder = tmp_path / specs[0].name
+    train(specs[0], tmp_path, progress=False)
+    (folder / "metadata.json").write_text(json.dumps({"finished": True}))
+    with pytest.raises(SweepError, match=f"1 of 1 runs failed: {specs[0].name}: .*metadata"):
+        run_sweep(specs, tmp_path, client, progress=False)
+
+
 def test_a_worker_need_not_know_the_runs_reward(tmp_path, monkeypatch):
     """A long-lived worker may have imported an older biflag: the run's own process trains and summarises it."""
     from biflag.model import rewards

@@ -37,11 +37,13 @@ def _plain_zeros(values: dict) -> dict:
 
 
 def _policy_from_args(args: argparse.Namespace):
+    """The policy to simulate and the sensor it reads (None: the arm lengths alone)."""
+    from biflag.model import sensors
     from biflag.model.policies import compile_genome, load_config, sign_policy
     from biflag.storage import load_genome, read_json
 
     if args.policy == "sign":
-        return sign_policy(args.la, args.lb, args.ca)
+        return sign_policy(args.la, args.lb, args.ca), None
     if args.genome is None:
         raise ValueError("--policy genome needs --genome PATH")
     record = read_json(args.genome)
@@ -60,8 +62,13 @@ def _policy_from_args(args: argparse.Namespace):
     elif trained_rb is not None and float(args.rb) != float(trained_rb) and not args.any_rb:
         raise ValueError(f"{args.genome} was trained at R_b = {trained_rb:g}, not --rb {args.rb:g}; "
                          "pass --any-rb to run it at another body size")
+    sense = record.get("sense")  # a steering run's genome reads its sensor too
     try:
-        return compile_genome(load_genome(args.genome), load_config(mode), mode)
+        inputs = None if sense is None else sensors.inputs(sense)
+    except ValueError as exc:
+        raise ValueError(f"{args.genome}: {exc}") from None
+    try:
+        return compile_genome(load_genome(args.genome), load_config(mode, inputs=inputs), mode), sense
     except (KeyError, AttributeError, TypeError) as exc:
         raise ValueError(f"{args.genome}: not a valid {mode} network ({exc!r})") from exc
 
@@ -78,9 +85,15 @@ def _simulate(args: argparse.Namespace) -> None:
         raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.steps > MAX_STEPS:
         raise ValueError(f"--steps must be at most {MAX_STEPS} (every step is recorded), got {args.steps}")
-    policy = _policy_from_args(args)
+    policy, sense = _policy_from_args(args)
+    if args.light is not None and sense is None:
+        raise ValueError("--light is what a sensed genome (of biflag train --sense) sees; this policy senses nothing")
+    if args.light is not None and not math.isfinite(args.light):
+        raise ValueError(f"--light must be a finite angle in degrees, got {args.light}")
     params = Params(R_b=5.0 if args.rb is None else args.rb, kT=args.kT)
-    traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed)
+    angle = math.radians(args.light or 0.0)
+    traj = simulate(policy, params, args.steps, jitter=args.jitter, seed=args.seed, sensor=sense,
+                    light=None if sense is None else (math.cos(angle), math.sin(angle)))
     m = _plain_zeros(stroke_metrics(traj))
     if args.json:
         print(json.dumps({**m, "kT": params.kT, "seed": args.seed}))
@@ -149,8 +162,10 @@ def _reward_args(args: argparse.Namespace) -> dict[str, float]:
 
 def _run_fields(args: argparse.Namespace) -> dict:
     """The RunSpec fields that train and sweep share, from their common options."""
+    reward = args.reward or ("speed" if args.sense is None else "toward")  # --sense implies the steering reward
     return dict(generations=args.generations, population=args.population, steps=args.steps, jitter=args.jitter,
-                reward=args.reward, reward_args=_reward_args(args), kT=args.kT, realizations=args.realizations)
+                reward=reward, reward_args=_reward_args(args), kT=args.kT, realizations=args.realizations,
+                sense=args.sense, directions=args.directions)
 
 
 def _check_out(out: str) -> Path:
@@ -211,6 +226,7 @@ def _bench(args: argparse.Namespace) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from biflag.model.params import ANALYSIS_STEPS, DEFAULT_JITTER, TRAINING_STEPS
+    from biflag.training.runfiles import DIRECTIONS
 
     parser = _Parser(prog="biflag", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -229,6 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--jitter", type=number, default=0.0, help="std of start-position jitter, units of R_f")
     sim.add_argument("--seed", type=int, default=0, help="seed of the start jitter and of the thermal noise")
     sim.add_argument("--kT", type=number, default=0.0, help=KT_HELP)
+    sim.add_argument("--light", type=number, default=None, metavar="DEG",
+                     help="a sensed genome's light: the direction toward it, degrees from the x axis (default 0)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (simulation units)")
     sim.set_defaults(run=_simulate)
 
@@ -247,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     run_args.add_argument("--steps", type=int, default=TRAINING_STEPS, help="Euler steps per fitness evaluation")
     run_args.add_argument("--jitter", type=number, default=DEFAULT_JITTER,
                           help="std of each generation's start-position jitter, units of R_f")
-    run_args.add_argument("--reward", default="speed", help="training reward, a name in biflag.model.rewards (default speed)")
+    run_args.add_argument("--reward", default=None,
+                          help="training reward, a name in biflag.model.rewards (default speed; with --sense toward)")
     run_args.add_argument("--reward-arg", action="append", default=[], metavar="NAME=VALUE",
                           help="a parameter of the reward (repeatable)")
     run_args.add_argument("--dipole-max", type=number, default=None,
@@ -257,6 +276,12 @@ def build_parser() -> argparse.ArgumentParser:
     run_args.add_argument("--realizations", type=int, default=1, metavar="K",
                           help="with --kT: thermal realizations per generation, shared by the population; the "
                                "fitness is their mean (default 1)")
+    run_args.add_argument("--sense", default=None, metavar="SENSOR",
+                          help="the steering task (docs/steering.md): the networks also read this sensor "
+                               "(direction: the light's), scored by the reward toward over light directions; mode N")
+    run_args.add_argument("--directions", type=int, default=DIRECTIONS, metavar="K",
+                          help=f"with --sense: light directions per generation, shared by the population, evenly "
+                               f"spaced; the fitness is their mean (default {DIRECTIONS})")
     run_args.add_argument("--out", default="runs", help="parent folder of run folders")
 
     tr = sub.add_parser("train", parents=[run_args], help="one NEAT training run")

@@ -5,6 +5,7 @@ import fcntl
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -55,6 +56,30 @@ def test_train_writes_a_genome_that_simulate_reads(tmp_path, capsys):
                  "--steps", "300", "--out", str(tmp_path)]) == 0
     genome = tmp_path / "rb4_S_seed0" / "best_genome.json"
     assert json.loads(genome.read_text())["mode"] == "S"
+
+
+def test_a_sensed_run_trains_with_toward_and_its_genome_says_what_it_senses(tmp_path, capsys):
+    assert main(["train", "--rb", "5", "--mode", "N", "--seed", "0", "--generations", "2", "--population", "20",
+                 "--steps", "300", "--sense", "direction", "--directions", "2", "--out", str(tmp_path)]) == 0
+    folder = tmp_path / "rb5_N_toward_sense-direction_D2_seed0"
+    spec = json.loads((folder / "spec.json").read_text())
+    assert (spec["reward"], spec["sense"], spec["directions"]) == ("toward", "direction", 2)
+    assert json.loads((folder / "best_genome.json").read_text())["sense"] == "direction"
+    assert re.search(r"^num_inputs *= 5$", (folder / "config.ini").read_text(), re.M)
+
+
+def test_simulate_gives_a_sensed_genome_its_light(tmp_path, capsys):
+    """The speed-trained N best of data/, its f13 also linked to sin psi: simulate reads that it senses, and the
+    light it is given turns it."""
+    record = json.loads((results.DATA / "runs" / "rb5_N_seed0" / "best_genome.json").read_text())
+    links = [{"in": i, "out": 1, "weight": 0.5, "enabled": True, "innovation": 10**6 - i} for i in (-4, -5)]
+    genome = tmp_path / "sensed.json"
+    genome.write_text(json.dumps({**record, "connections": record["connections"] + links, "sense": "direction"}))
+    speeds = []
+    for light in ("90", "90", "-90"):
+        assert main(["simulate", "--policy", "genome", "--genome", str(genome), "--light", light, "--json"]) == 0
+        speeds.append(json.loads(capsys.readouterr().out)["speed"])
+    assert speeds[0] == speeds[1] != speeds[2]
 
 
 ROOT = results.DATA.parent
@@ -130,6 +155,9 @@ def test_simulate_a_shipped_genome_at_its_own_body_size(capsys):
         ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e308"],
         ["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e-300"],
         ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--threads", "0"],
+        ["train", "--rb", "5", "--mode", "S", "--seed", "0", "--sense", "direction"],
+        ["sweep", "--rb", "5", "--mode", "S", "--seeds", "1", "--sense", "direction", "--out", "{tmp}"],
+        ["simulate", "--light", "90"],
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, tmp_path):
@@ -161,6 +189,10 @@ def test_bad_input_exits_2_with_one_line(argv, tmp_path):
         (["circular", "--rb", "5", "--radius", "2.5", "--center", "9", "3.5", "--period", "1e-300"],
          "would swim at 2.598e+299, not below v0 = 0.5305"),
         (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--threads", "0"], "threads must be from 1 to"),
+        (["train", "--rb", "5", "--mode", "S", "--seed", "0", "--sense", "direction"],
+         "mode S cannot turn, its f12 = f13 and its mirror symmetry forbid any net rotation"),
+        (["train", "--rb", "5", "--mode", "N", "--seed", "0", "--reward", "toward"], "only a swimmer with a sensor"),
+        (["simulate", "--light", "90"], "--light is what a sensed genome"),
     ],
 )
 def test_a_refusal_names_its_cause(argv, message, tmp_path, capsys):

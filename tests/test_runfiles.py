@@ -1,4 +1,5 @@
-"""The run spec: validation, names, old spec files; the run summary's reward column; metadata.json's shape."""
+"""The run spec: validation (the steering task's too), names, old spec files; the run summary's reward and protocol
+columns; metadata.json's shape."""
 
 import json
 import math
@@ -9,7 +10,16 @@ import pytest
 
 from biflag.cli import main
 from biflag.model.params import MAX_JITTER
-from biflag.training.runfiles import MAX_GENERATIONS, RunSpec, is_finished, read_metadata, run_summary
+from biflag.training.runfiles import (
+    DIRECTIONS,
+    INDEX_COLUMNS,
+    MAX_GENERATIONS,
+    RunSpec,
+    index_columns,
+    is_finished,
+    read_metadata,
+    run_summary,
+)
 from biflag.training.trainer import train
 
 
@@ -142,3 +152,43 @@ def test_metadata_as_training_writes_it_is_read(finished, tmp_path):
     for change in ({"finished": False, "generations_done": 1}, {"generations_done": 1, "ended_early": "no room"}):
         (folder / "metadata.json").write_text(json.dumps({**meta, **change}))
         assert is_finished(folder) == change.get("finished", True)
+
+
+STEER = dict(rb=5.0, mode="N", seed=1, reward="toward", sense="direction")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"mode": "S"}, "mode S cannot turn, its f12 = f13 and its mirror symmetry forbid any net rotation"),
+    ({"sense": "smell"}, "unknown sensor 'smell': choose from direction"), ({"sense": 3}, "a sensor's name"),
+    ({"reward": "speed"}, "scored by the reward toward"), ({"sense": None}, "only a swimmer with a sensor sees"),
+    ({"sense": None, "reward": "speed", "directions": 2}, "light directions of a sensed run"),
+    ({"directions": 0}, "directions must be between 1 and 16"), ({"directions": 2.0}, "directions must be an integer"),
+])
+def test_a_steering_spec_needs_mode_n_a_known_sensor_and_the_reward_toward(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        RunSpec(**{**STEER, **kwargs})
+
+
+def test_a_steering_run_is_named_by_its_sensor_and_an_unsensed_spec_file_is_as_it_was():
+    spec = RunSpec(**STEER)
+    assert spec.name == "rb5_N_toward_sense-direction_seed1" and spec.directions == DIRECTIONS
+    assert RunSpec(**STEER, directions=2, kT=0.01, realizations=3).name == \
+        "rb5_N_toward_sense-direction_D2_kT0.01_K3_seed1"
+    assert RunSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+    assert spec.to_dict()["sense"] == "direction" and spec.to_dict()["directions"] == DIRECTIONS
+    paper = RunSpec(rb=5.0, mode="N", seed=1)
+    assert list(paper.to_dict()) == ["rb", "mode", "seed", "generations", "population", "steps", "jitter",
+                                     "snapshot_every", "reward", "reward_args", "kT", "realizations"]
+    assert spec.config().genome_config.num_inputs == 5 and paper.config().genome_config.num_inputs == 3
+
+
+def test_an_index_has_the_protocol_columns_of_its_runs_only(tmp_path):
+    """Every shipped index (the paper's protocol) keeps its columns; a steering run's row says its sensor and its
+    directions, a K-realization run's its K."""
+    steer = run_summary(train(RunSpec(**STEER, generations=2, population=20, steps=100, directions=2), tmp_path,
+                              progress=False))
+    paper = run_summary(train(SMALL, tmp_path, progress=False))
+    assert index_columns([paper]) == INDEX_COLUMNS
+    assert index_columns([paper, steer]) == [*INDEX_COLUMNS, "sense", "directions"]
+    assert (steer["sense"], steer["directions"], paper["sense"], paper["directions"]) == ("direction", 2, "", "")
+    assert index_columns([{**paper, "realizations": 8}]) == [*INDEX_COLUMNS, "realizations"]

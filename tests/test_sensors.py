@@ -41,6 +41,17 @@ def test_direction_is_cos_and_sin_of_the_signed_angle_from_the_axis_to_the_light
     np.testing.assert_allclose(sensors.sensed("direction", start, [0.0, 1.0]), [[0.0, 1.0]], atol=1e-15)
 
 
+def test_a_swimmer_without_an_axis_senses_no_direction_and_swims_on(sensed_evolved):
+    """a = 0: the flagella spread in one line through the body, a shape mode N reaches without noise (a run's
+    random network at R_b 5 stopped its whole generation there). The inputs are (0, 0), and the time loop goes on."""
+    line = np.array([[[0.0, 0.0], [0.0, 8.0], [0.0, -8.0]], [[1.0, 2.0], [4.0, 6.0], [-2.0, -2.0]]])
+    np.testing.assert_array_equal(sensors.sensed("direction", line, [0.6, 0.8]), [[0.0, 0.0], [0.0, 0.0]])
+    genomes, config = sensed_evolved["N"]
+    policies = [compile_genome(g, config, "N") for g in genomes[:4]]
+    w = population_integrals(policies, PARAMS, line[0], 300, sensor="direction", light=[0.6, 0.8])
+    assert np.all(np.isfinite(w.displacement)) and np.all(w.work > 0)  # the arms work: the beads move
+
+
 @pytest.mark.parametrize("mode", ["S", "N"])
 def test_sensed_kernel_equals_neat_driven_reference(sensed_evolved, rng, mode):
     genomes, config = sensed_evolved[mode]

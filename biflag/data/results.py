@@ -55,17 +55,21 @@ from biflag.storage import (
     write_changed,
     write_manifest,
 )
-from biflag.training.protocol import generation_kicks, generation_start
+from biflag.training.protocol import generation_kicks, generation_lights, generation_start
 from biflag.training.runfiles import (
     HISTORY_COLUMNS,
-    INDEX_COLUMNS,
     RunSpec,
+    index_columns,
     is_finished,
     read_spec,
     run_summary,
 )
 
 DATA = Path(__file__).resolve().parents[2] / "data"
+#: The steering study's runs (docs/steering.md, `make sweep-steering`), and what selects them: `runs(rb, "N",
+#: STEERING, **STEERING_TASK)`.
+STEERING = DATA / "steering"
+STEERING_TASK = {"reward": "toward", "sense": "direction"}
 _ROUNDED = ("best", "mean", "std")
 
 
@@ -83,7 +87,7 @@ _COPIED = ("spec.json", "config.ini", "metadata.json", "best_genome.json")  # co
 _SUMMARIZED = ("spec.json", "metadata.json", "history.csv")  # what a run's index row is made of (`run_summary`)
 #: The fields of a run's spec that make a study's training protocol, beside what the studies compare (R_b, the
 #: mode, the reward and kT): a run trained with other values (shorter, smaller) is another study's.
-PROTOCOL = ("generations", "population", "steps", "jitter", "realizations")
+PROTOCOL = ("generations", "population", "steps", "jitter", "realizations", "directions")
 _manifests: dict[Path, tuple[tuple[int, ...], dict[str, str] | None, dict[str, str]]] = {}  # stamp, outer, digests
 _indexes: dict[Path, tuple[dict[str, str], list[tuple[Path, RunSpec]]]] = {}  # per data folder: manifest, runs
 
@@ -231,7 +235,9 @@ def _index_rows(data: Path) -> list[tuple[Path, RunSpec, dict]]:
 
 
 def _index_text(entries: list[tuple[Path, RunSpec, dict]]) -> str:
-    return csv_text([row for _, _, row in entries], INDEX_COLUMNS)
+    """The index of these runs, with the protocol columns its runs use (`runfiles.index_columns`)."""
+    columns = index_columns([row for _, _, row in entries])
+    return csv_text([{k: row[k] for k in columns} for _, _, row in entries], columns)
 
 
 def _index_problem(data: Path, entries: list[tuple[Path, RunSpec, dict]]) -> str | None:
@@ -329,13 +335,21 @@ class Run:
         """The thermal realization of the best genome's generation, `steps` long (None at kT = 0)."""
         return generation_kicks(self.spec, self.best_record["generation"], steps)
 
-    def trajectory(self, steps: int = ANALYSIS_STEPS) -> Trajectory:
-        """The best genome swimming from the initial conditions its fitness was measured in.
+    def lights(self) -> np.ndarray | None:
+        """A sensed run's light directions (directions, 2) of the best genome's generation (None: unsensed)."""
+        return None if self.spec.sense is None else generation_lights(self.spec, self.best_record["generation"])
+
+    def trajectory(self, steps: int = ANALYSIS_STEPS, direction: int = 0) -> Trajectory:
+        """The best genome swimming from the initial conditions its fitness was measured in (a sensed run's:
+        toward its generation's light `direction`, one of `lights`).
 
         The paper analyses the best policies "using the same conditions as in the RL
-        training runs"; the first 10^4 steps reproduce the recorded fitness exactly.
+        training runs"; the first 10^4 steps reproduce the recorded fitness exactly (a sensed run's
+        fitness is the mean over its directions).
         """
-        return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions(), kicks=self.kicks(steps))
+        lights = self.lights()
+        return simulate(self.policy(), self.spec.params, steps, pos0=self.initial_positions(), kicks=self.kicks(steps),
+                        sensor=self.spec.sense, light=None if lights is None else lights[direction])
 
 
 def _nothing_shipped(data: Path) -> bool:
@@ -424,7 +438,8 @@ def runs(rb: float, mode: str, data: Path = DATA, **spec: object) -> list[Run]:
         raise MissingResult(
             f"{data}/runs has no trained runs for R_b = {rb:g}, mode {mode}{extra}: train them with "
             f"`biflag sweep --rb {rb:g} --mode {mode}{extra} --seeds 5 --out runs` (or `make sweep`, "
-            f"`make sweep-noise`, `make sweep-rewards`), then ship them with `python -m biflag.data.results runs {data}`"
+            f"`make sweep-noise`, `make sweep-rewards`, `make sweep-steering`), then ship them with "
+            f"`python -m biflag.data.results runs {data}`"
         )
     return found
 
@@ -619,7 +634,8 @@ def _path(text: str) -> Path:
 def _parser() -> _Parser:
     parser = _Parser(
         prog="biflag.data.results", allow_abbrev=False,
-        usage="python -m biflag.data.results [-h] RUNS [DATA]\n       python -m biflag.data.results --manifest DIR --force DIR",
+        usage="python -m biflag.data.results [-h] RUNS [DATA]\n"
+              "       python -m biflag.data.results --manifest DIR --force DIR",
         description="Ship the finished training runs in RUNS into the data folder DATA (copying their files and "
                     "rewriting DATA's index.csv and MANIFEST.sha256), or, with --manifest, re-approve a data "
                     "folder's files as they are now. Nothing is written unless everything checks.")

@@ -60,13 +60,16 @@ def register(name: str, inputs: int, code: int) -> int:
 def _direction(S: np.ndarray) -> None:
     """(cos psi, sin psi), psi the signed angle, counterclockwise positive, from the axis a = (r2 + r3)/2 - r1 to d.
 
-    cos psi = a . d / |a|, sin psi = (a x d) / |a| for a unit d: instantaneous, as an eyespot is.
+    cos psi = a . d / |a|, sin psi = (a x d) / |a| for a unit d: instantaneous, as an eyespot is. A swimmer with
+    no axis, a = 0 (its flagella spread in one line through the body: reached without noise), senses no
+    direction: (0, 0).
     """
     for l in range(S.shape[1]):
         ax = (S[lanes.X2, l] + S[lanes.X3, l]) / 2 - S[lanes.X1, l]
         ay = (S[lanes.Y2, l] + S[lanes.Y3, l]) / 2 - S[lanes.Y1, l]
         dx, dy = S[lanes.LIGHT_X, l], S[lanes.LIGHT_Y, l]
-        inverse = 1.0 / math.sqrt(ax * ax + ay * ay)
+        norm2 = ax * ax + ay * ay
+        inverse = 1.0 / math.sqrt(norm2) if norm2 > 0.0 else 0.0
         S[lanes.SENSED, l] = (ax * dx + ay * dy) * inverse
         S[lanes.SENSED + 1, l] = (ax * dy - ay * dx) * inverse
 

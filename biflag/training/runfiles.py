@@ -17,6 +17,9 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+import neat
+
+from biflag.model import sensors
 from biflag.model.params import DEFAULT_JITTER, MAX_JITTER, TRAINING_STEPS, Params
 from biflag.model.policies import check_mode, load_config
 from biflag.model.rewards import reward_arguments, reward_defaults
@@ -25,6 +28,9 @@ from biflag.storage import read_csv_columns, read_json
 HISTORY_COLUMNS = ["generation", "best", "mean", "std", "species", "best_nodes", "best_connections"]
 INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "reward_args", "kT", "generations", "best_fitness", "final_best",
                  "wall_time_s", "biflag"]
+#: The index columns of the protocols beyond the paper's, each with its value in a run that does not use it: a
+#: folder's index has one only if a run of it uses that protocol, so that every other index stays as it was.
+PROTOCOL_COLUMNS = {"realizations": 1, "sense": "", "directions": ""}
 
 #: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
 UNVERSIONED = "0.1.0"
@@ -35,6 +41,11 @@ MAX_POPULATION = 10**5
 MAX_GENERATIONS = 10**6
 #: Most thermal realizations per generation (docs/thermal-noise.md: 8 already costs 8 times the evaluation).
 MAX_REALIZATIONS = 8
+#: Light directions per generation of the steering task (docs/steering.md: chosen by measurement), and the most.
+DIRECTIONS = 4
+MAX_DIRECTIONS = 16
+#: The rewards of the steering task, which read the light: a sensed run is scored by one, an unsensed one by none.
+LIGHT_REWARDS = ("toward",)
 
 #: Old spellings of RunSpec fields, accepted when reading spec.json files written before the rename.
 _OLD_NAMES = {"noise": "jitter"}
@@ -56,9 +67,11 @@ class RunSpec:
     reward_args: dict[str, float] = field(default_factory=dict)
     kT: float = 0.0  # thermal energy in units of f_max R_f (Params.kT); 0: the paper's noise-free model
     realizations: int = 1  # K: thermal realizations per generation, shared by the population; fitness their mean
+    sense: str | None = None  # a sensor (biflag.model.sensors): the steering task; None: the paper's, no light
+    directions: int = DIRECTIONS  # with a sensor: light directions per generation, shared; fitness their mean
 
     def __post_init__(self) -> None:
-        for name in ("seed", "generations", "population", "steps", "snapshot_every", "realizations"):
+        for name in ("seed", "generations", "population", "steps", "snapshot_every", "realizations", "directions"):
             if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int):
                 raise ValueError(f"{name} must be an integer, got {getattr(self, name)!r}")
         for name in ("rb", "jitter", "kT"):
@@ -68,6 +81,10 @@ class RunSpec:
             raise ValueError(f"mode and reward must be names and reward_args a mapping, got {self.mode!r}, "
                              f"{self.reward!r}, {self.reward_args!r}")
         check_mode(self.mode)
+        if self.sense is not None and not isinstance(self.sense, str):
+            raise ValueError(f"sense must be a sensor's name, got {self.sense!r}")
+        sensors.check(self.sense, self.mode)  # an unknown sensor, mode S (which cannot turn): one line why
+        self._check_task()
         Params(R_b=self.rb, kT=self.kT)  # raises on a bad R_b or kT
         for name in ("generations", "steps", "snapshot_every"):
             if getattr(self, name) < 1:
@@ -92,6 +109,22 @@ class RunSpec:
         # completed with the reward's defaults, so that a later change of a default cannot pass for this run
         object.__setattr__(self, "reward_args", reward_arguments(self.reward, self.reward_args))
 
+    def _check_task(self) -> None:
+        """ValueError unless the reward and the light directions fit the task: a sensed run is scored by a reward
+        of the light (LIGHT_REWARDS) over 1..MAX_DIRECTIONS directions, an unsensed one by another reward."""
+        if self.sense is None:
+            if self.reward in LIGHT_REWARDS:
+                raise ValueError(f"reward {self.reward!r} scores swimming toward a light, which only a swimmer with "
+                                 "a sensor sees: give one (--sense direction)")
+            if self.directions != DIRECTIONS:
+                raise ValueError(f"directions {self.directions} are the light directions of a sensed run: give a "
+                                 "sensor (--sense)")
+        elif self.reward not in LIGHT_REWARDS:
+            raise ValueError(f"sensor {self.sense!r} is the steering task's, scored by the reward "
+                             f"{' or '.join(LIGHT_REWARDS)} (toward the light), not {self.reward!r}")
+        elif not 1 <= self.directions <= MAX_DIRECTIONS:
+            raise ValueError(f"directions must be between 1 and {MAX_DIRECTIONS}, got {self.directions}")
+
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
         """A spec from spec.json (old files: renamed fields accepted, new fields at their defaults)."""
@@ -107,24 +140,37 @@ class RunSpec:
             raise ValueError(f"not a run spec: {exc}") from exc
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The spec as spec.json holds it; an unsensed run's without the steering fields, as it always was."""
+        data = asdict(self)
+        if self.sense is None:
+            del data["sense"], data["directions"]
+        return data
 
     @property
     def name(self) -> str:
-        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_kT{kT}[_K{realizations}]]_seed{seed}.
+        """Folder name: rb{R_b}_{mode}[_{reward}[_{arg}{value}...]][_sense-{sensor}[_D{directions}]]
+        [_kT{kT}[_K{realizations}]]_seed{seed}.
 
         The reward only if it is not the paper's speed (with its parameters that differ
-        from their defaults), kT only if it is not 0, K only if it is not 1: the paper's runs keep their names.
+        from their defaults), the sensor only if there is one (its directions if not DIRECTIONS), kT only if it
+        is not 0, K only if it is not 1: the paper's runs keep their names.
         """
         defaults = reward_defaults(self.reward)
         reward = "" if self.reward == "speed" else f"_{self.reward}" + "".join(
             f"_{k}{v:g}" for k, v in sorted(self.reward_args.items()) if defaults.get(k) != v)
+        sense = "" if self.sense is None else f"_sense-{self.sense}" + (
+            f"_D{self.directions}" if self.directions != DIRECTIONS else "")
         thermal = (f"_kT{self.kT:g}" if self.kT else "") + (f"_K{self.realizations}" if self.realizations > 1 else "")
-        return f"rb{self.rb:g}_{self.mode}{reward}{thermal}_seed{self.seed}"
+        return f"rb{self.rb:g}_{self.mode}{reward}{sense}{thermal}_seed{self.seed}"
 
     @property
     def params(self) -> Params:
         return Params(R_b=self.rb, kT=self.kT)
+
+    def config(self) -> neat.Config:
+        """The NEAT config the run trains with: its mode's, its population, and num_inputs = 3 + its sensor's."""
+        inputs = None if self.sense is None else sensors.inputs(self.sense)
+        return load_config(self.mode, self.population, inputs=inputs)
 
 
 @functools.cache
@@ -193,8 +239,15 @@ def is_finished(folder: Path) -> bool:
     return (Path(folder) / "metadata.json").exists() and read_metadata(folder)["finished"]
 
 
+def index_columns(rows: list[dict[str, Any]]) -> list[str]:
+    """The columns of an index of these `run_summary` rows: INDEX_COLUMNS, then each of PROTOCOL_COLUMNS that
+    one of its runs uses."""
+    return INDEX_COLUMNS + [c for c, unused in PROTOCOL_COLUMNS.items() if any(row[c] != unused for row in rows)]
+
+
 def run_summary(folder: Path) -> dict[str, Any]:
-    """One row of the index (`INDEX_COLUMNS`) from a run folder's files (ValueError naming a malformed one)."""
+    """One row of the index (`INDEX_COLUMNS` and `PROTOCOL_COLUMNS`) from a run folder's files (ValueError naming
+    a malformed one)."""
     meta = read_metadata(folder)
     spec = RunSpec.from_dict(meta["spec"])  # spec.json's (`read_metadata`)
     try:
@@ -205,6 +258,8 @@ def run_summary(folder: Path) -> dict[str, Any]:
             "generations": meta["generations_done"],
             "best_fitness": max(float(x) for x in best), "final_best": float(best[-1]),
             "wall_time_s": meta["wall_time_s"], "biflag": meta["versions"].get("biflag", UNVERSIONED),
+            "realizations": spec.realizations, "sense": spec.sense or "",
+            "directions": "" if spec.sense is None else spec.directions,
         }
     except (KeyError, IndexError, ValueError) as exc:  # no best column, no row, not a number
         raise ValueError(f"{folder / 'history.csv'}: not a run's history ({exc!r})") from exc

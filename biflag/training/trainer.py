@@ -41,7 +41,7 @@ from numba.core.compiler_lock import global_compiler_lock
 from tqdm.auto import tqdm
 
 import biflag
-from biflag.model.policies import GenomeCompiler, compile_genome, load_config
+from biflag.model.policies import GenomeCompiler, compile_genome
 from biflag.storage import (
     config_text,
     genome_to_dict,
@@ -246,7 +246,7 @@ def check_resumable(spec: RunSpec, out: Path) -> None:
         except (ValueError, OSError):
             continue  # not a run folder this check can read: train refuses it if asked to write there
         if all(on_disk[k] == asked[k] for k in ("rb", "mode", "seed")):
-            diff = ", ".join(f"{k} {on_disk[k]!r} (asked {asked[k]!r})" for k in asked if on_disk[k] != asked[k])
+            diff = ", ".join(f"{k} {on_disk.get(k)!r} (asked {v!r})" for k, v in asked.items() if on_disk.get(k) != v)
             similar.append(f"{path.parent.name} has {diff}")
     why = f"; of the same R_b, mode and seed, {'; '.join(similar)}: give its options to resume it" if similar else ""
     raise RunError(f"nothing to resume: {out} holds no run {spec.name}{why}; leave out --resume to start {spec.name}")
@@ -356,7 +356,7 @@ def _train_locked(
     fast: bool,
 ) -> Path:
     started = _check_folder(folder, spec, resume)
-    config = load_config(spec.mode, spec.population)
+    config = spec.config()
     checkpoint = folder / "checkpoint.pkl"
     finished = started and is_finished(folder)
     if finished or (started and checkpoint.exists()):
@@ -406,7 +406,8 @@ def _run(
                 "best_connections": sum(c.enabled for c in best.connections.values()),
             }
         )
-        record = last_record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb}
+        record = last_record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb,
+                                **({"sense": spec.sense} if spec.sense else {})}  # what the genome reads
         if gen % spec.snapshot_every == 0 or gen == spec.generations - 1:
             state.snapshots[gen] = record
         if state.best is None or best.fitness > state.best["fitness"]:

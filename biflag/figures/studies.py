@@ -125,12 +125,12 @@ def fig_selection_noise(rows: Sequence) -> Figure:
         a.plot(kT, [r.between_policies for r in mine], ls=":", mfc="none", **style)
         b.plot(kT, [r.draws_needed for r in mine], ls="-", label=f"$R_b = {rb:g}$, {mode}", **style)
     a.set_ylabel("spread of the training fitness")
-    a.annotate("solid: one policy over realizations\ndotted: the runs' best policies in one realization",
-               (0.02, 0.02), xycoords="axes fraction", va="bottom", fontsize=7, color="0.3")
+    a.set_title("solid: one policy over realizations; dotted: the runs' best policies in one realization",
+                fontsize=8, color="0.3")  # above the axes: no data under it
     b.axhline(1, color="k", lw=0.8)
     b.axhline(8, color="tab:red", lw=0.8, ls="--")
-    b.annotate("K = 8, the most per generation", (0.02, 8), xycoords=("axes fraction", "data"), va="bottom",
-               fontsize=7, color="tab:red")
+    b.annotate("K = 8, the most per generation", (0.5, 8), xycoords=("axes fraction", "data"), va="bottom",
+               ha="center", fontsize=7, color="tab:red")  # clear of the room-temperature mark at the left
     b.set_ylabel("realizations needed (spread ratio squared)")
     for ax in (a, b):
         ax.set_xscale("log")

@@ -2,7 +2,8 @@
 
 data/runs/<run>/ holds per run what `biflag train` wrote, minus the checkpoint (never
 shared) and the periodic genome snapshots: spec.json, config.ini, metadata.json,
-best_genome.json, final_genome.json (best of the last generation) and history.csv
+best_genome.json, final_genome.json (best of the last generation), last_bests.json (the bests
+of the last `LAST_BESTS` generations, in runs trained since they are kept) and history.csv
 (fitness columns rounded to 7 significant digits, which keeps the whole sweep within
 the size budget of the repository). data/index.csv lists every run, and
 data/MANIFEST.sha256 (`sha256sum -c` format) the checksum of every file, and of each study
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import os
 import shutil
 import sys
@@ -58,6 +60,7 @@ from biflag.storage import (
 from biflag.training.protocol import generation_kicks, generation_lights, generation_start
 from biflag.training.runfiles import (
     HISTORY_COLUMNS,
+    LAST_BESTS,
     RunSpec,
     index_columns,
     is_finished,
@@ -84,6 +87,8 @@ class TamperedData(ValueError):
 _REPAIR = ("restore the data folder (git checkout data/), or after a deliberate change re-approve it with "
            "`python -m biflag.data.results --manifest DIR --force DIR`")
 _COPIED = ("spec.json", "config.ini", "metadata.json", "best_genome.json")  # copied as they are
+#: The best genomes of a run's last generations, in one compact file (`_last_bests`, `Run.last_bests`).
+LAST_BESTS_FILE = "last_bests.json"
 _SUMMARIZED = ("spec.json", "metadata.json", "history.csv")  # what a run's index row is made of (`run_summary`)
 #: The fields of a run's spec that make a study's training protocol, beside what the studies compare (R_b, the
 #: mode, the reward and kT): a run trained with other values (shorter, smaller) is another study's.
@@ -321,6 +326,18 @@ class Run:
         """The best genome of the last generation."""
         return read_json(self.file("final_genome.json"))
 
+    def last_bests(self) -> list[dict] | None:
+        """The best genome records of the run's last generations, oldest first, each as `best_record` (with its
+        generation and fitness); None for a run that ships none (trained before they were kept). LAST_BESTS of
+        them, or those from the generation a run was resumed on if it was resumed from a checkpoint written
+        before they were kept."""
+        data = self.folder.parent.parent
+        if _name(self.folder / LAST_BESTS_FILE, data) not in _manifest(data):
+            return None
+        packed = read_json(self.file(LAST_BESTS_FILE))
+        return [{**packed["genomes"][b["genome"]], "generation": b["generation"], "fitness": b["fitness"]}
+                for b in packed["bests"]]
+
     def policy(self) -> Policy:
         """The best genome of the run, compiled with the run's own NEAT config."""
         mode = self.spec.mode
@@ -468,6 +485,28 @@ def _finished(runs: Path) -> list[Path]:
     return found
 
 
+def _last_bests(folder: Path, genomes: list[Path], generations: int) -> bytes | None:
+    """last_bests.json of a run folder: its genomes/ records of the last LAST_BESTS generations, each genome once
+    (the same genome, an elite, is often the best of several generations) and each generation's fitness, compact
+    (about 1 KB a genome); None if it kept only the last generation's (trained before they were kept). A run
+    shipped before ships its own as it is."""
+    if (folder / LAST_BESTS_FILE).is_file():
+        return (folder / LAST_BESTS_FILE).read_bytes()
+    records = [read_json(p) for p in genomes
+               if p.parent.name == "genomes" and int(p.stem.removeprefix("gen_")) >= generations - LAST_BESTS]
+    if len(records) < 2:
+        return None
+    unique: list[dict] = []
+    bests = []
+    for record in records:
+        genome = {k: v for k, v in record.items() if k not in ("generation", "fitness")}
+        if genome not in unique:
+            unique.append(genome)
+        bests.append({"generation": record["generation"], "fitness": record["fitness"],
+                      "genome": unique.index(genome)})
+    return (json.dumps({"genomes": unique, "bests": bests}, sort_keys=True, separators=(",", ":")) + "\n").encode()
+
+
 def _shipment(folder: Path) -> dict[str, bytes]:
     """What shipping the finished run `folder` writes into its data/runs/ folder, {file name: content};
     ValueError naming a missing or malformed file. A run shipped before (its final_genome.json in place of
@@ -488,8 +527,10 @@ def _shipment(folder: Path) -> dict[str, bytes]:
         history = csv_text(rows, HISTORY_COLUMNS)
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{folder / 'history.csv'}: malformed ({exc!r})") from None
+    last = _last_bests(folder, genomes, read_spec(folder).generations)
     return {**{name: (folder / name).read_bytes() for name in _COPIED},
-            "final_genome.json": genomes[-1].read_bytes(), "history.csv": history.encode()}
+            "final_genome.json": genomes[-1].read_bytes(), "history.csv": history.encode(),
+            **({LAST_BESTS_FILE: last} if last else {})}
 
 
 def _difference(folder: Path, files: dict[str, bytes]) -> str | None:

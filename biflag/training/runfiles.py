@@ -4,7 +4,8 @@ Below training, the sweep and results, so that each of them (and every notebook)
 reads run folders without loading the others. A run folder holds: spec.json (the
 `RunSpec`), config.ini (NEAT config used, `load_config`: it also bounds the spec's
 population), history.csv (`HISTORY_COLUMNS`, one row per generation), best_genome.json,
-genomes/gen_NNNNN.json, metadata.json, and, while it runs, checkpoint.pkl. data/index.csv
+genomes/gen_NNNNN.json (the best genome of every `snapshot_every`-th generation and of each
+of the last `LAST_BESTS`), metadata.json, and, while it runs, checkpoint.pkl. data/index.csv
 has one `run_summary` row (`INDEX_COLUMNS`) per run. What a generation starts from is
 `protocol`'s; how a sweep's runs converged, `analysis.convergence`'s.
 """
@@ -31,6 +32,10 @@ INDEX_COLUMNS = ["rb", "mode", "seed", "reward", "reward_args", "kT", "generatio
 #: The index columns of the protocols beyond the paper's, each with its value in a run that does not use it: a
 #: folder's index has one only if a run of it uses that protocol, so that every other index stays as it was.
 PROTOCOL_COLUMNS = {"realizations": 1, "sense": "", "directions": ""}
+
+#: The generations at a run's end whose best genomes it keeps (genomes/gen_NNNNN.json, shipped in one file by
+#: `results`): the candidates of a run's representative, which re-evaluates them (issue 33.2).
+LAST_BESTS = 50
 
 #: The version of runs whose metadata names none: they were trained (at least in part) before 0.2.
 UNVERSIONED = "0.1.0"

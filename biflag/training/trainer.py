@@ -53,7 +53,7 @@ from biflag.storage import (
     write_json,
 )
 from biflag.training.protocol import generation_fitness
-from biflag.training.runfiles import HISTORY_COLUMNS, RunSpec, is_finished
+from biflag.training.runfiles import HISTORY_COLUMNS, LAST_BESTS, RunSpec, is_finished
 from biflag.training.speciation import use_fast_speciation
 
 
@@ -408,7 +408,7 @@ def _run(
         )
         record = last_record = {**genome_to_dict(best), "generation": gen, "mode": spec.mode, "rb": spec.rb,
                                 **({"sense": spec.sense} if spec.sense else {})}  # what the genome reads
-        if gen % spec.snapshot_every == 0 or gen == spec.generations - 1:
+        if gen % spec.snapshot_every == 0 or gen >= spec.generations - LAST_BESTS:  # the last ones: each kept
             state.snapshots[gen] = record
         if state.best is None or best.fitness > state.best["fitness"]:
             state.best = record

@@ -8,7 +8,7 @@ NOTEBOOKS := $(wildcard notebooks/[0-9]*.ipynb)
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 SOURCES   := $(wildcard biflag/*.py biflag/*/*.py)
 
-.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged study-noise study-representatives pending-noise lab strip clean
+.PHONY: test test-browser bench-browser paper bench bench-training train sweep sweep-shipped sweep-timing sweep-rewards sweep-noise sweep-noise-averaged study-noise study-representatives pending-noise sweep-steering pending-steering lab strip clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -140,6 +140,24 @@ study-representatives: $(STAMP)
 ## are shipped into data/noise.
 pending-noise: $(STAMP)
 	$(BIN)/python -m biflag.data.results runs/noise pending/noise
+
+## make sweep-steering: the steering runs of issue 36 (docs/steering.md), into runs/steering: mode N given the
+## sensor direction, scored by the reward toward over K = 4 light directions per generation in a window of
+## 30,000 steps (3 T_T: a U-turn nearly stopped takes at most 8,200), R_b 5 and 8, 10 seeds each. It checkpoints:
+## run again, it resumes (pending/steering/runs, committed while it runs, is copied back first). The two R_b run
+## side by side, so that neither leaves a core idle on its last run. About 1.5 h per run on one thread.
+STEERING_SWEEP = $(BIN)/biflag sweep --mode N --sense direction --directions 4 --steps 30000 --seeds 10 \
+  --out runs/steering $(SWEEP_ARGS)
+sweep-steering: $(STAMP)
+	if [ -d pending/steering/runs ]; then mkdir -p runs/steering && cp -Rn pending/steering/runs/. runs/steering/; fi
+	$(STEERING_SWEEP) --rb 5 & first=$$!; $(STEERING_SWEEP) --rb 8; second=$$?; \
+	  wait $$first && exit $$second
+
+## make pending-steering: ship the finished runs of the steering sweep still in progress into pending/steering/
+## (committed), so that a new machine resumes it (make sweep-steering copies them back first); when the sweep is
+## done its runs are shipped into data/steering.
+pending-steering: $(STAMP)
+	$(BIN)/python -m biflag.data.results runs/steering pending/steering
 
 clean:
 	rm -rf $(VENV) build

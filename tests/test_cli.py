@@ -319,16 +319,19 @@ def test_a_resume_of_a_run_that_is_not_there_says_so_and_why(tmp_path, capsys):
 
 
 def test_a_non_finite_step_inside_the_kT_bound_is_one_line_naming_the_step(monkeypatch, capsys):
-    """At the largest kT allowed the model integrates; should a number still leave the float range (here a NaN
-    planted in the thermal kicks at step 123), the command ends with one line naming the step."""
+    """At the largest kT allowed the model integrates: the paper's policy, its stroke drowned (the noise moves the
+    arms by more than the stroke over a period), is refused as no stroke in one line, not a non-finite step; should
+    a number still leave the float range (here a NaN planted in the thermal kicks at step 123), the command ends
+    with one line naming the step."""
     import numpy as np
 
     from biflag.model import kernel
     from biflag.model.params import Params
 
     top = repr(Params().max_kT)
-    assert main(["simulate", "--kT", top, "--steps", "4000", "--json"]) == 0
-    assert all(np.isfinite(v) for v in json.loads(capsys.readouterr().out).values() if isinstance(v, float))
+    assert main(["simulate", "--kT", top, "--steps", "4000", "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no stroke" in err[0] and "finite" not in err[0]
     real = kernel.thermal_kicks
 
     def planted(entropy, steps):

@@ -46,6 +46,7 @@ def test_a_swimmer_without_an_axis_senses_no_direction_and_swims_on(sensed_evolv
     random network at R_b 5 stopped its whole generation there). The inputs are (0, 0), and the time loop goes on."""
     line = np.array([[[0.0, 0.0], [0.0, 8.0], [0.0, -8.0]], [[1.0, 2.0], [4.0, 6.0], [-2.0, -2.0]]])
     np.testing.assert_array_equal(sensors.sensed("direction", line, [0.6, 0.8]), [[0.0, 0.0], [0.0, 0.0]])
+    assert [direction_inputs(p, np.array([0.6, 0.8])) for p in line] == [[0.0, 0.0], [0.0, 0.0]]  # the reference too
     genomes, config = sensed_evolved["N"]
     policies = [compile_genome(g, config, "N") for g in genomes[:4]]
     w = population_integrals(policies, PARAMS, line[0], 300, sensor="direction", light=[0.6, 0.8])

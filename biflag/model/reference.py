@@ -24,8 +24,11 @@ from biflag.model.trajectory import ARMS
 
 
 def direction_inputs(pos: np.ndarray, light: np.ndarray) -> list[float]:
-    """(cos psi, sin psi) of the sensor `direction`, psi = (d's polar angle) - (the axis (r2 + r3)/2 - r1's)."""
+    """(cos psi, sin psi) of the sensor `direction`, psi = (d's polar angle) - (the axis (r2 + r3)/2 - r1's);
+    (0, 0) for a swimmer without an axis, a = 0, which senses no direction."""
     axis = (pos[1] + pos[2]) / 2 - pos[0]
+    if not axis.any():
+        return [0.0, 0.0]
     psi = math.atan2(light[1], light[0]) - math.atan2(axis[1], axis[0])
     return [math.cos(psi), math.sin(psi)]
 

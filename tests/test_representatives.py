@@ -44,8 +44,9 @@ def test_the_choice_uses_no_realization_of_the_comparison_nor_of_the_other_studi
 
 def _samples(trained: dict[int, np.ndarray], quiet: dict[int, np.ndarray], choice: dict | None = None) -> dict:
     choice = choice or {}
-    side = lambda fits, name: {str(s): {"choice": {"best": choice.get((name, s), f.mean())}, "representative": "best",
-                                        "fitness": list(f)} for s, f in fits.items()}
+    def side(fits, name):
+        return {str(s): {"choice": {"best": choice.get((name, s), f.mean())}, "representative": "best",
+                         "fitness": list(f)} for s, f in fits.items()}
     return {"rb": 5.0, "mode": "S", "kT": 0.01, "realizations": 1, "choose": 64, "compare": len(trained[0]),
             "trained": side(trained, "trained"), "quiet": side(quiet, "quiet")}
 
@@ -76,3 +77,30 @@ def test_a_bootstrap_interval_covers_the_true_mean_at_its_confidence_level():
     rng = np.random.default_rng(7)
     covered = sum(i.low <= 0 <= i.high for i in (Interval.of(rng.normal(0, 1, 50)) for _ in range(200)))
     assert 0.95 - 0.046 <= covered / 200 <= 0.95 + 0.046
+
+
+def test_a_run_that_ships_its_last_bests_offers_each_of_their_genomes_once(tmp_path):
+    """A run trained since the last bests are kept offers them beside its best and its final genome, each distinct
+    genome once (consecutive generations often share their best); an older run offers its best and final only."""
+    from biflag.data.results import LAST_BESTS
+    from biflag.storage import genome_from_dict
+    from biflag.training.runfiles import RunSpec
+    from biflag.training.trainer import train
+
+    spec = RunSpec(rb=5.0, mode="S", seed=1, population=20, steps=200, generations=LAST_BESTS + 5)
+    train(spec, tmp_path / "runs", progress=False)
+    results.ship(tmp_path / "runs", tmp_path / "data")
+    run = results.Run(tmp_path / "data" / "runs" / spec.name)
+    offered = representatives.candidates(run)
+    def genome(record: dict) -> str:
+        g = genome_from_dict(record)
+        return str(sorted((k, c.weight, c.enabled) for k, c in g.connections.items())) + str(sorted(
+            (k, n.bias, n.response) for k, n in g.nodes.items()))
+
+    kept = {genome(run.best_record), genome(run.final_record)}
+    extra = {genome(r) for r in run.last_bests()} - kept
+    assert {"best", "final"} <= set(offered) and len(offered) == 2 + len(extra) > 2
+    assert all(name[3:].isdigit() and int(name[3:]) >= spec.generations - LAST_BESTS
+               for name in set(offered) - {"best", "final"})
+    old = next(iter(results.runs(5.0, "S", results.DATA / "noise", kT=0.01)))
+    assert old.last_bests() is None and set(representatives.candidates(old)) == {"best", "final"}

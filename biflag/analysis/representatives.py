@@ -3,8 +3,8 @@ draw (issue 33.2), compared on realizations of their own.
 
 A run's recorded best genome is the maximum over thousands of one-draw scores: under noise it is
 credited with the luck of its draw (the winner's curse). So each run offers its candidates (the
-genomes its folder ships: the best, the last generation's best, and the snapshots of its last
-generations where it ships them), each candidate swims in CHOOSE held-out realizations, and the
+genomes its folder ships: the best, the last generation's best, and the bests of its last 50
+generations where it ships them, each genome once), each candidate swims in CHOOSE held-out realizations, and the
 run's representative is the candidate with the best mean. The representatives then swim in
 COMPARE further realizations, common to all of them (paired), from which the gains and their
 bootstrap intervals are drawn. The two sets of realizations are disjoint from each other and from
@@ -15,6 +15,7 @@ into data/noise_representatives/ (one JSON per group, and a manifest); `make pap
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,10 +76,20 @@ def groups(noise_data: Path = results.DATA / "noise") -> list[Group]:
 
 
 def candidates(run: results.Run) -> dict[str, Policy]:
-    """The genomes a shipped run offers as its representative, by name: its best, and its last generation's."""
+    """The genomes a shipped run offers as its representative, by name: its best, its last generation's, and, in
+    a run that ships them (`Run.last_bests`), the bests of its last generations ("gen<N>") that are neither,
+    each genome once."""
     spec = run.spec
     config = load_config(spec.mode, spec.population, run.file("config.ini"))
-    records = {"best": run.best_record, "final": run.final_record}
+    def genome(record: dict) -> str:
+        return json.dumps({k: v for k, v in record.items() if k not in ("generation", "fitness")}, sort_keys=True)
+
+    records = {"best": run.best_record, "final": run.final_record}  # both, always: the protocol of the older runs
+    seen = {genome(r) for r in records.values()}
+    for record in run.last_bests() or []:
+        if (key := genome(record)) not in seen:
+            seen.add(key)
+            records[f"gen{record['generation']}"] = record
     return {name: compile_genome(genome_from_dict(record), config, spec.mode) for name, record in records.items()}
 
 

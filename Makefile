@@ -150,14 +150,19 @@ STEERING_SWEEP = $(BIN)/biflag sweep --mode N --sense direction --directions 4 -
   --out runs/steering $(SWEEP_ARGS)
 sweep-steering: $(STAMP)
 	if [ -d pending/steering/runs ]; then mkdir -p runs/steering && cp -Rn pending/steering/runs/. runs/steering/; fi
+	if [ -d pending/in_progress/steering ]; then mkdir -p runs/steering && cp -Rn pending/in_progress/steering/. runs/steering/; fi
 	$(STEERING_SWEEP) --rb 5 & first=$$!; $(STEERING_SWEEP) --rb 8; second=$$?; \
 	  wait $$first && exit $$second
 
 ## make pending-steering: ship the finished runs of the steering sweep still in progress into pending/steering/
-## (committed), so that a new machine resumes it (make sweep-steering copies them back first); when the sweep is
-## done its runs are shipped into data/steering.
+## (committed), and copy each unfinished run's folder, its checkpoint included, into pending/in_progress/steering/
+## (resume state only, never read by an analysis: a run takes 1.5 h, too long to start again), so that a new machine
+## resumes it (make sweep-steering copies both back first); pause or stop the sweep while it copies. When the sweep
+## is done its runs are shipped into data/steering and pending/ is removed.
 pending-steering: $(STAMP)
 	$(BIN)/python -m biflag.data.results runs/steering pending/steering
+	rm -rf pending/in_progress/steering && mkdir -p pending/in_progress/steering
+	for run in runs/steering/*/; do [ ! -f $$run/checkpoint.pkl ] || cp -R $$run pending/in_progress/steering/; done
 
 clean:
 	rm -rf $(VENV) build

@@ -10,10 +10,12 @@ from biflag.storage import MANIFEST, own_manifest_folders, read_manifest, sha256
 from biflag.training.protocol import generation_fitness
 
 RUNS = sorted((results.DATA / "runs").glob("rb*_seed*"))
-#: The studies beyond the paper (notebooks 08, 09): data folders of their own, each with its index and manifest;
-#: and the finished runs of a sweep still in progress (pending/, `make pending-noise`), checked the same way.
-STUDIES = [d for d in (results.DATA / "noise", results.DATA / "rewards", results.DATA.parent / "pending" / "noise")
-           if (d / "index.csv").exists()]
+#: The studies beyond the paper (notebooks 08, 09, 10): data folders of their own, each with its index and
+#: manifest; and the finished runs of a sweep still in progress (pending/, `make pending-noise`, `make
+#: pending-steering`), checked the same way.
+PENDING = results.DATA.parent / "pending"
+STUDIES = [d for d in (results.DATA / "noise", results.DATA / "rewards", results.DATA / "steering",
+                       PENDING / "noise", PENDING / "steering") if (d / "index.csv").exists()]
 STUDY_RUNS = sorted(f for d in STUDIES for f in (d / "runs").glob("rb*_seed*"))
 
 

@@ -55,7 +55,7 @@ def window(rb, efficiency=(NAN, NAN, None), dipole=(NAN, NAN, None), dipole_max=
 
 
 def sample_rewards() -> RewardsStudy:
-    efficiency = tuple(Efficiency(rb, mode, 10, e, 0.0097, 0.0154, 0.355, 3.85, 0.00243, 0.01296, 0.02, a)
+    efficiency = tuple(Efficiency(rb, mode, 10, 0, e, 0.0097, 0.0154, 0.355, 3.85, 0.00243, 0.01296, 0.02, 0.3, a)
                        for rb, mode, e, a in ((5.0, "S", 0.00298, 0.0026), (6.0, "S", 0.00306, 0.0031),
                                               (5.0, "N", 0.0027, None)))
     runs = [window(3.0, (0.002, 0.001, None))] + [window(4.0, e) for e in ((0.0031, 0.0019, 0.0018),

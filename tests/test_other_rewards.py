@@ -30,11 +30,12 @@ def test_analytic_optimum_for_efficiency_climbs_from_a_poor_start_and_reports_it
 @pytest.mark.skipif(not other_rewards.trained(STUDY, "efficiency"), reason="data/rewards holds no efficiency runs")
 def test_stroke_rows_put_the_speed_trained_best_beside_the_efficiency_trained_best():
     for r in other_rewards.stroke_rows(STUDY, "efficiency"):
-        trained = results.best_run(r["rb"], r["mode"], STUDY, reward="efficiency")
-        assert r["seed"] == trained.spec.seed and r["min_speed"] == 0.003 and r["reward"] == "efficiency"
-        assert r["efficiency"] == stroke_metrics(trained.trajectory())["efficiency"]
-        quiet = stroke_metrics(results.best_run(r["rb"], r["mode"]).trajectory())
-        assert r["speed_trained_efficiency"] == quiet["efficiency"] != r["efficiency"]
+        trained = results.best_run(r.rb, r.mode, STUDY, reward="efficiency")
+        assert r.seed == trained.spec.seed and r.runs == len(results.runs(r.rb, r.mode, STUDY, reward="efficiency"))
+        assert r.efficiency == stroke_metrics(trained.trajectory())["efficiency"] and r.analytic_efficiency is None
+        quiet = stroke_metrics(results.best_run(r.rb, r.mode).trajectory())
+        assert r.speed_trained_efficiency == quiet["efficiency"] != r.efficiency
+        assert r.speed_trained_power_ratio == quiet["power_ratio"]
 
 
 @pytest.mark.skipif(not other_rewards.trained(STUDY, "speed-dipole"), reason="data/rewards holds no speed-dipole runs")

@@ -8,7 +8,7 @@ from test_plotting import same_png
 
 from biflag.analysis import flows, noise
 from biflag.analysis.noise import FIT_KEYS, Level, NoiseTraining
-from biflag.analysis.other_rewards import DipoleBound, Puller, Window
+from biflag.analysis.other_rewards import DipoleBound, Efficiency, Puller, Window
 from biflag.figures import plotting, studies
 
 
@@ -40,8 +40,14 @@ def window(efficiency=(0.0, 0.0, None), dipole=(0.0, 0.0, None), dipole_max=None
 
 def _row(rb, mode, scale):
     keys = ("efficiency", "speed", "power_ratio", "frequency")
-    return {"rb": rb, "mode": mode, **{k: scale * 0.01 for k in keys},
-            **{f"speed_trained_{k}": scale * 0.008 for k in keys}}
+    return stroke(rb, mode, {k: scale * 0.01 for k in keys}, {k: scale * 0.008 for k in keys})
+
+
+def stroke(rb, mode, trained, quiet) -> Efficiency:
+    """A `stroke_rows` row: the trained best's and the speed-trained best's metrics (efficiency, speed, frequency,
+    power_ratio), by name."""
+    quiet = {f"speed_trained_{k}": v for k, v in quiet.items()}
+    return Efficiency(rb, mode, 10, 0, **trained, dipole_mean=3.0, **quiet)
 
 
 def test_efficiency_figure_draws_s_as_lines_and_n_as_points(tmp_path):
@@ -123,11 +129,10 @@ def _study_inputs(rng):
     selection = [noise.SelectionNoise(rb, mode, kT, 10, 32, 1e-3 * (1 + rng.random()), 3e-4 * (1 + rng.random()))
                  for rb in (5.0, 8.0) for mode in ("S", "N") for kT in levels[1:4]]
 
-    def stroke(rb, mode):
+    def drawn(rb, mode):
         keys = ("efficiency", "speed", "power_ratio", "frequency")
-        return {"rb": rb, "mode": mode, **{k: 0.01 * rng.random() for k in keys},
-                **{f"speed_trained_{k}": 0.01 * rng.random() for k in keys}}
-    rows = [stroke(rb, "S") for rb in (3.0, 4.0, 5.0, 6.0)] + [stroke(5.0, "N")]
+        return stroke(rb, mode, {k: 0.01 * rng.random() for k in keys}, {k: 0.01 * rng.random() for k in keys})
+    rows = [drawn(rb, "S") for rb in (3.0, 4.0, 5.0, 6.0)] + [drawn(5.0, "N")]
     analytic = [{"rb": rb, "efficiency": 0.004 * rng.random(), "speed": 0.01 * rng.random()} for rb in (3.0, 4.0, 5.0)]
 
     t = np.arange(10_000) * 0.1

@@ -19,7 +19,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -88,16 +88,16 @@ def _window(run: results.Run) -> tuple[Trajectory, Integrals, dict]:
     return traj, Integrals.of_trajectory(traj, min(run.spec.steps, traj.steps)), _stroke_metrics(traj)
 
 
-def stroke_rows(data: Path, reward: str, quiet_data: Path = results.DATA) -> list[dict]:
-    """Per (R_b, mode, reward_args) trained for `reward`: the best run's stroke metrics and the speed-trained's."""
+def stroke_rows(data: Path, reward: str, quiet_data: Path = results.DATA) -> list[Efficiency]:
+    """Per (R_b, mode, reward_args) trained for `reward`: the best run's stroke metrics beside the speed-trained
+    best's (NaN: no periodic stroke), not yet set beside an analytic optimum."""
     rows = []
     for rb, mode, args in trained(data, reward):
         best = results.best_run(rb, mode, data, reward=reward, reward_args=args)
-        rows.append({"rb": rb, "mode": mode, "reward": reward, **args, "seed": best.spec.seed,
-                     "runs": len(results.runs(rb, mode, data, reward=reward, reward_args=args)),
-                     **_metrics(best), "fitness": best.best_record["fitness"],  # the reward's, not the speed's
-                     **{f"speed_trained_{k}": v for k, v in _metrics(results.best_run(rb, mode, quiet_data)).items()
-                        if k in ("speed", "efficiency", "power_ratio", "frequency", "dipole_mean")}})
+        mine, quiet = _metrics(best), _metrics(results.best_run(rb, mode, quiet_data))
+        rows.append(Efficiency(rb, mode, len(results.runs(rb, mode, data, reward=reward, reward_args=args)),
+                               best.spec.seed, *(mine.get(k, math.nan) for k in _STROKE),
+                               *(quiet.get(k, math.nan) for k in _STROKE[:4])))
     return rows
 
 
@@ -222,14 +222,21 @@ def dipole_series(run: results.Run) -> dict:
             "stroke_mean": strokes.get("dipole_mean"), "dipole_max": run.spec.reward_args.get("dipole_max")}
 
 
+#: The stroke metrics an `Efficiency` row keeps of the trained best, in its order (the first four of the
+#: speed-trained best's too).
+_STROKE = ("efficiency", "speed", "frequency", "power_ratio", "dipole_mean")
+
+
 @dataclass(frozen=True)
 class Efficiency:
-    """The best network trained for the strokes' efficiency against the speed-trained one and the analytic
-    policy optimised for the same reward (None: not optimised; NaN: its optimum has no stroke)."""
+    """The best network trained for the strokes' efficiency (`stroke_rows`) against the speed-trained one, by their
+    strokes' metrics (NaN: no periodic stroke), and the analytic policy optimised for the same reward (None: not
+    optimised; NaN: its optimum has no stroke)."""
 
     rb: float
     mode: str
     runs: int
+    seed: int  # of the best run
     efficiency: float
     speed: float
     frequency: float
@@ -238,7 +245,8 @@ class Efficiency:
     speed_trained_efficiency: float
     speed_trained_speed: float
     speed_trained_frequency: float
-    analytic_efficiency: float | None
+    speed_trained_power_ratio: float
+    analytic_efficiency: float | None = None
 
     @property
     def verdict(self) -> Verdict:
@@ -381,7 +389,6 @@ class RewardsStudy:
     dipole_windows: tuple[DipoleWindow, ...] = ()
     bounds: tuple[DipoleBound, ...] = ()
     pullers: tuple[Puller, ...] = ()
-    strokes: list[dict] = field(default_factory=list, metadata=NOT_CACHED)  # `stroke_rows` of the efficiency reward
     optima: list[dict] = field(default_factory=list, metadata=NOT_CACHED)  # `reward_optima` of the same
     orbits: dict[str, Gait] = field(default_factory=dict, metadata=NOT_CACHED)  # near R_b = 5, by training
     efficiency_runs: tuple[Window, ...] = field(default=(), metadata=NOT_CACHED)  # the first efficiency runs
@@ -403,16 +410,14 @@ def study(data: Path, rbs: Sequence[float], front_rbs: Sequence[float], evaluati
     have = {reward: bool(trained(rewards_data, reward)) for reward in (*FIRST_REWARDS, EFFICIENCY_REWARD,
                                                                        DIPOLE_REWARD)}
     first = {reward: windows(rewards_data, reward) if have[reward] else [] for reward in FIRST_REWARDS}
-    strokes = [r for r in stroke_rows(rewards_data, EFFICIENCY_REWARD, data) if r["rb"] in rbs] \
+    strokes = [r for r in stroke_rows(rewards_data, EFFICIENCY_REWARD, data) if r.rb in rbs] \
         if have[EFFICIENCY_REWARD] else []
-    optima = reward_optima(sorted({r["rb"] for r in strokes}), EFFICIENCY_REWARD, evaluations)
+    optima = reward_optima(sorted({r.rb for r in strokes}), EFFICIENCY_REWARD, evaluations)
     optimum = {a["rb"]: a.get("efficiency", math.nan) for a in optima}
-    efficiency = tuple(Efficiency(r["rb"], r["mode"], r["runs"], *(r[k] for k in (
-        "efficiency", "speed", "frequency", "power_ratio", "dipole_mean", "speed_trained_efficiency",
-        "speed_trained_speed", "speed_trained_frequency")), optimum.get(r["rb"]) if r["mode"] == "S" else None)
-        for r in strokes if r.get("efficiency") is not None)
+    efficiency = tuple(replace(r, analytic_efficiency=optimum.get(r.rb)) if r.mode == "S" else r
+                       for r in strokes if not math.isnan(r.efficiency))
     return RewardsStudy(efficiency, efficiency_windows(first["efficiency"]), dipole_windows(first["speed-dipole"]),
-                        *_fronts(data, front_rbs, evaluations, have[DIPOLE_REWARD]), strokes, optima,
+                        *_fronts(data, front_rbs, evaluations, have[DIPOLE_REWARD]), optima,
                         _orbits(data, strokes), tuple(first["efficiency"]), tuple(first["speed-dipole"]),
                         _most_gamed(rewards_data, first["speed-dipole"]),
                         _puller_flows(data, front_rbs, 40 if quick else 120) if have[DIPOLE_REWARD] else {})
@@ -430,11 +435,11 @@ def _fronts(data: Path, rbs: Sequence[float], evaluations: int, trained_for: boo
     return tuple(bounds), tuple(pullers)
 
 
-def _orbits(data: Path, strokes: Sequence[dict]) -> dict[str, Gait]:
+def _orbits(data: Path, strokes: Sequence[Efficiency]) -> dict[str, Gait]:
     """The S gaits, trained for efficiency and for speed, at the R_b of `strokes` nearest 5."""
     if not strokes:
         return {}
-    rb = min(strokes, key=lambda r: abs(r["rb"] - 5.0))["rb"]
+    rb = min(strokes, key=lambda r: abs(r.rb - 5.0)).rb
     return {"trained for efficiency": Gait.from_trajectory(results.best_run(
                 rb, "S", Path(data) / "rewards", reward=EFFICIENCY_REWARD).trajectory()),
             "trained for speed": Gait.from_trajectory(results.best_run(rb, "S", data).trajectory())}

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from biflag.analysis import report
 from biflag.analysis.noise import FIT_KEYS, Level, NoiseTraining
-from biflag.analysis.other_rewards import DipoleBound, Puller, Window
+from biflag.analysis.other_rewards import DipoleBound, Efficiency, Puller, Window
 from biflag.figures.plotting import MODE_COLOURS, fix_limits, rounded, streamlines
 from biflag.model.params import ROOM_KT
 
@@ -186,25 +186,25 @@ def fig_noise_training(comparisons: Sequence[NoiseTraining]) -> Figure:
 
 
 
-def fig_efficiency(rows: Rows, analytic: Rows) -> Figure:
+def fig_efficiency(rows: Sequence[Efficiency], analytic: Rows) -> Figure:
     """Efficiency, speed, P/P0 and frequency against R_b: efficiency-trained S networks (and N, where trained),
-    the speed-trained ones, and the analytic policy optimised for efficiency."""
+    the speed-trained ones, and the analytic policy optimised for efficiency (`other_rewards.reward_optima`)."""
     keys = (("efficiency", "efficiency"), ("speed", "speed $v$"), ("power_ratio", "$P/P_0$"),
             ("frequency", "stroke frequency"))
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
-    s_rows = sorted((r for r in rows if r["mode"] == "S" and "speed" in r), key=lambda r: r["rb"])
-    n_rows = sorted((r for r in rows if r["mode"] == "N" and "speed" in r), key=lambda r: r["rb"])
+    s_rows = sorted((r for r in rows if r.mode == "S"), key=lambda r: r.rb)
+    n_rows = sorted((r for r in rows if r.mode == "N"), key=lambda r: r.rb)
     for ax, (key, label) in zip(axes, keys):
         scale = 100 if key == "efficiency" else 1
-        ax.plot([r["rb"] for r in s_rows], [scale * r[key] for r in s_rows], "o-", color=MODE_COLOURS["S"],
+        ax.plot([r.rb for r in s_rows], [scale * getattr(r, key) for r in s_rows], "o-", color=MODE_COLOURS["S"],
                 label="trained for efficiency")
-        ax.plot([r["rb"] for r in s_rows], [scale * r[f"speed_trained_{key}"] for r in s_rows], "o--", color="0.4",
-                label="trained for speed (the paper's)")
+        ax.plot([r.rb for r in s_rows], [scale * getattr(r, f"speed_trained_{key}") for r in s_rows], "o--",
+                color="0.4", label="trained for speed (the paper's)")
         if n_rows:
-            ax.plot([r["rb"] for r in n_rows], [scale * r[key] for r in n_rows], "D", color=MODE_COLOURS["N"],
+            ax.plot([r.rb for r in n_rows], [scale * getattr(r, key) for r in n_rows], "D", color=MODE_COLOURS["N"],
                     label="N, trained for efficiency")
-            ax.plot([r["rb"] for r in n_rows], [scale * r[f"speed_trained_{key}"] for r in n_rows], "D", mfc="none",
-                    color=MODE_COLOURS["N"], label="N, trained for speed")
+            ax.plot([r.rb for r in n_rows], [scale * getattr(r, f"speed_trained_{key}") for r in n_rows], "D",
+                    mfc="none", color=MODE_COLOURS["N"], label="N, trained for speed")
         ok = sorted((r for r in analytic if key in r), key=lambda r: r["rb"])
         ax.plot([r["rb"] for r in ok], [scale * r[key] for r in ok], "s:", color="k", mfc="none",
                 label="analytic policy, CMA-ES for efficiency")

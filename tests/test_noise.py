@@ -221,3 +221,14 @@ def test_selection_noise_is_one_policy_s_spread_over_realizations_against_the_po
     assert row.draws_needed == pytest.approx(1 / 50)
     assert asked == [(2, kT, 3, noise.SELECTION_REALIZATIONS)]
 
+
+
+def test_the_study_stops_on_a_deleted_noise_study_rather_than_dropping_its_section(tmp_path):
+    """Issue 34.3: notebook 08's study asks which levels were trained (`trained_levels`) before it compares the
+    noise-trained runs; with data/noise deleted from a data folder that lists it, that is tampered data, not "no
+    runs", so the notebook stops instead of quietly leaving its noise-training section out."""
+    data = shutil.copytree(results.DATA, tmp_path / "data")
+    shutil.rmtree(data / "noise")
+    with pytest.raises(results.TamperedData):
+        noise.trained_levels(data / "noise", 5.0, "S")
+    assert noise.trained_levels(results.DATA / "noise", 5.0, "S")  # the shipped study, intact, has its levels

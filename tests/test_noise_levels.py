@@ -9,7 +9,7 @@ import pytest
 from biflag.analysis import noise, noise_levels, synchrony
 from biflag.analysis.noise_levels import CRITERIA, Level, bracket
 from biflag.data import results
-from biflag.storage import read_json
+from biflag.storage import read_json, write_json
 
 SLIPS = next(c for c in CRITERIA if c.name == "slips begin")
 HALVES = next(c for c in CRITERIA if c.name == "speed halves")
@@ -56,7 +56,7 @@ def small_study(tmp_path_factory):
         pytest.skip("no runs shipped")
     folder = tmp_path_factory.mktemp("levels")
     args = dict(rbs=[5.0], modes=["S"], folder=folder, kTs=(0.01, 0.3), realizations=4, most=8, steps=20_000,
-                workers=1, check_realizations=2, check_steps=10_000)
+                workers=1, check_realizations=2, check_steps=20_000)
     noise_levels.run(**args)
     return folder, args
 
@@ -174,9 +174,39 @@ def test_the_study_record_at_dt_is_the_one_the_study_wrote():
     if shipped is None:
         pytest.skip("no records shipped")
     kT = noise.KT_LEVELS[4]
-    saved = read_json(shipped / "rb5_S" / f"kT{kT:.3g}.json")
-    again = noise_levels.record(5.0, "S", kT, 4, 0, saved["steps"], results.DATA)
-    assert again == {k: v[0] for k, v in saved["samples"].items()}
+    saved = read_json(shipped / "rb4_S" / f"kT{kT:.3g}.json")
+    again = noise_levels.record(4.0, "S", kT, 4, 0, saved["steps"], results.DATA)
+    written = {k: v[0] for k, v in saved["samples"].items()}
+    # bit for bit, but D: a least-squares fit (LAPACK), whose last bits differ between machines' numpy builds
+    assert {k: v for k, v in again.items() if k != "D"} == {k: v for k, v in written.items() if k != "D"}
+    assert again["D"] == pytest.approx(written["D"], rel=1e-12)
+
+
+@pytest.mark.parametrize("rb, mode", [(8.0, "S"), (6.0, "N"), (4.0, "S")])
+def test_the_period_is_the_noise_free_strokes_and_the_arms_beat_once_in_it(rb, mode):
+    """The study's period is the metrics' stroke period (to a step), and over it each arm's phase turns once: the
+    noise-free record counts as many strokes as the metrics' period ends. (A period taken from the arms' phases with a
+    guess of 200 steps came out half the stroke's at R_b 6 to 8, and the arms' second harmonic was counted.)"""
+    from biflag.model import metrics
+    from biflag.model.kernel import simulate
+    from biflag.model.params import TRANSIENT
+
+    _, policy, params, start, period = noise_levels._swimmer(rb, mode, results.DATA)
+    quiet = simulate(policy, params, 40_000, start)
+    ends = metrics.stroke_crossings(quiet, TRANSIENT)
+    assert abs(period - (ends[-1] - ends[0]) / (len(ends) - 1) / params.dt) <= 0.5
+    s = synchrony.synchrony(quiet, period, TRANSIENT)
+    assert s.frequency * period * params.dt == pytest.approx(1.0, abs=0.01) and s.slips == 0
+
+
+def test_a_level_file_of_another_stroke_period_is_refused_naming_it(small_study, tmp_path):
+    folder, args = small_study
+    stale = shutil.copytree(folder, tmp_path / "stale")
+    path = stale / "rb5_S" / "kT0.01.json"
+    saved = read_json(path)
+    write_json(path, {**saved, "period_steps": saved["period_steps"] // 2})
+    with pytest.raises(ValueError, match=r"kT0\.01\.json: written for a stroke period of \d+ steps, not the \d+"):
+        noise_levels.run(**{**args, "folder": stale})
 
 
 def test_records_of_other_lengths_are_refused_naming_the_file(small_study):

@@ -67,12 +67,17 @@ SAMPLES = ("fitness", "strokes", "slips", "net_slips", "flips", "locking", "D", 
 
 @functools.cache
 def _swimmer(rb: float, mode: str, data: Path) -> tuple:
-    """(policy, params, start, period in steps) of the best noise-free run of (R_b, mode)."""
+    """(run name, policy, params, start, period in steps) of the best noise-free run of (R_b, mode).
+
+    The period is the noise-free stroke's, between the metrics' own period ends (`metrics.stroke_crossings`):
+    the one definition of a stroke. (The study's first records took it from the arms' phases themselves, given a
+    guess of 200 steps; for strokes longer than about 500 steps, R_b 6 to 8, the guess's running mean and low-pass
+    let the second harmonic through, and the "period" came out half the stroke's.)
+    """
     run = results.best_run(rb, mode, data)
     policy, params, start = run.policy(), run.spec.params, run.initial_positions()
-    quiet = simulate(policy, params, RECORD_STEPS // 4, start)
-    first = synchrony.synchrony(quiet, 200, TRANSIENT)
-    period = max(int(round(1 / first.frequency / params.dt)), 1)
+    ends = metrics.stroke_crossings(simulate(policy, params, RECORD_STEPS // 4, start), TRANSIENT)
+    period = max(int(round(float(ends[-1] - ends[0]) / (len(ends) - 1) / params.dt)), 1)
     return run.folder.name, policy, params, start, period
 
 
@@ -199,13 +204,17 @@ def _level_file(folder: Path, rb: float, mode: str, kT: float, refinement: int |
     return (pair if refinement is None else pair / f"dt_over_{refinement}") / f"kT{kT:.3g}.json"
 
 
-def _read_samples(path: Path, steps: int) -> dict[str, list[float]]:
-    """The samples in a level's file so far (none if it is not there); ValueError if written for other records."""
+def _read_samples(path: Path, steps: int, period: int | None = None) -> dict[str, list[float]]:
+    """The samples in a level's file so far (none if it is not there); ValueError if written for other records
+    (other steps, or, where `period` is given, another stroke period)."""
     if not path.exists():
         return {k: [] for k in SAMPLES}
     saved = read_json(path)
     if saved.get("steps") != steps or set(saved.get("samples", {})) != set(SAMPLES):
         raise ValueError(f"{path}: written for other records (steps {saved.get('steps')}); move it away to redo it")
+    if period is not None and saved.get("period_steps") != period:
+        raise ValueError(f"{path}: written for a stroke period of {saved.get('period_steps')} steps, not the "
+                         f"{period} of its swimmer; move it away to redo it")
     return saved["samples"]
 
 
@@ -250,7 +259,8 @@ def _compute(pool: ProcessPoolExecutor, target: dict, folder: Path, data: Path, 
     index = {kT: i for i, kT in enumerate(kTs)}
     futures, early = {}, {}
     for (rb, mode, kT, refinement), n in target.items():
-        have = len(_read_samples(_level_file(folder, rb, mode, kT, refinement), steps)["fitness"])
+        period = _swimmer(rb, mode, data)[-1]
+        have = len(_read_samples(_level_file(folder, rb, mode, kT, refinement), steps, period)["fitness"])
         for first in range(have, n, CHUNK):
             job = (_records, rb, mode, kT, refinement, index.get(kT, -1), first, min(CHUNK, n - first), steps, data)
             futures[pool.submit(*job)] = (rb, mode, kT, refinement, first)

@@ -102,5 +102,6 @@ def test_a_run_that_ships_its_last_bests_offers_each_of_their_genomes_once(tmp_p
     assert {"best", "final"} <= set(offered) and len(offered) == 2 + len(extra) > 2
     assert all(name[3:].isdigit() and int(name[3:]) >= spec.generations - LAST_BESTS
                for name in set(offered) - {"best", "final"})
+    assert set(representatives.candidates(run, last_bests=False)) == {"best", "final"}  # a group with an older run
     old = next(iter(results.runs(5.0, "S", results.DATA / "noise", kT=0.01)))
     assert old.last_bests() is None and set(representatives.candidates(old)) == {"best", "final"}

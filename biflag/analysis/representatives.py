@@ -4,13 +4,14 @@ draw (issue 33.2), compared on realizations of their own.
 A run's recorded best genome is the maximum over thousands of one-draw scores: under noise it is
 credited with the luck of its draw (the winner's curse). So each run offers its candidates (the
 genomes its folder ships: the best, the last generation's best, and the bests of its last 50
-generations where it ships them, each genome once), each candidate swims in CHOOSE held-out realizations, and the
-run's representative is the candidate with the best mean. The representatives then swim in
-COMPARE further realizations, common to all of them (paired), from which the gains and their
-bootstrap intervals are drawn. The two sets of realizations are disjoint from each other and from
-every other study's (`noise.head_to_head`'s stream: `noise_training` uses 0 .. 63,
-`noise.selection_noise` 10 000 on). The samples are written once, by `make study-representatives`,
-into data/noise_representatives/ (one JSON per group, and a manifest); `make paper` only reads them.
+generations where every noise-trained run of its group ships them, each genome once), each
+candidate swims in CHOOSE held-out realizations, and the run's representative is the candidate
+with the best mean. The representatives then swim in COMPARE further realizations, common to
+all of them (paired), from which the gains and their bootstrap intervals are drawn. The two
+sets of realizations are disjoint from each other and from every other study's
+(`noise.head_to_head`'s stream: `noise_training` uses 0 .. 63, `noise.selection_noise` 10 000
+on). The samples are written once, by `make study-representatives`, into
+data/noise_representatives/ (one JSON per group, and a manifest); `make paper` only reads them.
 """
 
 from __future__ import annotations
@@ -75,10 +76,10 @@ def groups(noise_data: Path = results.DATA / "noise") -> list[Group]:
     return out
 
 
-def candidates(run: results.Run) -> dict[str, Policy]:
+def candidates(run: results.Run, last_bests: bool = True) -> dict[str, Policy]:
     """The genomes a shipped run offers as its representative, by name: its best, its last generation's, and, in
-    a run that ships them (`Run.last_bests`), the bests of its last generations ("gen<N>") that are neither,
-    each genome once."""
+    a run that ships them (`Run.last_bests`) if `last_bests`, the bests of its last generations ("gen<N>") that
+    are neither, each genome once."""
     spec = run.spec
     config = load_config(spec.mode, spec.population, run.file("config.ini"))
     def genome(record: dict) -> str:
@@ -86,7 +87,7 @@ def candidates(run: results.Run) -> dict[str, Policy]:
 
     records = {"best": run.best_record, "final": run.final_record}  # both, always: the protocol of the older runs
     seen = {genome(r) for r in records.values()}
-    for record in run.last_bests() or []:
+    for record in (run.last_bests() or []) if last_bests else []:
         if (key := genome(record)) not in seen:
             seen.add(key)
             records[f"gen{record['generation']}"] = record
@@ -106,8 +107,9 @@ def measure(group: Group, noise_data: Path, quiet_data: Path = results.DATA, cho
         raise results.MissingResult(f"{quiet_data}/runs has no noise-free run of R_b = {group.rb:g}, mode "
                                     f"{group.mode}, seeds {missing}: the twins of {group.name}")
     sides = {"trained": trained, "quiet": twins}
+    every = all(run.last_bests() for run in trained.values())  # one protocol for a group: all its runs' or none
     offered = {(side, seed, name): policy for side, runs in sides.items()
-               for seed, run in runs.items() for name, policy in candidates(run).items()}
+               for seed, run in runs.items() for name, policy in candidates(run, every).items()}
     chosen = noise.head_to_head(offered, params, choose, first=CHOOSE_FIRST)
     means = {key: float(contest.fitness.mean()) for key, contest in chosen.items()}
     pick = {(side, seed): max((k for k in offered if k[:2] == (side, seed)), key=means.__getitem__)

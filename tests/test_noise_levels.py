@@ -170,7 +170,7 @@ def test_a_refined_record_spans_the_same_time_in_realizations_of_its_own():
 def test_the_study_record_at_dt_is_the_one_the_study_wrote():
     """A record (refinement None) recomputes a shipped (or pending) sample bit for bit."""
     shipped = next((p for p in (noise_levels.FOLDER, results.DATA.parent / "pending" / "noise_levels")
-                    if (p / "rb5_S").is_dir()), None)
+                    if (p / "rb4_S").is_dir()), None)
     if shipped is None:
         pytest.skip("no records shipped")
     kT = noise.KT_LEVELS[4]

@@ -67,6 +67,12 @@ MOVES: dict[str, list[tuple[str, str, object]]] = {
     "06_policies": [("slider", "l_a", (Keys.ARROW_RIGHT, 1)), ("slider", "l_b", (Keys.ARROW_LEFT, 1)),
                     ("slider", "c_a", (Keys.ARROW_RIGHT, 1)), ("toggle", "start", "N"), ("toggle", "start", "S"),
                     ("slider", "R_b", (Keys.ARROW_RIGHT, 1)), ("slider", "R_b", (Keys.ARROW_LEFT, 1))],
+    "08_noise": [("slider", "kT", (Keys.ARROW_RIGHT, 2)), ("text", "realization", "3"), ("toggle", "mode", "N"),
+                 ("dropdown", "R_b", 4), ("slider", "kT", (Keys.ARROW_RIGHT, 2)), ("text", "realization", "0"),
+                 ("toggle", "mode", "S"), ("dropdown", "R_b", 2)],
+    "09_rewards": [("toggle", "reward", "dipole"), ("dropdown", "R_b", 1), ("dropdown", "variant", 3),
+                   ("dropdown", "variant", 0), ("toggle", "reward", "efficiency"), ("dropdown", "R_b", 0),
+                   ("dropdown", "R_b", 2)],
 }
 #: Explorers held to the latency goal (the flow viewer is held to GOAL_FPS instead).
 GOAL_EXPLORERS = {"01_model", "02_training", "06_policies"}
@@ -196,8 +202,8 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
     state = r"""
       const w = __bf.nb(); let pending = 0, error = null;
       w.content.widgets.forEach((cell, i) => { if (cell.model.type !== 'code') return;
-        const prompt = cell.node.querySelector('.jp-InputPrompt').textContent;
-        if (cell.model.executionCount === null || prompt.includes('*')) pending++;
+        const prompt = cell.node.querySelector('.jp-InputPrompt');  // none in a cell not yet rendered (off screen)
+        if (cell.model.executionCount === null || (prompt && prompt.textContent.includes('*'))) pending++;
         for (const o of cell.model.outputs.toJSON())
           if (o.output_type === 'error') error = o.ename + ': ' + o.evalue; });
       return {pending, error, idle: w.sessionContext.session.kernel.status === 'idle'};"""
@@ -206,6 +212,7 @@ def open_and_run(d, url: str, token: str, name: str, out_dir: Path) -> int:
     index = js(d, r"""let idx = -1; __bf.nb().content.widgets.forEach((cell, i) => {
       if (/widgets\.\w+\(.*\)\s+if\s+explore/.test(cell.model.sharedModel.getSource())) idx = i; }); return idx;""")
     assert index >= 0, f"{name}: no explorer cell"
+    js(d, "__bf.nb().content.scrollToItem(arguments[0], 'center'); return true;", index)  # rendered, in view
     return index
 
 

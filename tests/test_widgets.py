@@ -7,6 +7,7 @@ import numpy as np
 import PIL.Image
 import pytest
 
+from biflag.analysis import noise, noise_levels, other_rewards
 from biflag.data import results
 from biflag.figures import widgets
 from biflag.model.kernel import simulate
@@ -70,3 +71,46 @@ def test_run_browser_names_the_run_and_spans_the_shipped_seeds():
     controls["frame"].value = 30
     assert box.image.value != before and _opaque(box.image.value)
 
+
+
+def _moves(box, moves):
+    """Set each control to each value in turn: after every move the status and picture are new and complete."""
+    controls = _controls(box)
+    for name, value in moves:
+        before = (box.status.value, box.image.value)
+        controls[name].value = value
+        assert controls[name].value == value and _opaque(box.image.value), (name, value)
+        assert box.image.value != before[1] and box.status.value != before[0], (name, value)
+
+
+@pytest.mark.skipif(not results.available(), reason="data/ holds no trained runs")
+def test_noise_explorer_moves_and_swims_the_study_s_realization():
+    box = widgets.noise_explorer(results.DATA)
+    controls = _controls(box)
+    assert controls["kT"].options[0][0] == f"{noise.ROOM_KT:.3g}" and len(controls["kT"].options) == len(
+        noise.KT_LEVELS)
+    _moves(box, [("kT", 13), ("realization", 3), ("mode", "N"), ("R_b", 8.0), ("kT", 9), ("mode", "S")])
+    assert "locking" in box.status.value and "per stroke" in box.status.value
+    # the record shown is the first NOISE_STEPS steps of the study's record of that realization (its kicks, its start)
+    level, r = len(noise.KT_LEVELS) - 1, 1
+    shown = widgets._noisy_record(results.DATA, 5.0, "S", level, r)
+    study = noise_levels.record(5.0, "S", noise.KT_LEVELS[level], level, r, widgets.NOISE_STEPS, results.DATA)
+    assert (shown.sync.slips, shown.sync.flips, shown.sync.locking, shown.D) == (
+        study["slips"], study["flips"], study["locking"], study["D"])
+    assert shown.sync.slips > 0 and len(shown.slips) >= shown.sync.slips and len(shown.flips) >= shown.sync.flips
+    assert np.all(np.diff(shown.slips) >= 0) and shown.slips[-1] < shown.traj.steps + 1
+
+
+@pytest.mark.skipif(not other_rewards.trained(results.DATA / "rewards", other_rewards.DIPOLE_REWARD)
+                    or not other_rewards.trained(results.DATA / "rewards", other_rewards.EFFICIENCY_REWARD),
+                    reason="data/rewards holds no runs of the two rewards")
+def test_rewards_explorer_moves_and_keeps_the_body_size():
+    box = widgets.rewards_explorer(results.DATA)
+    controls = _controls(box)
+    assert "trained for speed" in box.status.value and "trained for stroke-efficiency" in box.status.value
+    _moves(box, [("reward", "dipole"), ("R_b", 8.0)])
+    assert all("X =" in v for v in controls["variant"].options)
+    _moves(box, [("variant", controls["variant"].options[-1])])
+    _moves(box, [("reward", "efficiency")])
+    assert controls["R_b"].value == 8.0 and controls["variant"].options == ("S",)  # the body size kept
+    _moves(box, [("R_b", 5.0), ("variant", "N")])

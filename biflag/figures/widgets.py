@@ -1,13 +1,14 @@
-"""ipywidgets explorers for JupyterLab: the analytic policy, trained runs, the flow over a stroke.
+"""ipywidgets explorers for JupyterLab: the analytic policy, trained runs, the flow over a stroke, a trained stroke
+under thermal noise, and the strokes trained for other rewards.
 
 Each explorer owns one `matplotlib.figure.Figure`, kept out of pyplot's global state, and
 shows it as a PNG in an `ipywidgets.Image`. JupyterLab (>= 4.4) runs widget callbacks on a
 kernel subshell thread while pyplot's hooks run on the main thread, so a pyplot figure can
 be drawn by both at once and come out blank or half-drawn (jupyterlab/jupyterlab#19719);
 a Figure of our own, redrawn under its own lock, cannot. A move changes the figure's
-artists in place (`set_data` and the like) and redraws it; the flow viewer's frames are
-all drawn at creation, so playing only swaps images. The figure is drawn once at
-creation, so a headless run still gets a static picture.
+artists in place (`set_data` and the like) and redraws it; the flow viewer's frames and
+the rewards explorer's pictures are all drawn at creation, so a move only swaps images.
+The figure is drawn once at creation, so a headless run still gets a static picture.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
+import math
 import textwrap
 import threading
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -30,10 +33,12 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from biflag.analysis import flows, gaits, policy_maps, strokes
+from biflag.analysis import flows, gaits, noise, noise_levels, other_rewards, policy_maps, strokes, synchrony
 from biflag.data import results
 from biflag.figures import plotting
-from biflag.model.params import DEFAULT_JITTER, Params, Units
+from biflag.model import metrics, rewards
+from biflag.model.kernel import simulate
+from biflag.model.params import DEFAULT_JITTER, TRAINING_STEPS, TRANSIENT, Params, Units, thermal_kicks
 from biflag.model.policies import load_config, sign_policy
 from biflag.model.trajectory import Trajectory
 from biflag.storage import genome_from_dict
@@ -87,6 +92,14 @@ class _Canvas:
             self._stills[key] = self.canvas.copy_from_bbox(self.figure.bbox)
         self.canvas.restore_region(self._stills[key])
         self._draw(moving)
+        return self._png()
+
+    def draw(self) -> bytes:
+        """PNG of the whole figure drawn afresh: for a move that changes the axes' limits every time."""
+        self.canvas.draw()
+        return self._png()
+
+    def _png(self) -> bytes:
         buffer = io.BytesIO()
         PIL.Image.fromarray(np.asarray(self.canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
         return buffer.getvalue()
@@ -500,3 +513,282 @@ def flow_viewer(traj: Trajectory, half_width: float = 25.0, n: int = 24, frames:
         return f"phase t/T = {phases[frame.value]:.3f} of the stroke", pictures[frame.value]
 
     return _Panel([[frame, play]], update, fig).box
+
+
+#: Steps of the noise explorer's record: about 40 strokes at R_b = 5 (the study's records are five times longer),
+#: simulated and analysed within a move.
+NOISE_STEPS = 20_000
+
+
+class _NoisyRecord(NamedTuple):
+    """One record of the noise explorer, simulated and analysed once."""
+
+    traj: Trajectory
+    sync: synchrony.Synchrony
+    period: int  # the noise-free stroke's period, in steps
+    slips: np.ndarray  # the step by which each slip is counted (a stroke's end)
+    flips: np.ndarray  # the same for each mirror flip
+    D: float  # the record's diffusion coefficient of the phase difference (NaN if too short)
+    fitness: float  # over the training window
+
+
+def _counted_by(count: Callable[[int], int], length: int, period: int, total: int) -> np.ndarray:
+    """For a count of events over the first k samples (`total` over all), the stroke ends (multiples of `period`,
+    and `length`) by which each event has been counted, an end repeated for each event it adds: where `synchrony`
+    counts a slip or a flip, to the stroke, with its own counts (which need a new level to hold a stroke before
+    they count it)."""
+    if not total:
+        return np.zeros(0, dtype=int)
+    ends = np.unique(np.append(np.arange(period, length, period), length))
+    counts = np.array([count(int(k)) for k in ends])
+    return np.repeat(ends, np.diff(counts, prepend=0).clip(min=0))
+
+
+@functools.lru_cache(maxsize=64)
+def _noisy_record(data_dir: Path, rb: float, mode: str, level: int, r: int, steps: int = NOISE_STEPS
+                  ) -> _NoisyRecord:
+    """Realization r of the noise study's level `level` (an index of `noise.KT_LEVELS`; -1: noise-free): the best
+    noise-free run of (R_b, mode) from its training start under that level's kicks, as `noise_levels.record` swims
+    it, over `steps` steps."""
+    _, policy, params, start, period = noise_levels._swimmer(rb, mode, data_dir)
+    kT = noise.KT_LEVELS[level] if level >= 0 else 0.0
+    kicks = thermal_kicks([noise_levels.LEVELS_STREAM, level, r], steps) if kT else None
+    traj = simulate(policy, replace(params, kT=kT), steps, start, kicks=kicks)
+    s = synchrony.synchrony(traj, period, TRANSIENT)
+    offset = TRANSIENT + period  # the phases start a stroke after the transient (`synchrony.protophase`)
+    slips = _counted_by(lambda k: synchrony.slips(s.difference[:k], period)[0], len(s.difference), period, s.slips)
+    flips = _counted_by(lambda k: synchrony.mirror_flips(traj.positions[TRANSIENT:TRANSIENT + k], period),
+                        traj.steps + 1 - TRANSIENT, period, s.flips)
+    try:
+        D = synchrony.record_diffusion(s.difference, params.dt, period)
+    except ValueError:
+        D = math.nan
+    return _NoisyRecord(traj, s, period, slips + offset - 1, flips + TRANSIENT - 1, D,  # a prefix of k: its last sample
+                        metrics.fitness(traj, TRAINING_STEPS))
+
+
+def noise_explorer(data_dir: Path = results.DATA, rb: float = 5.0, mode: str = "S",
+                   realizations: int = noise_levels.REALIZATIONS) -> w.VBox:
+    """Pick a noise level kT (the study's, log-spaced from room temperature), R_b, scheme and realization: the best
+    noise-free run of (R_b, mode) swims NOISE_STEPS steps under those kicks (`_noisy_record`).
+
+    Shows the body's path, l12 and l13 against time, and the arms' phase difference (`synchrony`) in turns, with the
+    stroke ends by which each slip (red) and mirror flip (purple, dashed) is counted; the status line gives the
+    locking, the slip and flip rates, D and the fitness beside the noise-free record's.
+    """
+    data_dir = Path(data_dir)
+    present = results.available(data_dir)
+    if not present:
+        return w.VBox([w.Label(f"{data_dir} holds no trained runs: run `make sweep`")])
+    rb, mode = (rb, mode) if (rb, mode) in present else present[0]
+    quiet = {key: _noisy_record(data_dir, *key, -1, 0) for key in present}  # every swimmer made now, and its reach
+    label = {"style": {"description_width": "initial"}}
+    controls = {
+        "kT": w.SelectionSlider(options=[(f"{kT:.3g}", k) for k, kT in enumerate(noise.KT_LEVELS)], value=0,
+                                description="kT [f_max R_f]", **label),
+        "R_b": w.Dropdown(options=[(f"{r:g}", r) for r in sorted({r for r, _ in present})], value=rb,
+                          description="R_b [R_f]", **label),
+        "mode": w.ToggleButtons(options=["S", "N"], value=mode, description="mode",
+                                tooltips=["symmetric: one force for both body-flagellum arms",
+                                          "non-symmetric: each arm its own force"]),
+        "realization": w.BoundedIntText(0, min=0, max=realizations - 1, description="realization", **label),
+    }
+    fig = Figure(figsize=(13, 5), facecolor="white", dpi=DPI)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.1, top=0.88, wspace=0.25, hspace=0.35)
+    canvas = _Canvas(fig)
+    grid = fig.add_gridspec(2, 2, width_ratios=[1, 2])
+    path_ax, arms_ax, phase_ax = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    quiet_path = path_ax.plot([], [], color="0.7", lw=1.5, label="noise-free")[0]
+    path = path_ax.plot([], [], color="k", lw=0.8, label="this record")[0]
+    path_ax.legend(loc="upper left", fontsize=8)
+    path_ax.plot(0, 0, "o", color="tab:green", ms=4)
+    path_ax.set_aspect("equal")
+    path_ax.set_xlabel("$x_1 - x_1(0)$ [$R_f$]")
+    path_ax.set_ylabel("$y_1 - y_1(0)$ [$R_f$]")
+    path_ax.set_title("the body's path", fontsize=10)
+    arms = [arms_ax.plot([], [], lw=0.6, color=c, label=f"$l_{{1{k}}}$")[0] for k, c in ((2, "tab:blue"),
+                                                                                          (3, "tab:orange"))]
+    arms_ax.set_ylabel("arm length [$R_f$]")
+    arms_ax.legend(loc="upper right", fontsize=8, ncol=2)
+    difference = phase_ax.plot([], [], color="k", lw=0.8)[0]
+    marks = {name: phase_ax.vlines([], 0, 1, transform=phase_ax.get_xaxis_transform(), colors=c, linestyles=ls,
+                                   lw=1.2, label=name)
+             for name, c, ls in (("slip", "tab:red", "solid"), ("mirror flip", "tab:purple", "dashed"))}
+    phase_ax.set_xlabel("time [$\\tau$]")
+    phase_ax.set_ylabel("$(\\phi_2 - \\phi_3) / 2\\pi$ [turns]")
+    phase_ax.legend(loc="upper left", fontsize=8, ncol=2)
+    phase_ax.set_title("the arms' phase difference; a mark: the stroke's end by which a slip or flip is counted",
+                       fontsize=9)
+    title = fig.text(0.5, 0.95, "", ha="center", fontsize=11)
+    u = Units()
+
+    def update(_panel: _Panel) -> tuple[str, bytes]:
+        rb, mode = controls["R_b"].value, controls["mode"].value
+        level, r = controls["kT"].value, controls["realization"].value
+        if (rb, mode) not in present:
+            title.set_text(f"no shipped run R_b = {rb:g}, {mode} in {data_dir}")
+            for line in (quiet_path, path, *arms, difference):
+                line.set_data([], [])
+            return f"<b>no run</b> R_b = {rb:g}, {mode}", canvas.draw()
+        rec, still = _noisy_record(data_dir, rb, mode, level, r), quiet[(rb, mode)]
+        traj, s, kT = rec.traj, rec.sync, noise.KT_LEVELS[level]
+        body = traj.positions[:, 0] - traj.positions[0, 0]
+        path.set_data(*body.T)
+        quiet_path.set_data(*(still.traj.positions[:, 0] - still.traj.positions[0, 0]).T)
+        reach = 1.1 * np.abs(still.traj.positions[:, 0] - still.traj.positions[0, 0]).max() + traj.params.R_b
+        path_ax.set_xlim(-reach, reach)
+        path_ax.set_ylim(-reach, reach)
+        for k, line in enumerate(arms):
+            line.set_data(traj.time, traj.arm_lengths[:, k])
+        arms_ax.set_xlim(0, traj.time[-1])
+        arms_ax.set_ylim(traj.arm_lengths[:, :2].min() - 0.5, traj.arm_lengths[:, :2].max() + 0.5)
+        phase_time = traj.time[TRANSIENT + rec.period:][:len(s.difference)]
+        turns = s.difference / (2 * np.pi)
+        difference.set_data(phase_time, turns)
+        phase_ax.set_xlim(0, traj.time[-1])
+        phase_ax.set_ylim(min(np.floor(turns.min()), -1) - 0.5, max(np.ceil(turns.max()), 1) + 0.5)
+        for name, steps in (("slip", rec.slips), ("mirror flip", rec.flips)):
+            marks[name].set_segments([[(t, 0), (t, 1)] for t in traj.time[steps]])
+        title.set_text(f"R_b = {rb:g}, {mode}: kT = {kT:.3g} f_max R_f ({u.kelvin(kT):.3g} K), realization {r}")
+        status = (f"{s.strokes:.1f} strokes; locking <b>{s.locking:.3f}</b>; slips {s.slips} (net {s.net_slips:+d}), "
+                  f"<b>{s.slips_per_stroke:.3g}</b> per stroke; mirror flips {s.flips}, "
+                  f"<b>{s.flips_per_stroke:.3g}</b> per stroke; D = {rec.D:.3g} rad²/τ; fitness "
+                  f"{rec.fitness:.5f} R_f/τ (noise-free {still.fitness:.5f})")
+        return status, canvas.draw()
+
+    return _Panel([[controls["kT"], controls["realization"]], [controls["R_b"], controls["mode"]]], update,
+                  fig).box
+
+
+class _RewardStroke(NamedTuple):
+    """What the rewards explorer shows of a run's stroke, simulated once: its last period."""
+
+    label: str
+    orbit: np.ndarray  # (l12, l13, l23) over the period
+    phase: np.ndarray  # t / T of each step in it
+    power: np.ndarray  # P(t) / P0 at those steps
+    dipole: np.ndarray  # p(t)
+    metrics: dict[str, float]
+
+
+def _reward_stroke(run: results.Run, label: str) -> _RewardStroke | None:
+    """The last stroke period of a run's best genome (None if it has no stroke): its arm orbit, and its power and
+    force dipole at every step of it (`rewards.step_power`, `metrics.force_dipole`)."""
+    traj = run.trajectory()
+    try:
+        g = gaits.Gait.from_trajectory(traj)
+    except metrics.NoStroke:
+        return None
+    t0, t1 = g.time[g.period()][[0, -1]]
+    steps = np.flatnonzero((traj.time[:-1] >= t0) & (traj.time[:-1] <= t1))
+    power = rewards.step_power(rewards.by_coordinate(traj.forces), rewards.by_coordinate(traj.velocities))
+    return _RewardStroke(label, g.arm_orbit, (traj.time[steps] - t0) / (t1 - t0), power[steps] / traj.params.P0,
+                         metrics.force_dipole(traj)[steps], g.metrics)
+
+
+def _variant(mode: str, args: Mapping[str, float]) -> str:
+    """A group of runs of one reward at one R_b, named by its mode and its dipole bound (if it has one)."""
+    return f"{mode}, X = {args['dipole_max']:g}" if "dipole_max" in args else mode
+
+
+#: The rewards the rewards explorer shows, by the name of its control's button.
+REWARDS = {"efficiency": other_rewards.EFFICIENCY_REWARD, "dipole": other_rewards.DIPOLE_REWARD}
+
+
+def rewards_explorer(data_dir: Path = results.DATA, rb: float = 5.0) -> w.VBox:
+    """Pick a reward (stroke efficiency, or speed under a bound X on the strokes' dipole), R_b and the group of runs
+    (mode, bound) trained for it in data/rewards: the best run's stroke beside the speed-trained best's of the same
+    R_b and mode. Shows the arm orbit (l12, l23) over a period, the power P / P0 and the force dipole p over it
+    (t / T), and both strokes' metrics. Every stroke is simulated and every picture drawn when the explorer is made.
+    """
+    data_dir = Path(data_dir)
+    rewards_data = data_dir / "rewards"
+    groups = {name: {(rb_, _variant(mode, args)): (rb_, mode, args)  # S first, the loosest bound first
+                     for rb_, mode, args in sorted(other_rewards.trained(rewards_data, reward),
+                                                   key=lambda g: (g[1] != "S", -g[2].get("dipole_max", 0)))}
+              for name, reward in REWARDS.items()}
+    groups = {name: found for name, found in groups.items() if found}
+    if not groups:
+        return w.VBox([w.Label(f"{rewards_data} holds no runs trained for {' or '.join(REWARDS.values())}: "
+                               "run `make sweep-rewards`")])
+    speed = {key: _reward_stroke(results.best_run(*key, data=data_dir), "trained for speed")
+             for key in {(r, m) for found in groups.values() for r, m, _ in found.values()}
+             if key in results.available(data_dir)}
+    strokes = {(name, key): _reward_stroke(results.best_run(r, m, rewards_data, reward=REWARDS[name],
+                                                            reward_args=args), f"trained for {REWARDS[name]}")
+               for name, found in groups.items() for key, (r, m, args) in found.items()}
+    reward = next(iter(groups))
+    rbs = sorted({r for r, _ in groups[reward]})
+    rb = min(rbs, key=lambda r: abs(r - rb))
+    label = {"style": {"description_width": "initial"}}
+    controls = {
+        "reward": w.ToggleButtons(options=list(groups), value=reward, description="reward",
+                                  tooltips=[REWARDS[name] for name in groups]),
+        "R_b": w.Dropdown(options=[(f"{r:g}", r) for r in rbs], value=rb, description="R_b [R_f]", **label),
+        "variant": w.Dropdown(options=[v for r, v in groups[reward] if r == rb], description="variant (mode, bound)",
+                              **label),
+    }
+    fig = Figure(figsize=(13, 4.2), facecolor="white", dpi=DPI)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.14, top=0.8, wspace=0.3)
+    canvas = _Canvas(fig)
+    orbit_ax, power_ax, dipole_ax = fig.subplots(1, 3)
+    colours = ("tab:green", "0.4")
+    lines = {ax: [ax.plot([], [], color=c, lw=1.5)[0] for c in colours] for ax in (orbit_ax, power_ax, dipole_ax)}
+    means = [dipole_ax.axhline(0, color=c, ls="--", lw=0.8) for c in colours]
+    bound = dipole_ax.axhline(0, color="tab:red", ls=":", lw=1)
+    dipole_ax.axhline(0, color="k", lw=0.5)
+    for ax, x, y, name in ((orbit_ax, "$l_{12}$ [$R_f$]", "$l_{23}$ [$R_f$]", "the stroke: arm orbit over a period"),
+                           (power_ax, "$t / T$", "$P / P_0$", "power"),
+                           (dipole_ax, "$t / T$", "$p$ [$f_{max} R_f$]", "force dipole (> 0: pusher)")):
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title(name, fontsize=10)
+    title = fig.text(0.5, 0.93, "", ha="center", fontsize=11)
+    u = Units()
+
+    def describe(stroke: _RewardStroke | None, name: str) -> str:
+        if stroke is None:
+            return f"{name}: <b>no stroke</b>"
+        m = stroke.metrics
+        return (f"{name}: v = <b>{u.um_per_s(m['speed']):.1f} µm/s</b>, efficiency <b>{100 * m['efficiency']:.3f} %"
+                f"</b>, P/P0 = {m['power_ratio']:.2f}, mean dipole {m['dipole_mean']:+.2f}")
+
+    def draw(reward: str, key: tuple[float, str]) -> tuple[str, bytes]:
+        r, mode, args = groups[reward][key]
+        shown = (strokes[(reward, key)], speed.get((r, mode)))
+        for k, stroke in enumerate(shown):
+            for ax, (x, y) in zip(lines, (stroke and (stroke.orbit[:, 0], stroke.orbit[:, 2]),
+                                          stroke and (stroke.phase, stroke.power),
+                                          stroke and (stroke.phase, stroke.dipole))):
+                lines[ax][k].set_data(*(x, y) if stroke else ([], []))
+                lines[ax][k].set_label(stroke.label if stroke else "")
+            means[k].set_ydata([stroke.metrics["dipole_mean"]] * 2 if stroke else [np.nan] * 2)
+            means[k].set_label(f"mean {stroke.metrics['dipole_mean']:+.2f}" if stroke else "")
+        bound.set_ydata([args.get("dipole_max", np.nan)] * 2)
+        bound.set_label(f"bound X = {args['dipole_max']:g}" if "dipole_max" in args else "")
+        for ax in lines:
+            ax.relim()
+            ax.autoscale_view()
+        orbit_ax.legend(handles=[line for line in lines[orbit_ax] if line.get_label()], fontsize=8)
+        dipole_ax.legend(handles=[line for line in (*means, bound) if line.get_label()], fontsize=8)
+        title.set_text(f"R_b = {r:g}, {_variant(mode, args)}: the best run trained for {REWARDS[reward]}, "
+                       "beside the best trained for speed")
+        return (describe(shown[0], f"trained for {REWARDS[reward]}") + "<br>" + describe(shown[1], "trained for speed"),
+                canvas.draw())
+
+    pictures = {(name, key): draw(name, key) for name, found in groups.items() for key in found}
+
+    def update(panel: _Panel) -> tuple[str, bytes]:
+        reward = controls["reward"].value
+        rbs = sorted({r for r, _ in groups[reward]})
+        with panel.quiet():
+            shown = controls["R_b"].value
+            if [r for _, r in controls["R_b"].options] != rbs:  # new options reset the value: set it back
+                controls["R_b"].options = [(f"{r:g}", r) for r in rbs]
+                controls["R_b"].value = min(rbs, key=lambda r: abs(r - shown))
+            variants = [v for r, v in groups[reward] if r == controls["R_b"].value]
+            if list(controls["variant"].options) != variants:
+                controls["variant"].options = variants
+        return pictures[(reward, (controls["R_b"].value, controls["variant"].value))]
+
+    return _Panel([list(controls.values())], update, fig).box

@@ -32,7 +32,7 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(SOURCES) $(wildcard data/index.csv 
 	PATH="$(abspath $(BIN)):$$PATH" MPLBACKEND=agg $(BIN)/papermill --cwd notebooks --log-level WARNING -p explore False $< $@
 
 ## make test-browser: the explorers in JupyterLab in headless Chromium (needs Debian's chromium, chromium-driver);
-## it asserts what must always hold (complete pictures, every control moves, every move within 1 s), not speed
+## it asserts what must always hold (complete pictures, every control moves, a new picture after every move), no time
 test-browser: $(STAMP)
 	BIFLAG_BROWSER=1 $(BIN)/python -m pytest tests/test_browser.py -s
 

@@ -69,6 +69,18 @@ def test_the_k_realization_fitness_is_the_mean_of_k_single_realization_swims_bit
     assert not np.array_equal(np.mean(single, axis=0), single[0])  # the realizations differ: the mean is no copy
 
 
+def test_a_policy_alone_gets_the_bits_it_gets_in_its_population_at_the_most_realizations():
+    """A shipped K = 8 run's best genome is re-simulated alone, but was scored in its population of 100: the mean
+    over the K rows must not depend on how many policies share them (numpy's mean of one policy's 8 values adds
+    them pairwise, a population's rows in order: 1 ulp apart in 2 of 10 shipped K8 runs)."""
+    spec = RunSpec(rb=5.0, mode="N", seed=2, steps=400, kT=0.01, realizations=8)
+    rng = np.random.default_rng(8)
+    policies = [sign_policy(l_a=rng.uniform(-1, 1), l_b=rng.uniform(8, 10), c_a=rng.uniform(-1, 0)) for _ in range(12)]
+    together = generation_fitness(policies, spec, 3)
+    alone = [generation_fitness([p], spec, 3)[0] for p in policies]
+    assert np.array_equal(together, alone)
+
+
 SENSED = RunSpec(rb=5.0, mode="N", seed=3, steps=300, reward="toward", sense="direction", directions=4)
 
 

@@ -73,8 +73,9 @@ def generation_fitness(policies: list[Policy], spec: RunSpec, generation: int, t
 
     K = 1 is one population call in the generation's one draw, the arithmetic every shipped
     one-draw run was trained with. For K > 1 the k-th row is the same call in realization k,
-    and the fitness is numpy's mean over the K rows. A sensed run's call swims the population
-    once per light direction (direction-major), and its row is numpy's mean over the directions.
+    and the fitness is the rows' sum, added in order, over K: the same bits for one policy as for a
+    population. A sensed run's call swims the population once per light direction (direction-major),
+    and its row is numpy's mean over the directions.
     """
     def one(k: int) -> np.ndarray:
         start, kicks = generation_start(spec, generation, k), generation_kicks(spec, generation, realization=k)
@@ -88,4 +89,7 @@ def generation_fitness(policies: list[Policy], spec: RunSpec, generation: int, t
 
     if spec.realizations == 1:
         return one(0)
-    return np.mean([one(k) for k in range(spec.realizations)], axis=0)
+    total = one(0)
+    for k in range(1, spec.realizations):  # row after row, as numpy's mean over axis 0 adds a population's rows;
+        total = total + one(k)  # its mean of one policy's K values would add them pairwise (K >= 8): other bits
+    return total / spec.realizations

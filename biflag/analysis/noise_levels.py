@@ -31,6 +31,7 @@ from biflag.data import results
 from biflag.model import metrics
 from biflag.model.kernel import simulate
 from biflag.model.params import TRAINING_STEPS, TRANSIENT, Params, thermal_kicks
+from biflag.model.trajectory import Trajectory
 from biflag.storage import read_json, ship_study, write_json, write_manifest
 
 #: Entropy tag of this study's realizations ("levels" in hex-speak), apart from every other stream.
@@ -81,18 +82,26 @@ def _swimmer(rb: float, mode: str, data: Path) -> tuple:
     return run.folder.name, policy, params, start, period
 
 
-def record(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path,
-           refinement: int | None = None) -> dict[str, float]:
-    """One record's samples: realization r of level index `level`, its kicks from (LEVELS_STREAM, level, r); at
-    kT = 0 the one noise-free record. With a refinement n, the time-step check's record instead: the time step
-    dt / n over the same time (n x steps), its kicks from (LEVELS_STREAM, TIME_STEP_STREAM, n, level, r)."""
+def swim(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path,
+         refinement: int | None = None) -> tuple[Trajectory, int]:
+    """The trajectory of a record (`record`: the same realization, kicks and time step) and the noise-free stroke's
+    period in its steps."""
     _, policy, params, start, period = _swimmer(rb, mode, data)
     n = refinement or 1
     params = replace(params, kT=kT, dt_over_tau=params.dt_over_tau / n)
     key = [LEVELS_STREAM, level, r] if refinement is None else [LEVELS_STREAM, TIME_STEP_STREAM, n, level, r]
     kicks = thermal_kicks(key, n * steps) if kT else None
-    traj = simulate(policy, params, n * steps, start, kicks=kicks)
-    period, transient = n * period, n * TRANSIENT
+    return simulate(policy, params, n * steps, start, kicks=kicks), n * period
+
+
+def record(rb: float, mode: str, kT: float, level: int, r: int, steps: int, data: Path,
+           refinement: int | None = None) -> dict[str, float]:
+    """One record's samples: realization r of level index `level`, its kicks from (LEVELS_STREAM, level, r); at
+    kT = 0 the one noise-free record. With a refinement n, the time-step check's record instead: the time step
+    dt / n over the same time (n x steps), its kicks from (LEVELS_STREAM, TIME_STEP_STREAM, n, level, r)."""
+    n = refinement or 1
+    traj, period = swim(rb, mode, kT, level, r, steps, data, refinement)
+    params, transient = traj.params, n * TRANSIENT
     s = synchrony.synchrony(traj, period, transient)
     loop2, loop3 = noise.flagellum_phases(traj, period, transient)
     return {"fitness": metrics.fitness(traj, n * TRAINING_STEPS), "strokes": s.strokes, "slips": s.slips,

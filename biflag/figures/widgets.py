@@ -20,7 +20,6 @@ import math
 import textwrap
 import threading
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -37,8 +36,7 @@ from biflag.analysis import flows, gaits, noise, noise_levels, other_rewards, po
 from biflag.data import results
 from biflag.figures import plotting
 from biflag.model import metrics, rewards
-from biflag.model.kernel import simulate
-from biflag.model.params import DEFAULT_JITTER, TRAINING_STEPS, TRANSIENT, Params, Units, thermal_kicks
+from biflag.model.params import DEFAULT_JITTER, TRAINING_STEPS, TRANSIENT, Params, Units
 from biflag.model.policies import load_config, sign_policy
 from biflag.model.trajectory import Trajectory
 from biflag.storage import genome_from_dict
@@ -550,17 +548,15 @@ def _noisy_record(data_dir: Path, rb: float, mode: str, level: int, r: int, step
     """Realization r of the noise study's level `level` (an index of `noise.KT_LEVELS`; -1: noise-free): the best
     noise-free run of (R_b, mode) from its training start under that level's kicks, as `noise_levels.record` swims
     it, over `steps` steps."""
-    _, policy, params, start, period = noise_levels._swimmer(rb, mode, data_dir)
     kT = noise.KT_LEVELS[level] if level >= 0 else 0.0
-    kicks = thermal_kicks([noise_levels.LEVELS_STREAM, level, r], steps) if kT else None
-    traj = simulate(policy, replace(params, kT=kT), steps, start, kicks=kicks)
+    traj, period = noise_levels.swim(rb, mode, kT, level, r, steps, data_dir)
     s = synchrony.synchrony(traj, period, TRANSIENT)
     offset = TRANSIENT + period  # the phases start a stroke after the transient (`synchrony.protophase`)
     slips = _counted_by(lambda k: synchrony.slips(s.difference[:k], period)[0], len(s.difference), period, s.slips)
     flips = _counted_by(lambda k: synchrony.mirror_flips(traj.positions[TRANSIENT:TRANSIENT + k], period),
                         traj.steps + 1 - TRANSIENT, period, s.flips)
     try:
-        D = synchrony.record_diffusion(s.difference, params.dt, period)
+        D = synchrony.record_diffusion(s.difference, traj.params.dt, period)
     except ValueError:
         D = math.nan
     return _NoisyRecord(traj, s, period, slips + offset - 1, flips + TRANSIENT - 1, D,  # a prefix of k: its last sample
